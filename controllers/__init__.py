@@ -1,0 +1,1 @@
+"""Classical visual servoing controllers (installed as ``smm_gym.controllers``)."""

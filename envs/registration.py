@@ -1,0 +1,34 @@
+"""Registration of every smm-gym environment id, in one place."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+NAMESPACE = "smm_gym"
+MAX_EPISODE_STEPS = 400
+
+#: family name -> (entry point, one-line description)
+_FAMILIES = {
+    "Planar3DoF": ("smm_gym.envs.planar_3dof:Planar3DoFEnv",
+                   "camera parallel to a textured plane at fixed depth (vx, vy, wz)"),
+    "FreeCamera6DoF": ("smm_gym.envs.free_camera_6dof:FreeCamera6DoFEnv",
+                       "free 6-DOF camera over a textured plane"),
+}
+#: variant suffix -> (perturbations, description)
+_VARIANTS = {
+    "": ((), ""),
+    "-Occluded": (("occluded",), "; a patch in the scene occludes 25% of the desired view"),
+    "-Lighting": (("lighting",), "; gain/bias drift and moving light spots"),
+    "-Noisy": (("noisy",), "; Gaussian sensor noise (std 4 grey levels)"),
+}
+
+DESCRIPTIONS: dict[str, str] = {}
+for _family, (_entry_point, _text) in _FAMILIES.items():
+    for _suffix, (_perturbations, _extra) in _VARIANTS.items():
+        _id = f"{NAMESPACE}/{_family}{_suffix}-v0"
+        DESCRIPTIONS[_id] = _text + _extra
+        if _id not in gym.registry:
+            gym.register(id=_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS,
+                         kwargs={"perturbations": _perturbations})
+
+ENV_IDS: tuple[str, ...] = tuple(DESCRIPTIONS)

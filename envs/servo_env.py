@@ -1,0 +1,233 @@
+"""The shared base of every smm-gym environment: spaces, actions, integration, episode end, info.
+
+A subclass supplies the scene through five hooks: ``_render_view`` (clean image at a pose),
+``_visible_fraction`` (share of the desired view still in sight), ``_sample_start`` (a start pose
+from ``self.np_random``), ``_check_poses`` (validate a scenario's poses) and
+``_workspace_failure`` (a reason string when the camera left its workspace).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import cv2
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from smm_gym.camera import Camera
+from smm_gym.geometry import Pose, check_pose, pose_error, se3_exp
+from smm_gym.envs.perturbations import Perturbation
+
+#: Names of the 6 twist components, in order (camera frame, m/s and rad/s).
+TWIST_AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+#: Seed offset of the perturbations' own generator (kept apart from ``np_random``).
+_PERTURBATION_STREAM = 0x5EED
+
+
+class ServoEnv(gym.Env[dict, np.ndarray]):
+    """Base servo environment; see the subclasses' docstrings for the full documentation."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    #: Indices into ``TWIST_AXES`` of the components the action controls.
+    twist_axes: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
+
+    def __init__(
+        self,
+        *,
+        camera: Camera,
+        channels: int = 1,
+        dt: float = 0.04,
+        max_linear_velocity: float = 1.0,
+        max_angular_velocity: float = math.pi / 2,
+        success_translation: float = 1e-3,
+        success_rotation_deg: float = 0.1,
+        terminate_on_success: bool = True,
+        min_visible_fraction: float = 0.2,
+        reward_translation_scale: float = 0.1,
+        reward_rotation_scale_deg: float = 10.0,
+        failure_penalty: float = 100.0,
+        perturbations: Sequence[Perturbation] = (),
+        render_mode: str | None = None,
+    ) -> None:
+        _positive(dt=dt, max_linear_velocity=max_linear_velocity,
+                  max_angular_velocity=max_angular_velocity,
+                  success_translation=success_translation,
+                  success_rotation_deg=success_rotation_deg,
+                  reward_translation_scale=reward_translation_scale,
+                  reward_rotation_scale_deg=reward_rotation_scale_deg)
+        if channels not in (1, 3):
+            raise ValueError(f"channels must be 1 (grey) or 3 (RGB), got {channels!r}")
+        if not 0.0 <= min_visible_fraction < 1.0:
+            raise ValueError(f"min_visible_fraction must be in [0, 1), got {min_visible_fraction!r}")
+        if failure_penalty < 0:
+            raise ValueError(f"failure_penalty must be >= 0, got {failure_penalty!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.camera = camera
+        self.channels = channels
+        self.dt = float(dt)
+        self.success_translation = float(success_translation)
+        self.success_rotation_deg = float(success_rotation_deg)
+        self.terminate_on_success = bool(terminate_on_success)
+        self.min_visible_fraction = float(min_visible_fraction)
+        self.reward_translation_scale = float(reward_translation_scale)
+        self.reward_rotation_scale_deg = float(reward_rotation_scale_deg)
+        self.failure_penalty = float(failure_penalty)
+        self.perturbations = tuple(perturbations)
+        self.render_mode = render_mode
+
+        limits = np.array([max_linear_velocity] * 3 + [max_angular_velocity] * 3)[
+            list(self.twist_axes)]
+        limits = limits.astype(np.float32)
+        self.action_space = spaces.Box(-limits, limits, dtype=np.float32)
+        self._low = self.action_space.low.astype(np.float64)
+        self._high = self.action_space.high.astype(np.float64)
+        image_space = spaces.Box(0, 255, (camera.height, camera.width, channels), np.uint8)
+        self.observation_space = spaces.Dict({"image": image_space, "desired_image": image_space})
+
+        self._pose: Pose = np.eye(4)
+        self._desired_pose: Pose = np.eye(4)
+        self._desired_image: np.ndarray | None = None
+        self._image: np.ndarray | None = None
+        self._perturbation_rng = np.random.default_rng()
+        self._steps = 0
+
+    # ----------------------------------------------------------------- hooks for subclasses
+    def _render_view(self, wTc: Pose) -> np.ndarray:
+        raise NotImplementedError
+
+    def _visible_fraction(self, wTc: Pose) -> float:
+        raise NotImplementedError
+
+    def _sample_start(self, wTd: Pose) -> Pose:
+        raise NotImplementedError
+
+    def _check_poses(self, wTc: Pose, wTd: Pose) -> None:
+        raise NotImplementedError
+
+    def _workspace_failure(self, wTc: Pose) -> str | None:
+        raise NotImplementedError
+
+    def _set_desired(self, wTd: Pose) -> None:
+        """Prepare anything that depends on the desired pose (called before sampling)."""
+
+    @property
+    def default_desired_pose(self) -> Pose:
+        raise NotImplementedError
+
+    def desired_depth(self, wTd: Pose) -> float:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------------- Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._perturbation_rng = np.random.default_rng([seed, _PERTURBATION_STREAM])
+        options = dict(options or {})
+        unknown = set(options) - {"start_pose", "desired_pose"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}: expected 'start_pose' "
+                             "and/or 'desired_pose' (4x4 camera poses wTc in the world)")
+        desired = options.get("desired_pose")
+        wTd = self.default_desired_pose if desired is None else check_pose(desired, "desired_pose")
+        self._set_desired(wTd)
+        start = options.get("start_pose")
+        wTc = self._sample_start(wTd) if start is None else check_pose(start, "start_pose")
+        self._check_poses(wTc, wTd)
+        self._desired_pose, self._pose, self._steps = wTd.copy(), wTc.copy(), 0
+        self._desired_image = self._as_observation(self._render_view(wTd))
+        for perturbation in self.perturbations:
+            perturbation.reset(self._perturbation_rng, self)
+        observation = self._observe()
+        info = self._info(action_clipped=False)
+        info.update(camera=self.camera, desired_depth=self.desired_depth(wTd),
+                    twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes))
+        return observation, info
+
+    def step(self, action):
+        if self._desired_image is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} "
+                             f"({', '.join(TWIST_AXES[i] for i in self.twist_axes)}), "
+                             f"got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        clipped = np.clip(a, self._low, self._high)
+        twist = np.zeros(6)
+        twist[list(self.twist_axes)] = clipped
+        self._pose = self._pose @ se3_exp(twist * self.dt)
+        self._steps += 1
+        observation = self._observe()
+        info = self._info(action_clipped=bool(np.any(clipped != a)))
+        failed = info["failure"] is not None
+        terminated = failed or (self.terminate_on_success and info["is_success"])
+        reward = -(info["translation_error"] / self.reward_translation_scale
+                   + info["rotation_error"] / self.reward_rotation_scale_deg)
+        if failed:
+            reward -= self.failure_penalty
+        return observation, float(reward), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        """RGB image: current view | desired view | (I - I*) / 2 + 128."""
+        if self.render_mode != "rgb_array" or self._image is None:
+            return None
+        current = self._image.astype(np.int16)
+        desired = self._desired_image.astype(np.int16)
+        difference = np.clip((current - desired) // 2 + 128, 0, 255)
+        panel = np.concatenate([current, desired, difference], axis=1).astype(np.uint8)
+        return cv2.cvtColor(panel, cv2.COLOR_GRAY2RGB) if self.channels == 1 else panel
+
+    # ------------------------------------------------------------------------------ helpers
+    @property
+    def camera_pose(self) -> Pose:
+        """Current camera pose ``wTc`` (a copy)."""
+        return self._pose.copy()
+
+    @property
+    def desired_pose(self) -> Pose:
+        """Desired camera pose ``wTd`` of the episode (a copy)."""
+        return self._desired_pose.copy()
+
+    def _as_observation(self, image: np.ndarray) -> np.ndarray:
+        return image.reshape(self.camera.height, self.camera.width, self.channels)
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        image = self._as_observation(self._render_view(self._pose))
+        for perturbation in self.perturbations:
+            image = self._as_observation(perturbation.apply(image, self._pose, self._steps))
+        self._image = image
+        return {"image": image, "desired_image": self._desired_image.copy()}
+
+    def _info(self, action_clipped: bool) -> dict[str, Any]:
+        error = pose_error(self._pose, self._desired_pose)
+        t_err = float(math.sqrt(error[:3] @ error[:3]))
+        r_err = math.degrees(math.sqrt(error[3:] @ error[3:]))
+        visible = self._visible_fraction(self._pose)
+        failure = self._workspace_failure(self._pose)
+        if failure is None and visible < self.min_visible_fraction:
+            failure = "target_lost"
+        return {
+            "camera_pose": self._pose.copy(),
+            "desired_camera_pose": self._desired_pose.copy(),
+            "pose_error": error,
+            "translation_error": t_err,
+            "rotation_error": r_err,
+            "visible_fraction": visible,
+            "is_success": bool(t_err <= self.success_translation
+                               and r_err <= self.success_rotation_deg),
+            "failure": failure,
+            "action_clipped": action_clipped,
+        }
+
+
+def _positive(**values: float) -> None:
+    for name, value in values.items():
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")

@@ -1,0 +1,15 @@
+"""smm-gym: a Gymnasium suite for benchmarking visual servoing controllers.
+
+``import smm_gym`` registers every environment id (listed in ``smm_gym.ENV_IDS``).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from smm_gym.envs.registration import ENV_IDS
+
+try:
+    __version__ = version("smm-gym")
+except PackageNotFoundError:  # running from a source tree without an install
+    __version__ = "0+unknown"
+
+__all__ = ["ENV_IDS", "__version__"]

@@ -1,0 +1,217 @@
+"""Exact rendering of textured planar rectangles seen by a pinhole camera, and visibility.
+
+A ``TexturedPlane`` is a rectangle of ``size = (width, height)`` metres lying in the ``z = 0``
+plane of its own frame ``wTp``, centred on the frame origin, its front face towards ``-z``.
+Texture pixel centres span the rectangle corner to corner: pixel ``(0, 0)`` sits at
+``(-width/2, -height/2)`` and pixel ``(W-1, H-1)`` at ``(+width/2, +height/2)``, texture columns
+along ``+x`` and rows along ``+y`` (ViSP's ``vpImageSimulator`` convention, REFERENCES.md s. 4).
+
+``PlaneRenderer`` maps every image pixel through the plane-to-image homography
+(``cv2.warpPerspective``, bilinear) and anti-aliases minification with trilinear mip-mapping:
+the level of detail of each pixel is the log2 of texels per pixel, computed in closed form from
+the homography (``|det J| = |det M| / w^3``), and the two nearest levels of a Gaussian pyramid
+(``cv2.pyrDown``) are blended. The image is therefore a continuous function of the pose.
+Pixels whose ray misses the front of the rectangle show the ``background`` value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from smm_gym.camera import Camera
+from smm_gym.geometry import Pose, check_pose, invert_pose
+
+_FRONTO_PARALLEL_LOD_SPREAD = 1e-3  # below this spread of LOD over the image, one LOD is used
+
+
+@dataclass(frozen=True)
+class TexturedPlane:
+    """A textured rectangle: texture (uint8 HxW or HxWx3), size (m) and pose in the world."""
+
+    texture: NDArray[np.uint8]
+    size: tuple[float, float]
+    pose: Pose = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        w, h = self.size
+        if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
+            raise ValueError(f"plane size must be two positive lengths (m), got {self.size!r}")
+        if self.texture.dtype != np.uint8 or self.texture.ndim not in (2, 3):
+            raise ValueError("plane texture must be a uint8 (H, W) or (H, W, C) array")
+        object.__setattr__(self, "pose", check_pose(self.pose, "plane pose"))
+
+    @property
+    def texture_from_plane(self) -> NDArray[np.float64]:
+        """3x3 affine map from plane coordinates ``(X, Y, 1)`` (m) to texture pixels."""
+        th, tw = self.texture.shape[:2]
+        sx, sy = (tw - 1) / self.size[0], (th - 1) / self.size[1]
+        return np.array([[sx, 0.0, sx * self.size[0] / 2], [0.0, sy, sy * self.size[1] / 2],
+                         [0.0, 0.0, 1.0]])
+
+    def plane_points(self, texture_uv: ArrayLike) -> NDArray[np.float64]:
+        """World coordinates (N, 3) of texture pixel positions (N, 2)."""
+        uv = np.asarray(texture_uv, dtype=np.float64).reshape(-1, 2)
+        A_inv = np.linalg.inv(self.texture_from_plane)
+        xy = uv @ A_inv[:2, :2].T + A_inv[:2, 2]
+        local = np.column_stack([xy, np.zeros(len(xy)), np.ones(len(xy))])
+        return (local @ self.pose.T)[:, :3]
+
+
+def _pyramid(texture: np.ndarray, dtype: type) -> list[np.ndarray]:
+    levels = [texture.astype(dtype)]
+    while min(levels[-1].shape[:2]) >= 4:
+        levels.append(cv2.pyrDown(levels[-1]))
+    return levels
+
+
+class PlaneRenderer:
+    """Renders one ``TexturedPlane`` for one ``Camera`` at any camera pose ``wTc``."""
+
+    def __init__(self, plane: TexturedPlane, camera: Camera, background: float = 0.0) -> None:
+        self.plane = plane
+        self.camera = camera
+        self.background = float(background)
+        self.channels = 1 if plane.texture.ndim == 2 else plane.texture.shape[2]
+        self._pyramids: dict[type, list[np.ndarray]] = {}
+        self._K_inv = np.linalg.inv(camera.K)
+        w, h = camera.width, camera.height
+        u, v = camera.pixel_grid
+        self._grid32 = (u.astype(np.float32), v.astype(np.float32))
+        self._corners = np.array([[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]],
+                                 dtype=np.float64).T
+
+    def pyramid(self, dtype: type = np.uint8) -> list[np.ndarray]:
+        """Gaussian pyramid of the texture (level L is 2^L times coarser)."""
+        if dtype not in self._pyramids:
+            self._pyramids[dtype] = _pyramid(self.plane.texture, dtype)
+        return self._pyramids[dtype]
+
+    def texture_from_image(self, wTc: Pose) -> NDArray[np.float64] | None:
+        """Homography from image pixels to level-0 texture pixels, or None if the camera is
+        behind or in the plane of the rectangle."""
+        cTp = invert_pose(wTc) @ self.plane.pose
+        if cTp[:3, 2] @ cTp[:3, 3] <= 0.0:  # camera on the back side of, or in, the plane
+            return None
+        image_from_plane = self.camera.K @ cTp[:3, [0, 1, 3]]
+        return self.plane.texture_from_plane @ np.linalg.inv(image_from_plane)
+
+    def render(self, wTc: Pose, dtype: type = np.uint8) -> np.ndarray:
+        """Image (H, W) or (H, W, C) of the plane seen from camera pose ``wTc``.
+
+        ``dtype`` is ``np.uint8`` (observations) or ``np.float32`` (unquantized, for analysis).
+        """
+        cam = self.camera
+        shape = cam.shape if self.channels == 1 else (*cam.shape, self.channels)
+        M = self.texture_from_image(wTc)
+        if M is None:
+            return np.full(shape, self.background, dtype=dtype)
+        w_corners = M[2] @ self._corners
+        valid_corners = w_corners > 0
+        if not valid_corners.any():
+            # every pixel's ray meets the plane behind the camera
+            return np.full(shape, self.background, dtype=dtype)
+        pyramid = self.pyramid(dtype)
+        top = len(pyramid) - 1
+        log_det = 0.5 * np.log2(abs(np.linalg.det(M)))
+        if valid_corners.all():
+            lods = log_det - 1.5 * np.log2(w_corners)
+            if lods.max() - lods.min() < _FRONTO_PARALLEL_LOD_SPREAD:
+                image = self._blend_uniform(M, float(lods.mean()), pyramid, top, dtype)
+            else:
+                image = self._blend_per_pixel(M, log_det, lods, pyramid, top, dtype)
+        else:
+            image = self._blend_per_pixel(M, log_det, None, pyramid, top, dtype)
+            u, v = self._grid32
+            horizon = (M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0
+            image[horizon] = self.background
+        return image
+
+    def _warp(self, level: np.ndarray, M: np.ndarray, level_index: int) -> np.ndarray:
+        scale = np.diag([0.5**level_index, 0.5**level_index, 1.0])
+        return cv2.warpPerspective(
+            level, scale @ M, (self.camera.width, self.camera.height),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT, borderValue=(self.background,) * 4,
+        )
+
+    def _blend_uniform(self, M, lod: float, pyramid, top: int, dtype) -> np.ndarray:
+        lod = min(max(lod, 0.0), float(top))
+        low = min(int(lod), top - 1) if top > 0 else 0
+        frac = lod - low
+        first = self._warp(pyramid[low], M, low)
+        if frac <= 0.0 or top == 0:
+            return first
+        second = self._warp(pyramid[low + 1], M, low + 1)
+        return cv2.addWeighted(first, 1.0 - frac, second, frac, 0.0)
+
+    def _blend_per_pixel(self, M, log_det: float, corner_lods, pyramid, top: int, dtype):
+        u, v = self._grid32
+        a, b, c = M[2].astype(np.float32)
+        w = np.maximum(a * u + b * v + c, np.float32(1e-12))
+        lod = np.clip(np.float32(log_det) - np.float32(1.5) * np.log2(w), 0.0, np.float32(top))
+        if corner_lods is None:
+            low_min, low_max = 0, top
+        else:
+            clipped = np.clip(corner_lods, 0.0, float(top))
+            low_min = min(int(clipped.min()), max(top - 1, 0))
+            low_max = min(int(np.ceil(clipped.max())), top)
+        if low_max - low_min <= 1:  # the common case: two levels, one per-pixel linear blend
+            second = min(low_min + 1, top)
+            frac = np.clip(lod - np.float32(low_min), np.float32(0.0), np.float32(1.0))
+            return cv2.blendLinear(self._warp(pyramid[low_min], M, low_min),
+                                   self._warp(pyramid[second], M, second), 1.0 - frac, frac)
+        acc = np.zeros(lod.shape + ((self.channels,) if self.channels > 1 else ()), np.float32)
+        for level in range(low_min, low_max + 1):
+            weight = np.maximum(0.0, 1.0 - np.abs(lod - level))
+            if weight.any():
+                img = self._warp(pyramid[level], M, level).astype(np.float32)
+                acc += (weight[..., None] if self.channels > 1 else weight) * img
+        if dtype == np.uint8:
+            return np.clip(np.rint(acc), 0, 255).astype(np.uint8)
+        return acc.astype(dtype)
+
+
+class ViewOverlap:
+    """Fraction of a reference (desired) view of a plane that another camera pose still sees.
+
+    The desired view is sampled on a ``grid x grid`` lattice of pixels; the lattice points whose
+    ray meets the rectangle define the target. The visible fraction of a pose is the share of
+    those target points in front of its camera and inside its image (geometric; occluders and
+    photometric perturbations are ignored).
+    """
+
+    def __init__(self, plane: TexturedPlane, camera: Camera, wTd: Pose, grid: int = 32) -> None:
+        self.camera = camera
+        u = np.linspace(0.0, camera.width - 1.0, grid)
+        v = np.linspace(0.0, camera.height - 1.0, grid)
+        uu, vv = np.meshgrid(u, v)
+        pixels = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)])
+        renderer = PlaneRenderer(plane, camera)
+        M = renderer.texture_from_image(wTd)
+        if M is None:
+            raise ValueError("the desired camera does not see the front of the target plane")
+        tex = M @ pixels
+        ahead = tex[2] > 0
+        uv = (tex[:2] / np.where(ahead, tex[2], 1.0)).T
+        th, tw = plane.texture.shape[:2]
+        on_plane = ahead & (uv[:, 0] >= 0) & (uv[:, 0] <= tw - 1) & (uv[:, 1] >= 0)
+        on_plane &= uv[:, 1] <= th - 1
+        if not on_plane.any():
+            raise ValueError("the desired camera does not see the target plane")
+        points = plane.plane_points(uv[on_plane])
+        self._points_h = np.column_stack([points, np.ones(len(points))]).T  # 4 x N
+
+    def __call__(self, wTc: Pose) -> float:
+        p = (invert_pose(wTc) @ self._points_h)[:3]
+        z = p[2]
+        ahead = z > 1e-9
+        zs = np.where(ahead, z, 1.0)
+        u = self.camera.fx * p[0] / zs + self.camera.cx
+        v = self.camera.fy * p[1] / zs + self.camera.cy
+        inside = ahead & (u >= -0.5) & (u <= self.camera.width - 0.5)
+        inside &= (v >= -0.5) & (v <= self.camera.height - 0.5)
+        return float(inside.mean())
