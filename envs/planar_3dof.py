@@ -49,8 +49,8 @@ class Planar3DoFEnv(TexturedPlaneEnv):
       <= `success_translation` (1 mm) and rotation error <= `success_rotation_deg` (0.1 deg).
     - Termination on failure, `info["failure"]`: `"target_lost"` (visible fraction of the
       desired view below `min_visible_fraction`, 0.2) or `"out_of_workspace"` (camera depth
-      outside `workspace_depth`, default 0.2 to 3 times the desired depth, or camera centre
-      beyond the plane's edge).
+      distance to the plane outside `workspace_depth`, default 0.2 to 3 times the desired
+      depth).
     - Truncation after `max_episode_steps` (400 when registered; `gym.make(..., max_episode_steps=N)`).
 
     ## Info

@@ -118,11 +118,7 @@ class TexturedPlaneEnv(ServoEnv):
         return self._overlap(wTc)
 
     def _workspace_failure(self, wTc: Pose) -> str | None:
-        depth = -wTc[2, 3]
-        half_w, half_h = self.plane.size[0] / 2, self.plane.size[1] / 2
-        if not self.workspace_depth[0] <= depth <= self.workspace_depth[1]:
-            return "out_of_workspace"
-        if abs(wTc[0, 3]) > half_w or abs(wTc[1, 3]) > half_h:
+        if not self.workspace_depth[0] <= -wTc[2, 3] <= self.workspace_depth[1]:
             return "out_of_workspace"
         return None
 
@@ -130,9 +126,8 @@ class TexturedPlaneEnv(ServoEnv):
         self.desired_depth(wTd)
         reason = self._workspace_failure(wTc)
         if reason is not None:
-            raise ValueError(f"start_pose puts the camera outside its workspace (depth "
-                             f"{-wTc[2, 3]:.3f} m, allowed {self.workspace_depth}; lateral "
-                             f"position within the plane's extent {self.plane.size})")
+            raise ValueError(f"start_pose puts the camera outside its workspace: depth "
+                             f"{-wTc[2, 3]:.3f} m from the plane, allowed {self.workspace_depth}")
 
     def _sample_start(self, wTd: Pose) -> Pose:
         for _ in range(1000):

@@ -1,0 +1,89 @@
+"""Photometric visual servoing (Collewet and Marchand): the grey levels are the features.
+
+``s(I) = I(u)`` over the pixels inside a border; ``L_I = -grad I^T L_x`` (REFERENCES.md s. 2)
+with ``grad I = (fx dI/du, fy dI/dv)`` from ViSP's 7-tap derivative filter
+``(2047, 913, 112) / 8418`` on the differences at distance 1, 2, 3, and a constant depth.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from smm_gym.camera import Camera
+from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.feature import to_grey
+from smm_gym.controllers.laws import LevenbergMarquardt
+
+_TAPS = np.array([112.0, 913.0, 2047.0]) / 8418.0
+#: 7-tap derivative kernel for ``cv2.filter2D`` (a correlation): sum_k c_k (I(u+k) - I(u-k)).
+DERIVATIVE_KERNEL = np.concatenate([-_TAPS, [0.0], _TAPS[::-1]]).astype(np.float32)
+
+
+def image_gradient(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(dI/du, dI/dv)`` in grey levels per pixel (7-tap filter, replicated borders)."""
+    du = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[None, :], borderType=cv2.BORDER_REPLICATE)
+    dv = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[:, None], borderType=cv2.BORDER_REPLICATE)
+    return du, dv
+
+
+def dense_interaction(
+    grad_u: np.ndarray, grad_v: np.ndarray, camera: Camera, depth: float, mask: np.ndarray
+) -> np.ndarray:
+    """``-grad S^T L_x`` (n, 6) for a dense feature map ``S`` with pixel gradients
+    ``(dS/du, dS/dv)``, at the pixels of ``mask``, for a plane at constant ``depth`` (m)."""
+    if not (np.isfinite(depth) and depth > 0):
+        raise ValueError(f"depth must be a positive distance (m), got {depth!r}")
+    x, y = (g[mask] for g in camera.normalized_grid)
+    sx = camera.fx * grad_u[mask].astype(np.float64)
+    sy = camera.fy * grad_v[mask].astype(np.float64)
+    inv_z = 1.0 / depth
+    return np.column_stack([
+        sx * inv_z,
+        sy * inv_z,
+        -(x * sx + y * sy) * inv_z,
+        -x * y * sx - (1.0 + y * y) * sy,
+        (1.0 + x * x) * sx + x * y * sy,
+        x * sy - y * sx,
+    ])
+
+
+class PhotometricFeature:
+    """Grey levels inside a border of ``border`` pixels (default: 10, at most a tenth of the
+    smaller image side)."""
+
+    def __init__(self, border: int | None = None) -> None:
+        if border is not None and (not isinstance(border, int) or border < 3):
+            raise ValueError(f"border must be an integer >= 3 px (the filter's reach), got {border!r}")
+        self.border = border
+
+    def setup(self, camera: Camera) -> None:
+        b = self.border if self.border is not None else min(10, min(camera.shape) // 10)
+        b = max(b, 3)
+        if 2 * b >= min(camera.shape):
+            raise ValueError(f"border {b} px leaves no pixel in a {camera.width}x{camera.height} image")
+        self.camera = camera
+        self.mask = np.zeros(camera.shape, bool)
+        self.mask[b:-b, b:-b] = True
+
+    def compute(self, image: np.ndarray) -> np.ndarray:
+        return to_grey(image)[self.mask].astype(np.float64)
+
+    def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
+        du, dv = image_gradient(to_grey(image))
+        return dense_interaction(du, dv, self.camera, depth, self.mask)
+
+
+def photometric(
+    gain: float = 30.0, mu: float = 0.01, mu_final: float = 1e-4, mu_switch_iteration: int = 90,
+    interaction: str = "desired", border: int | None = None,
+) -> DirectServo:
+    """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
+    after 90 iterations, L at the desired image)."""
+    return DirectServo(
+        name="photometric",
+        feature=PhotometricFeature(border),
+        law=LevenbergMarquardt(gain=gain, mu=mu, mu_final=mu_final,
+                               mu_switch_iteration=mu_switch_iteration),
+        interaction=interaction,
+    )

@@ -1,0 +1,27 @@
+"""Controllers by name, as ``smm-gym run --controller NAME`` and the harness know them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from smm_gym.controllers.pbvs import PBVS
+from smm_gym.controllers.photometric import photometric
+from smm_gym.policy import Policy
+
+#: name -> (factory accepting keyword overrides, one-line description)
+CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
+    "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
+    "pbvs": (PBVS, "pose-based VS oracle on the true pose error (privileged)"),
+}
+
+
+def make_controller(name: str, **overrides: Any) -> Policy:
+    """Build a controller by name, with keyword overrides of its parameters."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
+    factory = CONTROLLERS[name][0]
+    try:
+        return factory(**overrides)
+    except TypeError as exc:
+        raise ValueError(f"bad parameters {overrides} for controller {name!r}: {exc}") from None

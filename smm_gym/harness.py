@@ -1,0 +1,151 @@
+"""Runs any ``Policy`` on any registered env and measures each episode the same way.
+
+An episode runs until the env terminates (failure, or success when the env terminates on it),
+the time limit, or the stop rule: the commanded twist stays below ``StopRule`` thresholds for
+``patience`` consecutive steps (the controller has converged). The harness builds envs with
+``terminate_on_success=False`` so that final errors are measured at convergence, not at the
+first crossing of the success tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from smm_gym.envs.registration import NAMESPACE
+from smm_gym.envs.servo_env import TWIST_AXES
+from smm_gym.policy import Policy
+from smm_gym.scenarios import EpisodeSpec
+
+
+@dataclass(frozen=True)
+class StopRule:
+    """Converged when ``|v| <= linear`` (m/s) and ``|w| <= angular`` (rad/s) per axis for
+    ``patience`` consecutive steps."""
+
+    linear: float = 1e-4
+    angular: float = 1e-3
+    patience: int = 5
+
+
+@dataclass
+class EpisodeResult:
+    """Figures of one episode (errors in m and deg, times in ms)."""
+
+    env: str
+    controller: str
+    scenario: str
+    episode: int
+    label: str
+    seed: int
+    initial_pose_error: list[float]
+    final_pose_error: list[float]
+    initial_translation_error: float
+    initial_rotation_error: float
+    final_translation_error: float
+    final_rotation_error: float
+    iterations: int
+    success: bool
+    steps_to_success: int | None
+    failure: str | None
+    stop_reason: str
+    ms_per_step: float
+    policy_ms_per_step: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def full_env_id(env_id: str) -> str:
+    """``Planar3DoF-v0`` -> ``smm_gym/Planar3DoF-v0``; full ids pass through."""
+    return env_id if "/" in env_id else f"{NAMESPACE}/{env_id}"
+
+
+def make_env(env_id: str, max_steps: int, **env_kwargs: Any) -> gym.Env:
+    """The env as the harness runs it: no termination on success, ``max_steps`` time limit."""
+    if not (isinstance(max_steps, int) and max_steps > 0):
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    return gym.make(full_env_id(env_id), max_episode_steps=max_steps,
+                    terminate_on_success=False, **env_kwargs)
+
+
+def run_episode(
+    env: gym.Env,
+    policy: Policy,
+    spec: EpisodeSpec,
+    *,
+    scenario: str = "",
+    episode: int = 0,
+    stop_rule: StopRule = StopRule(),
+) -> EpisodeResult:
+    """Run one episode of ``policy`` on ``env`` from ``spec`` and measure it."""
+    options = spec.reset_options(env.unwrapped.default_desired_pose)
+    observation, info = env.reset(seed=spec.seed, options=options)
+    initial = info
+    policy.reset(observation, info)
+    linear = np.array([TWIST_AXES.index(a) < 3 for a in info["twist_axes"]])
+    thresholds = np.where(linear, stop_rule.linear, stop_rule.angular)
+    steps, quiet, policy_time, stop_reason, failure = 0, 0, 0.0, "max_steps", None
+    steps_to_success = 0 if info["is_success"] else None
+    start = time.perf_counter()
+    while True:
+        tic = time.perf_counter()
+        try:
+            action = np.asarray(policy.act(observation, info), dtype=np.float64)
+        except Exception as exc:  # a failing controller fails its episode, not the run
+            failure, stop_reason = f"controller_error: {type(exc).__name__}: {exc}", "error"
+            break
+        policy_time += time.perf_counter() - tic
+        try:
+            observation, _, terminated, truncated, info = env.step(action)
+        except ValueError as exc:
+            failure, stop_reason = f"invalid_action: {exc}", "error"
+            break
+        steps += 1
+        if info["is_success"]:
+            steps_to_success = steps if steps_to_success is None else steps_to_success
+        else:
+            steps_to_success = None
+        quiet = quiet + 1 if np.all(np.abs(action) <= thresholds) else 0
+        if terminated:
+            failure, stop_reason = info["failure"], "failure" if info["failure"] else "success"
+            break
+        if quiet >= stop_rule.patience:
+            stop_reason = "converged"
+            break
+        if truncated:
+            break
+    elapsed = time.perf_counter() - start
+    return EpisodeResult(
+        env=env.spec.id if env.spec else type(env.unwrapped).__name__,
+        controller=policy.name,
+        scenario=scenario,
+        episode=episode,
+        label=spec.label,
+        seed=spec.seed,
+        initial_pose_error=[float(x) for x in initial["pose_error"]],
+        final_pose_error=[float(x) for x in info["pose_error"]],
+        initial_translation_error=initial["translation_error"],
+        initial_rotation_error=initial["rotation_error"],
+        final_translation_error=info["translation_error"],
+        final_rotation_error=info["rotation_error"],
+        iterations=steps,
+        success=bool(info["is_success"]) and failure is None,
+        steps_to_success=steps_to_success,
+        failure=failure,
+        stop_reason=stop_reason,
+        ms_per_step=1e3 * elapsed / max(steps, 1),
+        policy_ms_per_step=1e3 * policy_time / max(steps, 1),
+    )
+
+
+def format_errors(pose_error: list[float]) -> str:
+    """``t = (x, y, z) mm, r = (x, y, z) deg`` of a 6-vector pose error."""
+    t = ", ".join(f"{1e3 * v:+.2f}" for v in pose_error[:3])
+    r = ", ".join(f"{math.degrees(v):+.3f}" for v in pose_error[3:])
+    return f"t=({t}) mm r=({r}) deg"
