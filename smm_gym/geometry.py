@@ -5,10 +5,10 @@ camera-frame points to the world. A twist is ``(vx, vy, vz, wx, wy, wz)`` in m/s
 expressed in the moving (camera) frame, so a camera moving with twist ``xi`` for ``dt`` seconds
 goes from ``wTc`` to ``wTc @ se3_exp(xi * dt)``.
 
-The rotation-vector (theta-u) maps of the hot loop go through ``cv2.Rodrigues`` (about 2 us a
-call, against about 40 us for ``scipy.spatial.transform.Rotation.from_matrix``); every other
-rotation conversion (Euler angles, quaternions) goes through scipy's ``Rotation``. Both are
-tested against each other.
+Rotation conversions go through ``scipy.spatial.transform.Rotation``, except the theta-u to
+matrix map of the hot loop, which goes through ``cv2.Rodrigues`` (1 us a call against 11 us;
+tested against scipy). The inverse map stays with scipy: ``cv2.Rodrigues`` rounds rotations
+below 1e-5 rad to zero, which would hide the final errors of precise controllers.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ def so3_exp(rotvec: ArrayLike) -> NDArray[np.float64]:
 
 
 def so3_log(rotation: ArrayLike) -> NDArray[np.float64]:
-    """Theta-u vector (rad, angle in [0, pi]) of a rotation matrix."""
-    return cv2.Rodrigues(np.ascontiguousarray(rotation, dtype=np.float64))[0].ravel()
+    """Theta-u vector (rad, angle in [0, pi]) of a rotation matrix (orthonormal, det +1)."""
+    return Rotation.from_matrix(rotation, assume_valid=True).as_rotvec()
 
 
 def se3_exp(twist: ArrayLike) -> Pose:

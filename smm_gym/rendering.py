@@ -8,9 +8,9 @@ along ``+x`` and rows along ``+y`` (ViSP's ``vpImageSimulator`` convention, REFE
 
 ``PlaneRenderer`` maps every image pixel through the plane-to-image homography
 (``cv2.warpPerspective``, bilinear) and anti-aliases minification with trilinear mip-mapping:
-the level of detail of each pixel is the log2 of texels per pixel, computed in closed form from
-the homography (``|det J| = |det M| / w^3``), and the two nearest levels of a Gaussian pyramid
-(``cv2.pyrDown``) are blended. The image is therefore a continuous function of the pose.
+the level of detail of each pixel is the log2 of texels per pixel (plus ``LOD_BIAS``), computed
+in closed form from the homography (``|det J| = |det M| / w^3``), and the two nearest levels of
+a Gaussian pyramid (``cv2.pyrDown``) are blended. The image is therefore a continuous function of the pose.
 Pixels whose ray misses the front of the rectangle show the ``background`` value.
 """
 
@@ -26,6 +26,9 @@ from smm_gym.camera import Camera
 from smm_gym.geometry import Pose, check_pose, invert_pose
 
 _FRONTO_PARALLEL_LOD_SPREAD = 1e-3  # below this spread of LOD over the image, one LOD is used
+#: Level-of-detail bias: each pixel averages the texture over about 1.4 times its footprint, which
+#: removes the aliasing that plain trilinear filtering (bias 0) leaves near 1-2 texels per pixel.
+LOD_BIAS = 0.5
 
 
 @dataclass(frozen=True)
@@ -116,7 +119,7 @@ class PlaneRenderer:
             return np.full(shape, self.background, dtype=dtype)
         pyramid = self.pyramid(dtype)
         top = len(pyramid) - 1
-        log_det = 0.5 * np.log2(abs(np.linalg.det(M)))
+        log_det = 0.5 * np.log2(abs(np.linalg.det(M))) + LOD_BIAS
         if valid_corners.all():
             lods = log_det - 1.5 * np.log2(w_corners)
             if lods.max() - lods.min() < _FRONTO_PARALLEL_LOD_SPREAD:

@@ -1,0 +1,14 @@
+"""Shared fixtures: small textures and scenes made in the test, from fixed seeds."""
+
+import cv2
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="session")
+def smooth_texture() -> np.ndarray:
+    """512x512 uint8 noise blurred to 12 texels: band-limited at the test cameras' pixel scale."""
+    noise = np.random.default_rng(0).standard_normal((512, 512)).astype(np.float32)
+    smooth = cv2.GaussianBlur(noise, (0, 0), 12)
+    smooth = (smooth - smooth.min()) / (smooth.max() - smooth.min())
+    return np.round(20 + 215 * smooth).astype(np.uint8)
