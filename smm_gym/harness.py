@@ -26,10 +26,12 @@ from smm_gym.scenarios import EpisodeSpec
 @dataclass(frozen=True)
 class StopRule:
     """Converged when ``|v| <= linear`` (m/s) and ``|w| <= angular`` (rad/s) per axis for
-    ``patience`` consecutive steps."""
+    ``patience`` consecutive steps. The defaults (10 um and 20 urad per 0.04 s step) sit above
+    the limit cycle that 8-bit image quantization leaves direct methods in (about 1.7e-4 m/s
+    for the photometric controller on the ViSP scene)."""
 
-    linear: float = 1e-4
-    angular: float = 1e-3
+    linear: float = 2.5e-4
+    angular: float = 5e-4
     patience: int = 5
 
 

@@ -1,0 +1,157 @@
+"""Photometric and PBVS controllers: interaction matrix against finite differences, convergence,
+bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from smm_gym.camera import Camera
+from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.photometric import DERIVATIVE_KERNEL, PhotometricFeature, photometric
+from smm_gym.controllers.registry import CONTROLLERS, make_controller
+from smm_gym.geometry import make_pose, se3_exp
+from smm_gym.harness import make_env, run_episode
+from smm_gym.rendering import PlaneRenderer, TexturedPlane
+from smm_gym.scenarios import get_scenario
+
+
+def test_derivative_kernel_is_exact_on_ramps():
+    ramp = np.tile(np.arange(20, dtype=np.float32) * 3.0, (5, 1))
+    import cv2
+    du = cv2.filter2D(ramp, cv2.CV_32F, DERIVATIVE_KERNEL[None, :])
+    np.testing.assert_allclose(du[:, 5:-5], 3.0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("camera", [Camera.from_fov(100, 100, 80.0),
+                                    Camera(870.0, 870.0, 160.0, 120.0, 320, 240)],
+                         ids=["100x100", "visp-320x240"])
+def test_photometric_interaction_matches_finite_differences(camera, smooth_texture):
+    """Each column of L_I matches central differences of rendered (unquantized) images for a
+    camera motion of about half a pixel along that axis, within 12 % relative error (norm over
+    pixels). The texture is band-limited; on textures with pixel-scale detail the 7-tap filter's
+    smoothed gradient departs from the true one by up to ~50 %, which is inherent to the method.
+    """
+    size = (3.2, 3.2) if camera.width == 100 else (0.6, 0.43)
+    renderer = PlaneRenderer(TexturedPlane(smooth_texture, size), camera)
+    wTc = make_pose((0.0, 0.0, -1.0))
+    feature = PhotometricFeature()
+    feature.setup(camera)
+    L = feature.interaction(renderer.render(wTc, np.float32), depth=1.0)
+    half = max(camera.width, camera.height) / 2
+    steps = [0.5 / camera.fx, 0.5 / camera.fy, 2.5 / camera.fx, 0.5 / camera.fy,
+             0.5 / camera.fx, 0.5 / half]
+    for k, h in enumerate(steps):
+        twist = np.zeros(6)
+        twist[k] = h
+        plus = feature.compute(renderer.render(wTc @ se3_exp(twist), np.float32))
+        minus = feature.compute(renderer.render(wTc @ se3_exp(-twist), np.float32))
+        fd = (plus - minus) / (2 * h)
+        assert np.linalg.norm(L[:, k] - fd) / np.linalg.norm(fd) < 0.12, k
+
+
+def test_laws_on_a_linear_problem():
+    rng = np.random.default_rng(0)
+    L, e = rng.normal(size=(50, 6)), rng.normal(size=50)
+    H, g = L.T @ L, L.T @ e
+    np.testing.assert_allclose(GaussNewton(2.0).velocity(H, g, 0),
+                               -2.0 * np.linalg.lstsq(L, e, rcond=None)[0], rtol=1e-10)
+    lm = LevenbergMarquardt(gain=1.0, mu=0.5, mu_final=0.0, mu_switch_iteration=3)
+    np.testing.assert_allclose(lm.velocity(H, g, 5), GaussNewton(1.0).velocity(H, g, 0))
+    damped = lm.velocity(H, g, 0)
+    np.testing.assert_allclose((H + 0.5 * np.diag(np.diag(H))) @ damped, -g, rtol=1e-10)
+    assert lm.state(0)["mu"] == 0.5 and lm.state(3)["mu"] == 0.0
+
+
+def run(env_id, controller, scenario, max_steps=600, **env_kwargs):
+    s = get_scenario(scenario)
+    env = make_env(env_id, max_steps, **{**s.env_kwargs, **env_kwargs})
+    return [run_episode(env, make_controller(controller), spec, scenario=scenario)
+            for spec in s.episodes()]
+
+
+def test_photometric_converges_on_the_visp_scenario():
+    (result,) = run("FreeCamera6DoF-v0", "photometric", "visp")
+    assert result.initial_translation_error == pytest.approx(0.3604, abs=1e-4)
+    assert result.initial_rotation_error == pytest.approx(25.5, abs=0.05)
+    assert result.success and result.stop_reason == "converged"
+    assert result.final_translation_error < 1e-3 and result.final_rotation_error < 0.1
+
+
+def test_photometric_converges_on_paper_table1():
+    results = run("Planar3DoF-v0", "photometric", "paper-table1")
+    assert len(results) == 5
+    for r in results:
+        assert r.success, r
+        assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
+
+
+@pytest.mark.parametrize("env_id", ["Planar3DoF-v0", "FreeCamera6DoF-v0"])
+def test_pbvs_oracle_converges(env_id):
+    results = run(env_id, "pbvs", "random", max_steps=400, image_size=(32, 32))
+    for r in results:
+        # the stop rule ends the exponential decay at 2.5e-4 m/s per axis, gain 2/s
+        assert r.success and r.stop_reason == "converged"
+        assert r.final_translation_error < 2.2e-4 and r.final_rotation_error < 0.02
+
+
+def test_controllers_reset_clears_state():
+    env = make_env("Planar3DoF-v0", 50, image_size=(40, 40))
+    policy = photometric()
+    spec = get_scenario("random").episodes(count=2)
+    a = run_episode(env, policy, spec[0])
+    b = run_episode(env, policy, spec[1])
+    c = run_episode(env, photometric(), spec[1])
+    assert a.seed != b.seed
+    assert b.final_pose_error == c.final_pose_error
+
+
+@pytest.fixture
+def reset_photometric():
+    env = make_env("Planar3DoF-v0", 10, image_size=(40, 40))
+    obs, info = env.reset(seed=0)
+    policy = photometric()
+    policy.reset(obs, info)
+    return policy, obs, info
+
+
+@pytest.mark.parametrize("image, message", [
+    (np.zeros((40, 41, 1), np.uint8), r"shape \(40, 40\)"),
+    (np.zeros((40, 40, 1), np.float32), "uint8"),
+    ([[0]], "uint8"),
+])
+def test_bad_images_raise(reset_photometric, image, message):
+    policy, obs, info = reset_photometric
+    with pytest.raises(ValueError, match=message):
+        policy.act({**obs, "image": image}, info)
+
+
+def test_bad_reset_input(reset_photometric):
+    _, obs, info = reset_photometric
+    with pytest.raises(ValueError, match="desired_image"):
+        photometric().reset({"image": obs["image"]}, info)
+    with pytest.raises(ValueError, match="desired_depth"):
+        photometric().reset(obs, {**info, "desired_depth": 0.0})
+    with pytest.raises(ValueError, match="camera"):
+        photometric().reset(obs, {})
+    with pytest.raises(RuntimeError, match="reset"):
+        photometric().act(obs, info)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"gain": 0.0}, "gain"), ({"gain": -1.0}, "gain"), ({"mu": -0.1}, "mu"),
+    ({"interaction": "sideways"}, "interaction"), ({"border": 1}, "border"),
+])
+def test_bad_photometric_parameters(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        photometric(**kwargs)
+
+
+def test_registry():
+    assert {"photometric", "pbvs"} <= set(CONTROLLERS)
+    assert make_controller("pbvs", gain=3.0).gain == 3.0
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_controller("magic")
+    with pytest.raises(ValueError, match="bad parameters"):
+        make_controller("pbvs", speed=1)
+    assert math.isfinite(make_controller("photometric", gain=10.0).law.gain)
