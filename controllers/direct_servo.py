@@ -6,7 +6,6 @@ import time
 from typing import Any
 
 import numpy as np
-
 from smm_gym.controllers.feature import VisualFeature
 from smm_gym.controllers.laws import ControlLaw
 from smm_gym.envs.servo_env import TWIST_AXES
@@ -22,8 +21,9 @@ class DirectServo:
 
     privileged = False
 
-    def __init__(self, name: str, feature: VisualFeature, law: ControlLaw,
-                 interaction: str = "desired") -> None:
+    def __init__(
+        self, name: str, feature: VisualFeature, law: ControlLaw, interaction: str = "desired"
+    ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
         self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
@@ -33,8 +33,10 @@ class DirectServo:
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         for key in ("camera", "desired_depth", "twist_axes"):
             if key not in info:
-                raise ValueError(f"{self.name}: the reset info must hold {key!r} "
-                                 "(use the info returned by env.reset())")
+                raise ValueError(
+                    f"{self.name}: the reset info must hold {key!r} "
+                    "(use the info returned by env.reset())"
+                )
         self.camera, self.depth = info["camera"], float(info["desired_depth"])
         if not (np.isfinite(self.depth) and self.depth > 0):
             raise ValueError(f"{self.name}: desired_depth must be positive (m), got {self.depth!r}")
@@ -81,8 +83,12 @@ class DirectServo:
 
     def _check_image(self, image: np.ndarray, name: str) -> None:
         if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
-            raise ValueError(f"{self.name}: {name} must be a uint8 array, got "
-                             f"{getattr(image, 'dtype', type(image).__name__)}")
+            raise ValueError(
+                f"{self.name}: {name} must be a uint8 array, got "
+                f"{getattr(image, 'dtype', type(image).__name__)}"
+            )
         if image.shape[:2] != self._shape or image.ndim not in (2, 3):
-            raise ValueError(f"{self.name}: {name} must have shape {self._shape} (+ channels) "
-                             f"to match the camera, got {image.shape}")
+            raise ValueError(
+                f"{self.name}: {name} must have shape {self._shape} (+ channels) "
+                f"to match the camera, got {image.shape}"
+            )

@@ -6,9 +6,9 @@ import time
 from typing import Any
 
 import numpy as np
-
 from smm_gym.controllers.laws import _check_gain
 from smm_gym.envs.servo_env import TWIST_AXES
+
 from smm_gym.geometry import so3_exp
 
 
@@ -34,6 +34,9 @@ class PBVS:
         error = np.asarray(info["pose_error"], dtype=np.float64)
         t, thetau = error[:3], error[3:]
         twist = -self.gain * np.concatenate([so3_exp(thetau).T @ t, thetau])
-        self.diagnostics = {"feature_error_norm": float(np.linalg.norm(error)), "gain": self.gain,
-                            "compute_ms": 1e3 * (time.perf_counter() - start)}
+        self.diagnostics = {
+            "feature_error_norm": float(np.linalg.norm(error)),
+            "gain": self.gain,
+            "compute_ms": 1e3 * (time.perf_counter() - start),
+        }
         return twist[self.columns]

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-
-from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.feature import to_grey
 from smm_gym.controllers.laws import LevenbergMarquardt
+
+from smm_gym.camera import Camera
 
 _TAPS = np.array([112.0, 913.0, 2047.0]) / 8418.0
 #: 7-tap derivative kernel for ``cv2.filter2D`` (a correlation): sum_k c_k (I(u+k) - I(u-k)).
@@ -38,14 +38,16 @@ def dense_interaction(
     sx = camera.fx * grad_u[mask].astype(np.float64)
     sy = camera.fy * grad_v[mask].astype(np.float64)
     inv_z = 1.0 / depth
-    return np.column_stack([
-        sx * inv_z,
-        sy * inv_z,
-        -(x * sx + y * sy) * inv_z,
-        -x * y * sx - (1.0 + y * y) * sy,
-        (1.0 + x * x) * sx + x * y * sy,
-        x * sy - y * sx,
-    ])
+    return np.column_stack(
+        [
+            sx * inv_z,
+            sy * inv_z,
+            -(x * sx + y * sy) * inv_z,
+            -x * y * sx - (1.0 + y * y) * sy,
+            (1.0 + x * x) * sx + x * y * sy,
+            x * sy - y * sx,
+        ]
+    )
 
 
 class PhotometricFeature:
@@ -54,14 +56,18 @@ class PhotometricFeature:
 
     def __init__(self, border: int | None = None) -> None:
         if border is not None and (not isinstance(border, int) or border < 3):
-            raise ValueError(f"border must be an integer >= 3 px (the filter's reach), got {border!r}")
+            raise ValueError(
+                f"border must be an integer >= 3 px (the filter's reach), got {border!r}"
+            )
         self.border = border
 
     def setup(self, camera: Camera) -> None:
         b = self.border if self.border is not None else min(10, min(camera.shape) // 10)
         b = max(b, 3)
         if 2 * b >= min(camera.shape):
-            raise ValueError(f"border {b} px leaves no pixel in a {camera.width}x{camera.height} image")
+            raise ValueError(
+                f"border {b} px leaves no pixel in a {camera.width}x{camera.height} image"
+            )
         self.camera = camera
         self.mask = np.zeros(camera.shape, bool)
         self.mask[b:-b, b:-b] = True
@@ -75,15 +81,20 @@ class PhotometricFeature:
 
 
 def photometric(
-    gain: float = 30.0, mu: float = 0.01, mu_final: float = 1e-4, mu_switch_iteration: int = 90,
-    interaction: str = "desired", border: int | None = None,
+    gain: float = 30.0,
+    mu: float = 0.01,
+    mu_final: float = 1e-4,
+    mu_switch_iteration: int = 90,
+    interaction: str = "desired",
+    border: int | None = None,
 ) -> DirectServo:
     """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
     after 90 iterations, L at the desired image)."""
     return DirectServo(
         name="photometric",
         feature=PhotometricFeature(border),
-        law=LevenbergMarquardt(gain=gain, mu=mu, mu_final=mu_final,
-                               mu_switch_iteration=mu_switch_iteration),
+        law=LevenbergMarquardt(
+            gain=gain, mu=mu, mu_final=mu_final, mu_switch_iteration=mu_switch_iteration
+        ),
         interaction=interaction,
     )

@@ -7,6 +7,7 @@ from typing import Any
 
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.photometric import photometric
+
 from smm_gym.policy import Policy
 
 #: name -> (factory accepting keyword overrides, one-line description)

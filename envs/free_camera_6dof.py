@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from smm_gym.envs.textured_plane_env import TexturedPlaneEnv
+
 from smm_gym.geometry import Pose, make_pose_euler
 
 

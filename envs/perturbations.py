@@ -67,8 +67,9 @@ class PlanarOccluder:
         alpha = mask.render(wTc, np.float32) / np.float32(255.0)
         if not alpha.any():
             return image
-        blended = cv2.blendLinear(patch.render(wTc).reshape(image.shape), image, alpha,
-                                  np.float32(1.0) - alpha)
+        blended = cv2.blendLinear(
+            patch.render(wTc).reshape(image.shape), image, alpha, np.float32(1.0) - alpha
+        )
         return blended.reshape(image.shape)
 
 
@@ -80,8 +81,13 @@ class LightingChange:
     spots of peak ``a_k <= spot_amplitude`` grey levels drifting across the image.
     """
 
-    def __init__(self, gain_amplitude: float = 0.2, bias_amplitude: float = 20.0,
-                 spots: int = 2, spot_amplitude: float = 60.0) -> None:
+    def __init__(
+        self,
+        gain_amplitude: float = 0.2,
+        bias_amplitude: float = 20.0,
+        spots: int = 2,
+        spot_amplitude: float = 60.0,
+    ) -> None:
         if not 0.0 <= gain_amplitude < 1.0:
             raise ValueError(f"gain_amplitude must be in [0, 1), got {gain_amplitude!r}")
         if bias_amplitude < 0 or spot_amplitude < 0 or spots < 0:
@@ -107,8 +113,9 @@ class LightingChange:
         bias = self.bias_amplitude * math.sin(phase[1])
         light = np.full(self._shape, bias, np.float32)
         w, h = self._shape[1], self._shape[0]
-        for c0, vel, s, a in zip(self._spot_start, self._spot_velocity, self._spot_sigma,
-                                 self._spot_peak, strict=True):
+        for c0, vel, s, a in zip(
+            self._spot_start, self._spot_velocity, self._spot_sigma, self._spot_peak, strict=True
+        ):
             cu = _bounce(c0[0] + vel[0] * step, w)
             cv = _bounce(c0[1] + vel[1] * step, h)
             gu = np.exp(-((self._u - cu) ** 2) / (2 * s * s))

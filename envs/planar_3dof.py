@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
 from smm_gym.envs.textured_plane_env import TexturedPlaneEnv
+
 from smm_gym.geometry import Pose, make_pose
 
 
@@ -48,10 +48,11 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     - Termination on success when `terminate_on_success` (default True): translation error
       <= `success_translation` (1 mm) and rotation error <= `success_rotation_deg` (0.1 deg).
     - Termination on failure, `info["failure"]`: `"target_lost"` (visible fraction of the
-      desired view below `min_visible_fraction`, 0.2) or `"out_of_workspace"` (camera depth
+      desired view below `min_visible_fraction`, 0.2) or `"out_of_workspace"` (camera
       distance to the plane outside `workspace_depth`, default 0.2 to 3 times the desired
       depth).
-    - Truncation after `max_episode_steps` (400 when registered; `gym.make(..., max_episode_steps=N)`).
+    - Truncation after `max_episode_steps` (400 when registered;
+      `gym.make(..., max_episode_steps=N)` changes it).
 
     ## Info
     Every step: `camera_pose`, `desired_camera_pose` (4x4 `wTc`), `pose_error` (6-vector: t in m,
@@ -88,20 +89,26 @@ class Planar3DoFEnv(TexturedPlaneEnv):
         start_rotation_range_deg: Sequence[float] = (0.0, 0.0, 20.0),
         **kwargs,
     ) -> None:
-        super().__init__(start_translation_range=start_translation_range,
-                         start_rotation_range_deg=start_rotation_range_deg, **kwargs)
+        super().__init__(
+            start_translation_range=start_translation_range,
+            start_rotation_range_deg=start_rotation_range_deg,
+            **kwargs,
+        )
 
     def _sample_offset(self) -> Pose:
-        tx, ty, _ = self.np_random.uniform(-self.start_translation_range,
-                                           self.start_translation_range)
+        tx, ty, _ = self.np_random.uniform(
+            -self.start_translation_range, self.start_translation_range
+        )
         wz = self.np_random.uniform(-self.start_rotation_range[2], self.start_rotation_range[2])
         return make_pose((tx, ty, 0.0), (0.0, 0.0, wz))
 
     def _check_poses(self, wTc: Pose, wTd: Pose) -> None:
         depth = self.desired_depth_default
         for name, pose in (("desired_pose", wTd), ("start_pose", wTc)):
-            if not (np.allclose(pose[:3, 2], (0.0, 0.0, 1.0), atol=1e-6)
-                    and abs(-pose[2, 3] - depth) < 1e-6):
+            if not (
+                np.allclose(pose[:3, 2], (0.0, 0.0, 1.0), atol=1e-6)
+                and abs(-pose[2, 3] - depth) < 1e-6
+            ):
                 raise ValueError(
                     f"Planar3DoF {name} must keep the optical axis along world +z at depth "
                     f"{depth} m (camera z = {-depth}); got axis {pose[:3, 2].round(6).tolist()} "

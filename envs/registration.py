@@ -9,10 +9,14 @@ MAX_EPISODE_STEPS = 400
 
 #: family name -> (entry point, one-line description)
 _FAMILIES = {
-    "Planar3DoF": ("smm_gym.envs.planar_3dof:Planar3DoFEnv",
-                   "camera parallel to a textured plane at fixed depth (vx, vy, wz)"),
-    "FreeCamera6DoF": ("smm_gym.envs.free_camera_6dof:FreeCamera6DoFEnv",
-                       "free 6-DOF camera over a textured plane"),
+    "Planar3DoF": (
+        "smm_gym.envs.planar_3dof:Planar3DoFEnv",
+        "camera parallel to a textured plane at fixed depth (vx, vy, wz)",
+    ),
+    "FreeCamera6DoF": (
+        "smm_gym.envs.free_camera_6dof:FreeCamera6DoFEnv",
+        "free 6-DOF camera over a textured plane",
+    ),
 }
 #: variant suffix -> (perturbations, description)
 _VARIANTS = {
@@ -28,7 +32,11 @@ for _family, (_entry_point, _text) in _FAMILIES.items():
         _id = f"{NAMESPACE}/{_family}{_suffix}-v0"
         DESCRIPTIONS[_id] = _text + _extra
         if _id not in gym.registry:
-            gym.register(id=_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS,
-                         kwargs={"perturbations": _perturbations})
+            gym.register(
+                id=_id,
+                entry_point=_entry_point,
+                max_episode_steps=MAX_EPISODE_STEPS,
+                kwargs={"perturbations": _perturbations},
+            )
 
 ENV_IDS: tuple[str, ...] = tuple(DESCRIPTIONS)

@@ -10,16 +10,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from smm_gym.envs.perturbations import Perturbation
 
 from smm_gym.camera import Camera
 from smm_gym.geometry import Pose, check_pose, pose_error, se3_exp
-from smm_gym.envs.perturbations import Perturbation
 
 #: Names of the 6 twist components, in order (camera frame, m/s and rad/s).
 TWIST_AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
@@ -31,7 +31,7 @@ _PERTURBATION_STREAM = 0x5EED
 class ServoEnv(gym.Env[dict, np.ndarray]):
     """Base servo environment; see the subclasses' docstrings for the full documentation."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     #: Indices into ``TWIST_AXES`` of the components the action controls.
     twist_axes: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
@@ -54,16 +54,21 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         perturbations: Sequence[Perturbation] = (),
         render_mode: str | None = None,
     ) -> None:
-        _positive(dt=dt, max_linear_velocity=max_linear_velocity,
-                  max_angular_velocity=max_angular_velocity,
-                  success_translation=success_translation,
-                  success_rotation_deg=success_rotation_deg,
-                  reward_translation_scale=reward_translation_scale,
-                  reward_rotation_scale_deg=reward_rotation_scale_deg)
+        _positive(
+            dt=dt,
+            max_linear_velocity=max_linear_velocity,
+            max_angular_velocity=max_angular_velocity,
+            success_translation=success_translation,
+            success_rotation_deg=success_rotation_deg,
+            reward_translation_scale=reward_translation_scale,
+            reward_rotation_scale_deg=reward_rotation_scale_deg,
+        )
         if channels not in (1, 3):
             raise ValueError(f"channels must be 1 (grey) or 3 (RGB), got {channels!r}")
         if not 0.0 <= min_visible_fraction < 1.0:
-            raise ValueError(f"min_visible_fraction must be in [0, 1), got {min_visible_fraction!r}")
+            raise ValueError(
+                f"min_visible_fraction must be in [0, 1), got {min_visible_fraction!r}"
+            )
         if failure_penalty < 0:
             raise ValueError(f"failure_penalty must be >= 0, got {failure_penalty!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -82,7 +87,8 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         self.render_mode = render_mode
 
         limits = np.array([max_linear_velocity] * 3 + [max_angular_velocity] * 3)[
-            list(self.twist_axes)]
+            list(self.twist_axes)
+        ]
         limits = limits.astype(np.float32)
         self.action_space = spaces.Box(-limits, limits, dtype=np.float32)
         self._low = self.action_space.low.astype(np.float64)
@@ -131,8 +137,10 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         options = dict(options or {})
         unknown = set(options) - {"start_pose", "desired_pose"}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}: expected 'start_pose' "
-                             "and/or 'desired_pose' (4x4 camera poses wTc in the world)")
+            raise ValueError(
+                f"unknown reset options {sorted(unknown)}: expected 'start_pose' "
+                "and/or 'desired_pose' (4x4 camera poses wTc in the world)"
+            )
         desired = options.get("desired_pose")
         wTd = self.default_desired_pose if desired is None else check_pose(desired, "desired_pose")
         self._set_desired(wTd)
@@ -145,8 +153,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             perturbation.reset(self._perturbation_rng, self)
         observation = self._observe()
         info = self._info(action_clipped=False)
-        info.update(camera=self.camera, desired_depth=self.desired_depth(wTd),
-                    twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes))
+        info.update(
+            camera=self.camera,
+            desired_depth=self.desired_depth(wTd),
+            twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes),
+        )
         return observation, info
 
     def step(self, action):
@@ -154,9 +165,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} "
-                             f"({', '.join(TWIST_AXES[i] for i in self.twist_axes)}), "
-                             f"got shape {a.shape}")
+            raise ValueError(
+                f"action must have shape {self.action_space.shape} "
+                f"({', '.join(TWIST_AXES[i] for i in self.twist_axes)}), "
+                f"got shape {a.shape}"
+            )
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         clipped = np.clip(a, self._low, self._high)
@@ -168,8 +181,10 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         info = self._info(action_clipped=bool(np.any(clipped != a)))
         failed = info["failure"] is not None
         terminated = failed or (self.terminate_on_success and info["is_success"])
-        reward = -(info["translation_error"] / self.reward_translation_scale
-                   + info["rotation_error"] / self.reward_rotation_scale_deg)
+        reward = -(
+            info["translation_error"] / self.reward_translation_scale
+            + info["rotation_error"] / self.reward_rotation_scale_deg
+        )
         if failed:
             reward -= self.failure_penalty
         return observation, float(reward), terminated, False, info
@@ -220,8 +235,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             "translation_error": t_err,
             "rotation_error": r_err,
             "visible_fraction": visible,
-            "is_success": bool(t_err <= self.success_translation
-                               and r_err <= self.success_rotation_deg),
+            "is_success": bool(
+                t_err <= self.success_translation and r_err <= self.success_rotation_deg
+            ),
             "failure": failure,
             "action_clipped": action_clipped,
         }

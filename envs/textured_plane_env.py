@@ -13,10 +13,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
-from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
 from smm_gym.envs.servo_env import ServoEnv
+
+from smm_gym.camera import Camera
 from smm_gym.geometry import Pose, make_pose
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
 from smm_gym.textures import load_texture
@@ -54,40 +54,54 @@ class TexturedPlaneEnv(ServoEnv):
         **kwargs,
     ) -> None:
         camera = _make_camera(image_size, horizontal_fov_deg, intrinsics)
-        if not (isinstance(desired_depth, int | float) and math.isfinite(desired_depth)
-                and desired_depth > 0):
-            raise ValueError(f"desired_depth must be a positive distance (m), got {desired_depth!r}")
+        if not (
+            isinstance(desired_depth, int | float)
+            and math.isfinite(desired_depth)
+            and desired_depth > 0
+        ):
+            raise ValueError(
+                f"desired_depth must be a positive distance (m), got {desired_depth!r}"
+            )
         if not 0 <= background <= 255:
             raise ValueError(f"background must be a grey level in [0, 255], got {background!r}")
         tex = load_texture(texture, channels)
         if plane_size is None:
             th, tw = tex.shape[:2]
-            plane_size = (DEFAULT_PLANE_SIDE * max(tw / th, 1.0),
-                          DEFAULT_PLANE_SIDE * max(th / tw, 1.0))
+            plane_size = (
+                DEFAULT_PLANE_SIDE * max(tw / th, 1.0),
+                DEFAULT_PLANE_SIDE * max(th / tw, 1.0),
+            )
         self.plane = TexturedPlane(tex, tuple(float(s) for s in plane_size))
         self.renderer = PlaneRenderer(self.plane, camera, background)
         self.desired_depth_default = float(desired_depth)
         self.start_translation_range = _ranges(start_translation_range, "start_translation_range")
         self.start_rotation_range = np.radians(
-            _ranges(start_rotation_range_deg, "start_rotation_range_deg"))
+            _ranges(start_rotation_range_deg, "start_rotation_range_deg")
+        )
         if not 0.0 <= min_start_visible_fraction <= 1.0:
-            raise ValueError("min_start_visible_fraction must be in [0, 1], "
-                             f"got {min_start_visible_fraction!r}")
+            raise ValueError(
+                f"min_start_visible_fraction must be in [0, 1], got {min_start_visible_fraction!r}"
+            )
         self.min_start_visible_fraction = float(min_start_visible_fraction)
         lo, hi = workspace_depth or (0.2 * desired_depth, 3.0 * desired_depth)
         if not 0 < lo < hi:
-            raise ValueError(f"workspace_depth must be (min, max) with 0 < min < max, "
-                             f"got {workspace_depth!r}")
+            raise ValueError(
+                f"workspace_depth must be (min, max) with 0 < min < max, got {workspace_depth!r}"
+            )
         self.workspace_depth = (float(lo), float(hi))
-        strengths = {"occluded": lambda: PlanarOccluder(coverage=occluder_coverage),
-                     "lighting": lambda: LightingChange(lighting_gain, lighting_bias),
-                     "noisy": lambda: SensorNoise(noise_std)}
+        strengths = {
+            "occluded": lambda: PlanarOccluder(coverage=occluder_coverage),
+            "lighting": lambda: LightingChange(lighting_gain, lighting_bias),
+            "noisy": lambda: SensorNoise(noise_std),
+        }
         built = []
         for p in perturbations:
             if isinstance(p, str):
                 if p not in strengths:
-                    raise ValueError(f"unknown perturbation {p!r}: expected one of "
-                                     f"{', '.join(PERTURBATIONS)} or a Perturbation object")
+                    raise ValueError(
+                        f"unknown perturbation {p!r}: expected one of "
+                        f"{', '.join(PERTURBATIONS)} or a Perturbation object"
+                    )
                 p = strengths[p]()
             built.append(p)
         self._overlap: ViewOverlap | None = None
@@ -126,18 +140,24 @@ class TexturedPlaneEnv(ServoEnv):
         self.desired_depth(wTd)
         reason = self._workspace_failure(wTc)
         if reason is not None:
-            raise ValueError(f"start_pose puts the camera outside its workspace: depth "
-                             f"{-wTc[2, 3]:.3f} m from the plane, allowed {self.workspace_depth}")
+            raise ValueError(
+                f"start_pose puts the camera outside its workspace: depth "
+                f"{-wTc[2, 3]:.3f} m from the plane, allowed {self.workspace_depth}"
+            )
 
     def _sample_start(self, wTd: Pose) -> Pose:
         for _ in range(1000):
             wTc = wTd @ self._sample_offset()
-            if (self._workspace_failure(wTc) is None
-                    and self._overlap(wTc) >= self.min_start_visible_fraction):
+            if (
+                self._workspace_failure(wTc) is None
+                and self._overlap(wTc) >= self.min_start_visible_fraction
+            ):
                 return wTc
-        raise RuntimeError("could not sample a start pose that keeps "
-                           f"{self.min_start_visible_fraction:.0%} of the desired view visible; "
-                           "reduce the start ranges or min_start_visible_fraction")
+        raise RuntimeError(
+            "could not sample a start pose that keeps "
+            f"{self.min_start_visible_fraction:.0%} of the desired view visible; "
+            "reduce the start ranges or min_start_visible_fraction"
+        )
 
     def _sample_offset(self) -> Pose:
         raise NotImplementedError
@@ -154,8 +174,9 @@ def _make_camera(image_size, horizontal_fov_deg, intrinsics) -> Camera:
     if intrinsics is None:
         return Camera.from_fov(int(width), int(height), horizontal_fov_deg)
     fx, fy, cx, cy = intrinsics
-    return Camera(fx=float(fx), fy=float(fy), cx=float(cx), cy=float(cy), width=int(width),
-                  height=int(height))
+    return Camera(
+        fx=float(fx), fy=float(fy), cx=float(cx), cy=float(cy), width=int(width), height=int(height)
+    )
 
 
 def _ranges(values: Sequence[float], name: str) -> np.ndarray:

@@ -33,7 +33,9 @@ class Camera:
         for name in ("fx", "fy"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"camera {name} must be a positive focal length in px, got {value!r}")
+                raise ValueError(
+                    f"camera {name} must be a positive focal length in px, got {value!r}"
+                )
         for name in ("cx", "cy"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"camera {name} must be finite, got {getattr(self, name)!r}")
@@ -61,8 +63,9 @@ class Camera:
     @cached_property
     def pixel_grid(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(u, v)``, each of shape (height, width): the pixel coordinates of every pixel."""
-        return np.meshgrid(np.arange(self.width, dtype=np.float64),
-                           np.arange(self.height, dtype=np.float64))
+        return np.meshgrid(
+            np.arange(self.width, dtype=np.float64), np.arange(self.height, dtype=np.float64)
+        )
 
     @cached_property
     def normalized_grid(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

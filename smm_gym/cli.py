@@ -42,8 +42,10 @@ def _cmd_list(args: argparse.Namespace) -> int:
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     for s in SCENARIOS.values():
         count = len(s.offsets) + len(s.absolute) or "N"
-        print(f"{s.name:<14} v{s.version}  {count:>3} episodes  [{', '.join(s.families)}]  "
-              f"{s.description}")
+        print(
+            f"{s.name:<14} v{s.version}  {count:>3} episodes  [{', '.join(s.families)}]  "
+            f"{s.description}"
+        )
     return 0
 
 
@@ -72,33 +74,50 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _print_result(r) -> None:
     status = "success" if r.success else f"FAIL ({r.failure or r.stop_reason})"
     print(f"[{r.env} | {r.controller} | {r.scenario} #{r.episode} {r.label} seed={r.seed}]")
-    print(f"  initial: {1e3 * r.initial_translation_error:9.2f} mm {r.initial_rotation_error:8.3f}"
-          f" deg   final: {1e3 * r.final_translation_error:8.4f} mm "
-          f"{r.final_rotation_error:8.5f} deg")
-    print(f"  iterations: {r.iterations} ({r.stop_reason}), success step: {r.steps_to_success}, "
-          f"{r.ms_per_step:.3f} ms/step ({r.policy_ms_per_step:.3f} ms in the policy)  {status}",
-          flush=True)
+    print(
+        f"  initial: {1e3 * r.initial_translation_error:9.2f} mm {r.initial_rotation_error:8.3f}"
+        f" deg   final: {1e3 * r.final_translation_error:8.4f} mm "
+        f"{r.final_rotation_error:8.5f} deg"
+    )
+    print(
+        f"  iterations: {r.iterations} ({r.stop_reason}), success step: {r.steps_to_success}, "
+        f"{r.ms_per_step:.3f} ms/step ({r.policy_ms_per_step:.3f} ms in the policy)  {status}",
+        flush=True,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smm-gym", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="registered env ids and controllers").set_defaults(
-        func=_cmd_list)
+    sub.add_parser("list", help="registered env ids and controllers").set_defaults(func=_cmd_list)
     sub.add_parser("scenarios", help="named scenario sets").set_defaults(func=_cmd_scenarios)
     run = sub.add_parser("run", help="run a controller on an env over a scenario")
     run.add_argument("--env", required=True, help="env id, e.g. FreeCamera6DoF-v0")
     run.add_argument("--controller", required=True, choices=sorted(CONTROLLERS))
     run.add_argument("--scenario", default="random", choices=sorted(SCENARIOS))
-    run.add_argument("--episodes", type=int, default=None,
-                     help="number of episodes (default: the scenario's list, 10 for random)")
+    run.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="number of episodes (default: the scenario's list, 10 for random)",
+    )
     run.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     run.add_argument("--max-steps", type=int, default=600, help="step limit per episode")
     run.add_argument("--json", action="store_true", help="one JSON object per episode")
-    run.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
-                     help="env constructor argument (JSON value), repeatable")
-    run.add_argument("--controller-arg", action="append", default=[], metavar="KEY=VALUE",
-                     help="controller parameter (JSON value), repeatable")
+    run.add_argument(
+        "--env-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env constructor argument (JSON value), repeatable",
+    )
+    run.add_argument(
+        "--controller-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="controller parameter (JSON value), repeatable",
+    )
     run.set_defaults(func=_cmd_run)
     return parser
 

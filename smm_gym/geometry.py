@@ -5,13 +5,16 @@ camera-frame points to the world. A twist is ``(vx, vy, vz, wx, wy, wz)`` in m/s
 expressed in the moving (camera) frame, so a camera moving with twist ``xi`` for ``dt`` seconds
 goes from ``wTc`` to ``wTc @ se3_exp(xi * dt)``.
 
-Rotation conversions go through ``scipy.spatial.transform.Rotation``, except the theta-u to
-matrix map of the hot loop, which goes through ``cv2.Rodrigues`` (1 us a call against 11 us;
-tested against scipy). The inverse map stays with scipy: ``cv2.Rodrigues`` rounds rotations
-below 1e-5 rad to zero, which would hide the final errors of precise controllers.
+Rotation conversions go through ``scipy.spatial.transform.Rotation``, except the two theta-u maps
+of the per-step hot loop (about 40 us a call in scipy for one matrix): ``so3_exp`` uses
+``cv2.Rodrigues`` (1 us) and ``so3_log`` the closed form ``theta = atan2(|vee(R - R^T)| / 2,
+(tr R - 1) / 2)``, accurate down to tiny angles (``cv2.Rodrigues`` rounds rotations below
+1e-5 rad to zero), with scipy taking over near pi. Both are tested against scipy.
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
@@ -21,6 +24,9 @@ from scipy.spatial.transform import Rotation
 Pose = NDArray[np.float64]
 
 _SMALL_ANGLE = 1e-4  # rad; below it the closed forms are replaced by their Taylor series
+_NEAR_PI = math.pi - 1e-3  # rad; above it so3_log hands over to scipy
+_I3 = np.eye(3)
+_I4 = np.eye(4)
 
 
 def skew(w: ArrayLike) -> NDArray[np.float64]:
@@ -36,23 +42,31 @@ def so3_exp(rotvec: ArrayLike) -> NDArray[np.float64]:
 
 def so3_log(rotation: ArrayLike) -> NDArray[np.float64]:
     """Theta-u vector (rad, angle in [0, pi]) of a rotation matrix (orthonormal, det +1)."""
-    return Rotation.from_matrix(rotation, assume_valid=True).as_rotvec()
+    R = np.asarray(rotation, dtype=np.float64)
+    axis = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    sin_theta = math.sqrt(axis @ axis)
+    cos_theta = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    theta = math.atan2(sin_theta, cos_theta)
+    if theta > _NEAR_PI:  # the antisymmetric part vanishes: let scipy use the symmetric one
+        return Rotation.from_matrix(R).as_rotvec()
+    scale = 1.0 + theta * theta / 6.0 if sin_theta < _SMALL_ANGLE else theta / sin_theta
+    return scale * axis
 
 
 def se3_exp(twist: ArrayLike) -> Pose:
     """Homogeneous transform reached by moving with a constant body twist for unit time."""
     xi = np.asarray(twist, dtype=np.float64)
     v, w = xi[:3], xi[3:]
-    theta = float(np.sqrt(w @ w))
+    theta = math.sqrt(w @ w)
     W = skew(w)
     if theta < _SMALL_ANGLE:
         a, b = 0.5 - theta**2 / 24.0, 1.0 / 6.0 - theta**2 / 120.0
     else:
-        a = (1.0 - np.cos(theta)) / theta**2
-        b = (theta - np.sin(theta)) / theta**3
-    T = np.eye(4)
+        a = (1.0 - math.cos(theta)) / theta**2
+        b = (theta - math.sin(theta)) / theta**3
+    T = _I4.copy()
     T[:3, :3] = so3_exp(w)
-    T[:3, 3] = (np.eye(3) + a * W + b * (W @ W)) @ v
+    T[:3, 3] = v + a * (W @ v) + b * (W @ (W @ v))
     return T
 
 
@@ -60,42 +74,42 @@ def se3_log(pose: ArrayLike) -> NDArray[np.float64]:
     """Body twist ``xi`` with ``se3_exp(xi) == pose`` (rotation angle below pi)."""
     T = np.asarray(pose, dtype=np.float64)
     w = so3_log(T[:3, :3])
-    theta = float(np.sqrt(w @ w))
+    theta = math.sqrt(w @ w)
     W = skew(w)
     if theta < _SMALL_ANGLE:
         c = 1.0 / 12.0 + theta**2 / 720.0
     else:
-        c = 1.0 / theta**2 - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
-    v = (np.eye(3) - 0.5 * W + c * (W @ W)) @ T[:3, 3]
+        c = 1.0 / theta**2 - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
+    v = (_I3 - 0.5 * W + c * (W @ W)) @ T[:3, 3]
     return np.concatenate([v, w])
 
 
 def invert_pose(pose: ArrayLike) -> Pose:
     """Inverse of a rigid transform, ``[R^T, -R^T t]``."""
     T = np.asarray(pose, dtype=np.float64)
-    inv = np.eye(4)
+    inv = _I4.copy()
     inv[:3, :3] = T[:3, :3].T
-    inv[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    inv[:3, 3] = -(T[:3, 3] @ T[:3, :3])
     return inv
 
 
-def make_pose(translation: ArrayLike = (0.0, 0.0, 0.0), rotvec: ArrayLike = (0.0, 0.0, 0.0)) -> Pose:
+def make_pose(
+    translation: ArrayLike = (0.0, 0.0, 0.0), rotvec: ArrayLike = (0.0, 0.0, 0.0)
+) -> Pose:
     """Pose from a translation (m) and a theta-u rotation vector (rad)."""
-    T = np.eye(4)
+    T = _I4.copy()
     T[:3, :3] = so3_exp(rotvec)
     T[:3, 3] = np.asarray(translation, dtype=np.float64)
     return T
 
 
-def make_pose_euler(
-    translation: ArrayLike, euler_deg: ArrayLike, sequence: str = "XYZ"
-) -> Pose:
+def make_pose_euler(translation: ArrayLike, euler_deg: ArrayLike, sequence: str = "XYZ") -> Pose:
     """Pose from a translation (m) and Euler angles (deg).
 
     The default intrinsic ``"XYZ"`` sequence gives ``R = Rx(a) Ry(b) Rz(c)``, the
     parametrisation of the seed paper's Section 5.
     """
-    T = np.eye(4)
+    T = _I4.copy()
     T[:3, :3] = Rotation.from_euler(sequence, euler_deg, degrees=True).as_matrix()
     T[:3, 3] = np.asarray(translation, dtype=np.float64)
     return T

@@ -72,8 +72,9 @@ def make_env(env_id: str, max_steps: int, **env_kwargs: Any) -> gym.Env:
     """The env as the harness runs it: no termination on success, ``max_steps`` time limit."""
     if not (isinstance(max_steps, int) and max_steps > 0):
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    return gym.make(full_env_id(env_id), max_episode_steps=max_steps,
-                    terminate_on_success=False, **env_kwargs)
+    return gym.make(
+        full_env_id(env_id), max_episode_steps=max_steps, terminate_on_success=False, **env_kwargs
+    )
 
 
 def run_episode(

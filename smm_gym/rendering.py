@@ -10,12 +10,14 @@ along ``+x`` and rows along ``+y`` (ViSP's ``vpImageSimulator`` convention, REFE
 (``cv2.warpPerspective``, bilinear) and anti-aliases minification with trilinear mip-mapping:
 the level of detail of each pixel is the log2 of texels per pixel (plus ``LOD_BIAS``), computed
 in closed form from the homography (``|det J| = |det M| / w^3``), and the two nearest levels of
-a Gaussian pyramid (``cv2.pyrDown``) are blended. The image is therefore a continuous function of the pose.
+a Gaussian pyramid (``cv2.pyrDown``) are blended. The image is therefore a continuous function
+of the pose.
 Pixels whose ray misses the front of the rectangle show the ``background`` value.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -52,8 +54,9 @@ class TexturedPlane:
         """3x3 affine map from plane coordinates ``(X, Y, 1)`` (m) to texture pixels."""
         th, tw = self.texture.shape[:2]
         sx, sy = (tw - 1) / self.size[0], (th - 1) / self.size[1]
-        return np.array([[sx, 0.0, sx * self.size[0] / 2], [0.0, sy, sy * self.size[1] / 2],
-                         [0.0, 0.0, 1.0]])
+        return np.array(
+            [[sx, 0.0, sx * self.size[0] / 2], [0.0, sy, sy * self.size[1] / 2], [0.0, 0.0, 1.0]]
+        )
 
     def plane_points(self, texture_uv: ArrayLike) -> NDArray[np.float64]:
         """World coordinates (N, 3) of texture pixel positions (N, 2)."""
@@ -64,8 +67,8 @@ class TexturedPlane:
         return (local @ self.pose.T)[:, :3]
 
 
-def _pyramid(texture: np.ndarray, dtype: type) -> list[np.ndarray]:
-    levels = [texture.astype(dtype)]
+def _pyramid(texture: np.ndarray) -> list[np.ndarray]:
+    levels = [texture.astype(np.float32)]
     while min(levels[-1].shape[:2]) >= 4:
         levels.append(cv2.pyrDown(levels[-1]))
     return levels
@@ -79,19 +82,21 @@ class PlaneRenderer:
         self.camera = camera
         self.background = float(background)
         self.channels = 1 if plane.texture.ndim == 2 else plane.texture.shape[2]
-        self._pyramids: dict[type, list[np.ndarray]] = {}
+        self._pyramid: list[np.ndarray] | None = None
         self._K_inv = np.linalg.inv(camera.K)
+        self._texture_from_plane = plane.texture_from_plane
         w, h = camera.width, camera.height
         u, v = camera.pixel_grid
         self._grid32 = (u.astype(np.float32), v.astype(np.float32))
-        self._corners = np.array([[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]],
-                                 dtype=np.float64).T
+        self._corners = np.array(
+            [[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]], dtype=np.float64
+        ).T
 
-    def pyramid(self, dtype: type = np.uint8) -> list[np.ndarray]:
-        """Gaussian pyramid of the texture (level L is 2^L times coarser)."""
-        if dtype not in self._pyramids:
-            self._pyramids[dtype] = _pyramid(self.plane.texture, dtype)
-        return self._pyramids[dtype]
+    def pyramid(self) -> list[np.ndarray]:
+        """float32 Gaussian pyramid of the texture (level L is 2^L times coarser)."""
+        if self._pyramid is None:
+            self._pyramid = _pyramid(self.plane.texture)
+        return self._pyramid
 
     def texture_from_image(self, wTc: Pose) -> NDArray[np.float64] | None:
         """Homography from image pixels to level-0 texture pixels, or None if the camera is
@@ -99,83 +104,109 @@ class PlaneRenderer:
         cTp = invert_pose(wTc) @ self.plane.pose
         if cTp[:3, 2] @ cTp[:3, 3] <= 0.0:  # camera on the back side of, or in, the plane
             return None
-        image_from_plane = self.camera.K @ cTp[:3, [0, 1, 3]]
-        return self.plane.texture_from_plane @ np.linalg.inv(image_from_plane)
+        # inv(K [r1 r2 t]) = inv([r1 r2 t]) K^-1, the first inverse by its adjugate (rows are
+        # cross products of the columns)
+        (a, b, _, c), (d, e, _, f), (g, h, _, i) = cTp[:3].tolist()  # columns r1, r2, t
+        adjugate = np.array(
+            [
+                [e * i - f * h, c * h - b * i, b * f - c * e],
+                [f * g - d * i, a * i - c * g, c * d - a * f],
+                [d * h - e * g, b * g - a * h, a * e - b * d],
+            ]
+        )
+        det = a * (e * i - f * h) + d * (c * h - b * i) + g * (b * f - c * e)
+        return self._texture_from_plane @ (adjugate / det) @ self._K_inv
 
     def render(self, wTc: Pose, dtype: type = np.uint8) -> np.ndarray:
         """Image (H, W) or (H, W, C) of the plane seen from camera pose ``wTc``.
 
-        ``dtype`` is ``np.uint8`` (observations) or ``np.float32`` (unquantized, for analysis).
+        ``dtype`` is ``np.uint8`` (observations, rounded once at the end) or ``np.float32``
+        (unquantized, for analysis).
         """
+        image = self._render_float(wTc)
+        if dtype == np.uint8:
+            return cv2.convertScaleAbs(image)  # rounds to nearest and saturates
+        return image.astype(dtype, copy=False)
+
+    def _render_float(self, wTc: Pose) -> np.ndarray:
         cam = self.camera
         shape = cam.shape if self.channels == 1 else (*cam.shape, self.channels)
         M = self.texture_from_image(wTc)
         if M is None:
-            return np.full(shape, self.background, dtype=dtype)
+            return np.full(shape, self.background, dtype=np.float32)
         w_corners = M[2] @ self._corners
-        valid_corners = w_corners > 0
-        if not valid_corners.any():
+        if not (w_corners > 0).any():
             # every pixel's ray meets the plane behind the camera
-            return np.full(shape, self.background, dtype=dtype)
-        pyramid = self.pyramid(dtype)
-        top = len(pyramid) - 1
-        log_det = 0.5 * np.log2(abs(np.linalg.det(M))) + LOD_BIAS
-        if valid_corners.all():
+            return np.full(shape, self.background, dtype=np.float32)
+        pyramid = self.pyramid()
+        log_det = 0.5 * math.log2(abs(np.linalg.det(M))) + LOD_BIAS
+        if (w_corners > 0).all():
             lods = log_det - 1.5 * np.log2(w_corners)
             if lods.max() - lods.min() < _FRONTO_PARALLEL_LOD_SPREAD:
-                image = self._blend_uniform(M, float(lods.mean()), pyramid, top, dtype)
-            else:
-                image = self._blend_per_pixel(M, log_det, lods, pyramid, top, dtype)
-        else:
-            image = self._blend_per_pixel(M, log_det, None, pyramid, top, dtype)
-            u, v = self._grid32
-            horizon = (M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0
-            image[horizon] = self.background
+                return self._blend_uniform(M, float(lods.mean()), pyramid)
+            return self._blend_per_pixel(M, log_det, lods, pyramid)
+        image = self._blend_per_pixel(M, log_det, None, pyramid)
+        u, v = self._grid32
+        image[(M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0] = self.background
         return image
 
     def _warp(self, level: np.ndarray, M: np.ndarray, level_index: int) -> np.ndarray:
-        scale = np.diag([0.5**level_index, 0.5**level_index, 1.0])
+        scale = np.array([[0.5**level_index], [0.5**level_index], [1.0]])
         return cv2.warpPerspective(
-            level, scale @ M, (self.camera.width, self.camera.height),
+            level,
+            scale * M,
+            (self.camera.width, self.camera.height),
             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT, borderValue=(self.background,) * 4,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=(self.background,) * 4,
         )
 
-    def _blend_uniform(self, M, lod: float, pyramid, top: int, dtype) -> np.ndarray:
+    def _blend_uniform(self, M: np.ndarray, lod: float, pyramid: list[np.ndarray]) -> np.ndarray:
+        top = len(pyramid) - 1
         lod = min(max(lod, 0.0), float(top))
-        low = min(int(lod), top - 1) if top > 0 else 0
+        low = min(int(lod), max(top - 1, 0))
         frac = lod - low
         first = self._warp(pyramid[low], M, low)
-        if frac <= 0.0 or top == 0:
+        if frac <= 0.0:
             return first
         second = self._warp(pyramid[low + 1], M, low + 1)
         return cv2.addWeighted(first, 1.0 - frac, second, frac, 0.0)
 
-    def _blend_per_pixel(self, M, log_det: float, corner_lods, pyramid, top: int, dtype):
+    def _blend_per_pixel(
+        self,
+        M: np.ndarray,
+        log_det: float,
+        corner_lods: np.ndarray | None,
+        pyramid: list[np.ndarray],
+    ) -> np.ndarray:
+        """Per-pixel trilinear filtering: each pixel blends levels floor(lod) and floor(lod)+1."""
+        top = len(pyramid) - 1
+        if top == 0:
+            return self._warp(pyramid[0], M, 0)
         u, v = self._grid32
-        a, b, c = M[2].astype(np.float32)
-        w = np.maximum(a * u + b * v + c, np.float32(1e-12))
-        lod = np.clip(np.float32(log_det) - np.float32(1.5) * np.log2(w), 0.0, np.float32(top))
+        a, b, c = (float(x) for x in M[2])
+        lod = cv2.log(cv2.max(cv2.addWeighted(u, a, v, b, c), 1e-12))
+        np.multiply(lod, np.float32(-1.5 / math.log(2.0)), out=lod)
+        np.add(lod, np.float32(log_det), out=lod)
+        np.clip(lod, 0.0, np.float32(top) - np.float32(1e-6), out=lod)
+        lower_level = np.floor(lod)
+        frac = np.subtract(lod, lower_level, out=lod)
         if corner_lods is None:
-            low_min, low_max = 0, top
+            first, last = 0, top
         else:
-            clipped = np.clip(corner_lods, 0.0, float(top))
-            low_min = min(int(clipped.min()), max(top - 1, 0))
-            low_max = min(int(np.ceil(clipped.max())), top)
-        if low_max - low_min <= 1:  # the common case: two levels, one per-pixel linear blend
-            second = min(low_min + 1, top)
-            frac = np.clip(lod - np.float32(low_min), np.float32(0.0), np.float32(1.0))
-            return cv2.blendLinear(self._warp(pyramid[low_min], M, low_min),
-                                   self._warp(pyramid[second], M, second), 1.0 - frac, frac)
-        acc = np.zeros(lod.shape + ((self.channels,) if self.channels > 1 else ()), np.float32)
-        for level in range(low_min, low_max + 1):
-            weight = np.maximum(0.0, 1.0 - np.abs(lod - level))
-            if weight.any():
-                img = self._warp(pyramid[level], M, level).astype(np.float32)
-                acc += (weight[..., None] if self.channels > 1 else weight) * img
-        if dtype == np.uint8:
-            return np.clip(np.rint(acc), 0, 255).astype(np.uint8)
-        return acc.astype(dtype)
+            clipped = np.clip(corner_lods, 0.0, top - 1e-6)
+            first, last = int(clipped.min()), int(clipped.max()) + 1
+        levels = [self._warp(pyramid[i], M, i) for i in range(first, last + 1)]
+        lower, upper = levels[0], levels[1]
+        for offset in range(1, len(levels) - 1):  # views crossing more than one level
+            above = lower_level >= first + offset
+            if self.channels > 1:
+                above = above[..., None]
+            lower = np.where(above, levels[offset], lower)
+            upper = np.where(above, levels[offset + 1], upper)
+        if self.channels > 1:
+            frac = frac[..., None]
+        return lower + frac * (upper - lower)
 
 
 class ViewOverlap:
@@ -187,7 +218,7 @@ class ViewOverlap:
     photometric perturbations are ignored).
     """
 
-    def __init__(self, plane: TexturedPlane, camera: Camera, wTd: Pose, grid: int = 32) -> None:
+    def __init__(self, plane: TexturedPlane, camera: Camera, wTd: Pose, grid: int = 16) -> None:
         self.camera = camera
         u = np.linspace(0.0, camera.width - 1.0, grid)
         v = np.linspace(0.0, camera.height - 1.0, grid)
@@ -205,16 +236,24 @@ class ViewOverlap:
         on_plane &= uv[:, 1] <= th - 1
         if not on_plane.any():
             raise ValueError("the desired camera does not see the target plane")
-        points = plane.plane_points(uv[on_plane])
-        self._points_h = np.column_stack([points, np.ones(len(points))]).T  # 4 x N
+        self._points = plane.plane_points(uv[on_plane])  # N x 3, world frame
+        # a point is in view when its camera-frame (X, Y, Z) has Z > 0 and
+        # -0.5 <= fx X / Z + cx <= W - 0.5 (same for v): four half-spaces, tested as dot products
+        c = camera
+        self._bounds = np.array(
+            [
+                [c.fx, 0.0, c.cx + 0.5],
+                [-c.fx, 0.0, c.width - 0.5 - c.cx],
+                [0.0, c.fy, c.cy + 0.5],
+                [0.0, -c.fy, c.height - 0.5 - c.cy],
+                [0.0, 0.0, 1.0],
+            ]
+        )
 
     def __call__(self, wTc: Pose) -> float:
-        p = (invert_pose(wTc) @ self._points_h)[:3]
-        z = p[2]
-        ahead = z > 1e-9
-        zs = np.where(ahead, z, 1.0)
-        u = self.camera.fx * p[0] / zs + self.camera.cx
-        v = self.camera.fy * p[1] / zs + self.camera.cy
-        inside = ahead & (u >= -0.5) & (u <= self.camera.width - 0.5)
-        inside &= (v >= -0.5) & (v <= self.camera.height - 0.5)
-        return float(inside.mean())
+        R, t = wTc[:3, :3], wTc[:3, 3]
+        # camera-frame coordinates R^T (P - t), folded into the bound normals
+        normals = self._bounds @ R.T  # 5 x 3
+        offsets = normals @ t
+        margins = (self._points @ normals.T - offsets).min(axis=1)
+        return np.count_nonzero(margins >= 0.0) / len(margins)

@@ -55,42 +55,67 @@ class Scenario:
     def episodes(self, seed: int = 0, count: int | None = None) -> list[EpisodeSpec]:
         """The episodes, seeded ``seed, seed + 1, ...``; ``count`` repeats or truncates the
         fixed list (and sets the number of ``random`` episodes, default 10)."""
-        fixed = [EpisodeSpec(0, start_offset=o, label=f"exp {i + 1}")
-                 for i, o in enumerate(self.offsets)]
-        fixed += [EpisodeSpec(0, start_pose=s, desired_pose=d, label=self.name)
-                  for s, d in self.absolute]
+        fixed = [
+            EpisodeSpec(0, start_offset=o, label=f"exp {i + 1}") for i, o in enumerate(self.offsets)
+        ]
+        fixed += [
+            EpisodeSpec(0, start_pose=s, desired_pose=d, label=self.name) for s, d in self.absolute
+        ]
         if not fixed:
-            fixed = [EpisodeSpec(0, label=f"random {i}") for i in range(10 if count is None
-                                                                         else count)]
+            fixed = [
+                EpisodeSpec(0, label=f"random {i}") for i in range(10 if count is None else count)
+            ]
         n = len(fixed) if count is None else count
         if n <= 0:
             raise ValueError(f"episode count must be positive, got {count!r}")
-        return [EpisodeSpec(seed + i, fixed[i % len(fixed)].start_offset,
-                            fixed[i % len(fixed)].start_pose, fixed[i % len(fixed)].desired_pose,
-                            fixed[i % len(fixed)].label) for i in range(n)]
+        return [
+            EpisodeSpec(
+                seed + i,
+                fixed[i % len(fixed)].start_offset,
+                fixed[i % len(fixed)].start_pose,
+                fixed[i % len(fixed)].desired_pose,
+                fixed[i % len(fixed)].label,
+            )
+            for i in range(n)
+        ]
 
     def check_env(self, env_id: str) -> None:
         """Raise ValueError if the scenario does not fit the env id."""
         family = env_id.split("/")[-1].split("-")[0]
         if family not in self.families:
-            raise ValueError(f"scenario {self.name!r} is for {', '.join(self.families)} envs, "
-                             f"not {env_id!r}")
+            raise ValueError(
+                f"scenario {self.name!r} is for {', '.join(self.families)} envs, not {env_id!r}"
+            )
 
 
 #: Seed paper, Table 1: (tx m, ty m, theta_z deg) starts of the 2-D positioning task.
-PAPER_TABLE1 = ((0.3, 0.3, 0.0), (0.25, 0.25, -15.0), (0.25, 0.25, 10.0), (-0.3, 0.25, -18.0),
-                (0.4, 0.35, 5.0))
+PAPER_TABLE1 = (
+    (0.3, 0.3, 0.0),
+    (0.25, 0.25, -15.0),
+    (0.25, 0.25, 10.0),
+    (-0.3, 0.25, -18.0),
+    (0.4, 0.35, 5.0),
+)
 #: Seed paper, Table 1: final (tx m, ty m, theta_z deg) errors of SMM.
-PAPER_TABLE1_FINAL = ((0.0021, 0.0083, 0.0), (-0.0002, 0.0050, -0.0892),
-                      (0.0007, 0.0058, -0.01), (-0.0012, 0.0077, -0.0081),
-                      (0.0015, 0.0076, 0.054))
+PAPER_TABLE1_FINAL = (
+    (0.0021, 0.0083, 0.0),
+    (-0.0002, 0.0050, -0.0892),
+    (0.0007, 0.0058, -0.01),
+    (-0.0012, 0.0077, -0.0081),
+    (0.0015, 0.0076, 0.054),
+)
 #: Seed paper, Table 2: (px, py, pz m, theta_x, theta_y, theta_z deg) starts of the 6-DOF task.
 PAPER_TABLE2 = (
-    (-0.4, -0.4, -0.50, 0.5, 1.0, -10.0), (-0.4, -0.4, -0.53, 1.0, 0.3, -20.0),
-    (0.36, 0.38, -0.48, 0.0, 0.3, -12.0), (0.35, 0.37, -0.55, 0.0, 0.0, 8.0),
-    (0.22, -0.32, -0.51, 0.1, 1.2, 20.0), (0.37, 0.42, -0.46, 0.8, 0.5, 8.0),
-    (0.30, -0.45, -0.48, 1.0, 0.5, -20.0), (-0.37, 0.28, -0.52, -0.6, -0.1, -20.0),
-    (0.35, 0.38, -0.53, 0.4, 0.3, -20.0), (0.27, -0.35, -0.49, 0.4, 1.0, 14.0),
+    (-0.4, -0.4, -0.50, 0.5, 1.0, -10.0),
+    (-0.4, -0.4, -0.53, 1.0, 0.3, -20.0),
+    (0.36, 0.38, -0.48, 0.0, 0.3, -12.0),
+    (0.35, 0.37, -0.55, 0.0, 0.0, 8.0),
+    (0.22, -0.32, -0.51, 0.1, 1.2, 20.0),
+    (0.37, 0.42, -0.46, 0.8, 0.5, 8.0),
+    (0.30, -0.45, -0.48, 1.0, 0.5, -20.0),
+    (-0.37, 0.28, -0.52, -0.6, -0.1, -20.0),
+    (0.35, 0.38, -0.53, 0.4, 0.3, -20.0),
+    (0.27, -0.35, -0.49, 0.4, 1.0, 14.0),
 )
 #: Seed paper, Table 2: final errors of SMM, same units.
 PAPER_TABLE2_FINAL = (
@@ -119,28 +144,39 @@ SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
         Scenario(
-            "visp", 1,
+            "visp",
+            1,
             "ViSP photometric example: 320x240, px=py=870, 0.6x0.43 m plane, start 0.36 m and "
             "25.5 deg from the desired view 1 m in front of the plane",
             families=("FreeCamera6DoF",),
             absolute=(_visp_poses(),),
-            env_kwargs={"image_size": (240, 320), "intrinsics": (870.0, 870.0, 160.0, 120.0),
-                        "plane_size": (0.6, 0.43), "desired_depth": 1.0},
+            env_kwargs={
+                "image_size": (240, 320),
+                "intrinsics": (870.0, 870.0, 160.0, 120.0),
+                "plane_size": (0.6, 0.43),
+                "desired_depth": 1.0,
+            },
         ),
         Scenario(
-            "paper-table1", 1, "the 5 planar starts of the SMM paper's Table 1",
+            "paper-table1",
+            1,
+            "the 5 planar starts of the SMM paper's Table 1",
             families=("Planar3DoF", "FreeCamera6DoF"),
-            offsets=tuple(make_pose((x, y, 0.0), (0.0, 0.0, math.radians(th)))
-                          for x, y, th in PAPER_TABLE1),
+            offsets=tuple(
+                make_pose((x, y, 0.0), (0.0, 0.0, math.radians(th))) for x, y, th in PAPER_TABLE1
+            ),
         ),
         Scenario(
-            "paper-table2", 1,
+            "paper-table2",
+            1,
             "the 10 6-DOF starts of the SMM paper's Table 2 (0.5 m farther, R = Rx Ry Rz)",
             families=("FreeCamera6DoF",),
             offsets=tuple(make_pose_euler(r[:3], r[3:]) for r in PAPER_TABLE2),
         ),
         Scenario(
-            "random", 1, "starts sampled by the env's own seeded np_random (its documented range)",
+            "random",
+            1,
+            "starts sampled by the env's own seeded np_random (its documented range)",
             families=("Planar3DoF", "FreeCamera6DoF"),
         ),
     )

@@ -53,8 +53,11 @@ def _low_texture(size: int = 512, seed: int = 11) -> NDArray[np.uint8]:
     img = 120.0 + 20.0 * u[None, :] + 10.0 * u[:, None]
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
     for cx, cy, s, a in zip(
-        rng.uniform(0, size, 5), rng.uniform(0, size, 5), rng.uniform(20, 60, 5),
-        rng.uniform(-15, 15, 5), strict=True,
+        rng.uniform(0, size, 5),
+        rng.uniform(0, size, 5),
+        rng.uniform(20, 60, 5),
+        rng.uniform(-15, 15, 5),
+        strict=True,
     ):
         img += a * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * s * s))
     return np.round(np.clip(img, 0, 255)).astype(np.uint8)
@@ -94,7 +97,9 @@ def _from_array(array: np.ndarray) -> NDArray[np.uint8]:
         if not np.all(np.isfinite(array)) or array.min() < 0.0 or array.max() > 1.0:
             raise ValueError("a floating-point texture must hold finite values in [0, 1]")
         return np.round(array * 255.0).astype(np.uint8)
-    raise ValueError(f"texture array dtype must be uint8, bool or float in [0, 1], got {array.dtype}")
+    raise ValueError(
+        f"texture array dtype must be uint8, bool or float in [0, 1], got {array.dtype}"
+    )
 
 
 def load_texture(spec: str | Path | np.ndarray, channels: int = 1) -> Texture:

@@ -51,10 +51,16 @@ def test_project_by_hand():
     np.testing.assert_allclose(cam.project([[0.1, -0.2, 2.0]]), [[55.0, 20.0]])
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"width": 0}, "width"), ({"height": -3}, "height"), ({"fx": 0.0}, "fx"),
-    ({"fy": math.inf}, "fy"), ({"width": 10.5}, "width"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"width": 0}, "width"),
+        ({"height": -3}, "height"),
+        ({"fx": 0.0}, "fx"),
+        ({"fy": math.inf}, "fy"),
+        ({"width": 10.5}, "width"),
+    ],
+)
 def test_bad_intrinsics(kwargs, message):
     base = {"fx": 100.0, "fy": 100.0, "cx": 50.0, "cy": 50.0, "width": 100, "height": 100}
     with pytest.raises(ValueError, match=message):

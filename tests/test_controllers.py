@@ -5,11 +5,11 @@ import math
 
 import numpy as np
 import pytest
-
-from smm_gym.camera import Camera
 from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
 from smm_gym.controllers.photometric import DERIVATIVE_KERNEL, PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
+
+from smm_gym.camera import Camera
 from smm_gym.geometry import make_pose, se3_exp
 from smm_gym.harness import make_env, run_episode
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
@@ -19,13 +19,16 @@ from smm_gym.scenarios import get_scenario
 def test_derivative_kernel_is_exact_on_ramps():
     ramp = np.tile(np.arange(20, dtype=np.float32) * 3.0, (5, 1))
     import cv2
+
     du = cv2.filter2D(ramp, cv2.CV_32F, DERIVATIVE_KERNEL[None, :])
     np.testing.assert_allclose(du[:, 5:-5], 3.0, rtol=1e-6)
 
 
-@pytest.mark.parametrize("camera", [Camera.from_fov(100, 100, 80.0),
-                                    Camera(870.0, 870.0, 160.0, 120.0, 320, 240)],
-                         ids=["100x100", "visp-320x240"])
+@pytest.mark.parametrize(
+    "camera",
+    [Camera.from_fov(100, 100, 80.0), Camera(870.0, 870.0, 160.0, 120.0, 320, 240)],
+    ids=["100x100", "visp-320x240"],
+)
 def test_photometric_interaction_matches_finite_differences(camera, smooth_texture):
     """Each column of L_I matches central differences of rendered (unquantized) images for a
     camera motion of about half a pixel along that axis, within 12 % relative error (norm over
@@ -39,8 +42,14 @@ def test_photometric_interaction_matches_finite_differences(camera, smooth_textu
     feature.setup(camera)
     L = feature.interaction(renderer.render(wTc, np.float32), depth=1.0)
     half = max(camera.width, camera.height) / 2
-    steps = [0.5 / camera.fx, 0.5 / camera.fy, 2.5 / camera.fx, 0.5 / camera.fy,
-             0.5 / camera.fx, 0.5 / half]
+    steps = [
+        0.5 / camera.fx,
+        0.5 / camera.fy,
+        2.5 / camera.fx,
+        0.5 / camera.fy,
+        0.5 / camera.fx,
+        0.5 / half,
+    ]
     for k, h in enumerate(steps):
         twist = np.zeros(6)
         twist[k] = h
@@ -54,8 +63,9 @@ def test_laws_on_a_linear_problem():
     rng = np.random.default_rng(0)
     L, e = rng.normal(size=(50, 6)), rng.normal(size=50)
     H, g = L.T @ L, L.T @ e
-    np.testing.assert_allclose(GaussNewton(2.0).velocity(H, g, 0),
-                               -2.0 * np.linalg.lstsq(L, e, rcond=None)[0], rtol=1e-10)
+    np.testing.assert_allclose(
+        GaussNewton(2.0).velocity(H, g, 0), -2.0 * np.linalg.lstsq(L, e, rcond=None)[0], rtol=1e-10
+    )
     lm = LevenbergMarquardt(gain=1.0, mu=0.5, mu_final=0.0, mu_switch_iteration=3)
     np.testing.assert_allclose(lm.velocity(H, g, 5), GaussNewton(1.0).velocity(H, g, 0))
     damped = lm.velocity(H, g, 0)
@@ -66,8 +76,10 @@ def test_laws_on_a_linear_problem():
 def run(env_id, controller, scenario, max_steps=600, **env_kwargs):
     s = get_scenario(scenario)
     env = make_env(env_id, max_steps, **{**s.env_kwargs, **env_kwargs})
-    return [run_episode(env, make_controller(controller), spec, scenario=scenario)
-            for spec in s.episodes()]
+    return [
+        run_episode(env, make_controller(controller), spec, scenario=scenario)
+        for spec in s.episodes()
+    ]
 
 
 def test_photometric_converges_on_the_visp_scenario():
@@ -115,11 +127,14 @@ def reset_photometric():
     return policy, obs, info
 
 
-@pytest.mark.parametrize("image, message", [
-    (np.zeros((40, 41, 1), np.uint8), r"shape \(40, 40\)"),
-    (np.zeros((40, 40, 1), np.float32), "uint8"),
-    ([[0]], "uint8"),
-])
+@pytest.mark.parametrize(
+    "image, message",
+    [
+        (np.zeros((40, 41, 1), np.uint8), r"shape \(40, 40\)"),
+        (np.zeros((40, 40, 1), np.float32), "uint8"),
+        ([[0]], "uint8"),
+    ],
+)
 def test_bad_images_raise(reset_photometric, image, message):
     policy, obs, info = reset_photometric
     with pytest.raises(ValueError, match=message):
@@ -138,10 +153,16 @@ def test_bad_reset_input(reset_photometric):
         photometric().act(obs, info)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"gain": 0.0}, "gain"), ({"gain": -1.0}, "gain"), ({"mu": -0.1}, "mu"),
-    ({"interaction": "sideways"}, "interaction"), ({"border": 1}, "border"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"gain": 0.0}, "gain"),
+        ({"gain": -1.0}, "gain"),
+        ({"mu": -0.1}, "mu"),
+        ({"interaction": "sideways"}, "interaction"),
+        ({"border": 1}, "border"),
+    ],
+)
 def test_bad_photometric_parameters(kwargs, message):
     with pytest.raises(ValueError, match=message):
         photometric(**kwargs)

@@ -24,7 +24,7 @@ def rollout(env, seed, steps=5):
     rng = np.random.default_rng(seed)
     for _ in range(steps):
         action = rng.uniform(env.action_space.low, env.action_space.high) * 0.2
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, _, _, info = env.step(action)
         frames.append(obs)
         infos.append({**info, "reward": reward})
     return frames, infos
@@ -89,14 +89,24 @@ def test_pickle_round_trip(env_id):
 def test_info_keys_and_render(env_id):
     env = make(env_id, render_mode="rgb_array")
     _, info = env.reset(seed=0)
-    for key in ("camera_pose", "desired_camera_pose", "pose_error", "translation_error",
-                "rotation_error", "visible_fraction", "is_success", "failure", "camera",
-                "desired_depth"):
+    for key in (
+        "camera_pose",
+        "desired_camera_pose",
+        "pose_error",
+        "translation_error",
+        "rotation_error",
+        "visible_fraction",
+        "is_success",
+        "failure",
+        "camera",
+        "desired_depth",
+    ):
         assert key in info
     assert info["desired_depth"] == pytest.approx(1.0)
     assert info["translation_error"] == pytest.approx(np.linalg.norm(info["pose_error"][:3]))
     assert info["rotation_error"] == pytest.approx(
-        math.degrees(np.linalg.norm(info["pose_error"][3:])))
+        math.degrees(np.linalg.norm(info["pose_error"][3:]))
+    )
     frame = env.render()
     assert frame.shape == (40, 3 * 48, 3) and frame.dtype == np.uint8
     _, _, _, _, info = env.step(np.zeros(env.action_space.shape))
@@ -123,8 +133,9 @@ def test_perturbations_change_only_the_current_view_and_keep_the_starts():
             np.testing.assert_array_equal(obs_c["desired_image"], obs_p["desired_image"])
             assert not np.array_equal(obs_c["image"], obs_p["image"]), variant
         # a reset without a seed goes on drawing the same starts in both
-        np.testing.assert_array_equal(clean.reset()[1]["camera_pose"],
-                                      perturbed.reset()[1]["camera_pose"])
+        np.testing.assert_array_equal(
+            clean.reset()[1]["camera_pose"], perturbed.reset()[1]["camera_pose"]
+        )
 
 
 def test_occluder_is_attached_to_the_scene():
@@ -198,12 +209,15 @@ def test_truncation_by_time_limit():
     assert flags == [False, False, True]
 
 
-@pytest.mark.parametrize("action, message", [
-    (np.array([np.nan, 0.0, 0.0]), "finite"),
-    (np.array([np.inf, 0.0, 0.0]), "finite"),
-    (np.zeros(6), r"shape \(3,\)"),
-    (np.zeros((1, 3)), r"shape \(3,\)"),
-])
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (np.array([np.nan, 0.0, 0.0]), "finite"),
+        (np.array([np.inf, 0.0, 0.0]), "finite"),
+        (np.zeros(6), r"shape \(3,\)"),
+        (np.zeros((1, 3)), r"shape \(3,\)"),
+    ],
+)
 def test_bad_actions_raise(action, message):
     env = make("smm_gym/Planar3DoF-v0")
     env.reset(seed=0)
@@ -220,20 +234,23 @@ def test_out_of_range_actions_are_clipped_and_flagged():
     assert moved == pytest.approx(1.0 * 0.04)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"image_size": (0, 10)}, "height"),
-    ({"image_size": (10, -1)}, "width"),
-    ({"image_size": 10}, "image_size"),
-    ({"desired_depth": 0.0}, "desired_depth"),
-    ({"desired_depth": -1.0}, "desired_depth"),
-    ({"texture": "nope"}, "unknown texture"),
-    ({"dt": 0.0}, "dt"),
-    ({"channels": 2}, "channels"),
-    ({"max_linear_velocity": -1.0}, "max_linear_velocity"),
-    ({"perturbations": ("fog",)}, "unknown perturbation"),
-    ({"intrinsics": (0.0, 100.0, 5.0, 5.0)}, "fx"),
-    ({"plane_size": (1.0, 0.0)}, "plane size"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"image_size": (0, 10)}, "height"),
+        ({"image_size": (10, -1)}, "width"),
+        ({"image_size": 10}, "image_size"),
+        ({"desired_depth": 0.0}, "desired_depth"),
+        ({"desired_depth": -1.0}, "desired_depth"),
+        ({"texture": "nope"}, "unknown texture"),
+        ({"dt": 0.0}, "dt"),
+        ({"channels": 2}, "channels"),
+        ({"max_linear_velocity": -1.0}, "max_linear_velocity"),
+        ({"perturbations": ("fog",)}, "unknown perturbation"),
+        ({"intrinsics": (0.0, 100.0, 5.0, 5.0)}, "fx"),
+        ({"plane_size": (1.0, 0.0)}, "plane size"),
+    ],
+)
 def test_bad_constructor_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make("smm_gym/FreeCamera6DoF-v0", **{**SMALL, **kwargs})
@@ -253,8 +270,9 @@ def test_planar_env_rejects_6dof_poses_and_bad_options():
 
 
 def test_colour_and_image_size_arguments():
-    env = gym.make("smm_gym/FreeCamera6DoF-v0", image_size=(50, 50), channels=3,
-                   texture="astronaut")
+    env = gym.make(
+        "smm_gym/FreeCamera6DoF-v0", image_size=(50, 50), channels=3, texture="astronaut"
+    )
     obs, _ = env.reset(seed=0)
     assert obs["image"].shape == (50, 50, 3)
     assert np.abs(obs["image"][..., 0].astype(int) - obs["image"][..., 2]).mean() > 5

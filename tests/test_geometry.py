@@ -5,8 +5,16 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from smm_gym.geometry import (
-    check_pose, invert_pose, make_pose, make_pose_euler, pose_error, se3_exp, se3_log, skew,
-    so3_exp, so3_log,
+    check_pose,
+    invert_pose,
+    make_pose,
+    make_pose_euler,
+    pose_error,
+    se3_exp,
+    se3_log,
+    skew,
+    so3_exp,
+    so3_log,
 )
 
 RNG = np.random.default_rng(42)
@@ -18,8 +26,10 @@ def random_rotvecs(n: int, max_angle: float = math.pi) -> np.ndarray:
     return axes * RNG.uniform(0, max_angle, (n, 1))
 
 
-@pytest.mark.parametrize("rotvec", [*random_rotvecs(20), (0, 0, 0), (1e-9, 0, 0),
-                                    (math.pi - 1e-6, 0, 0), (0, 0.5 * math.pi, 0)])
+@pytest.mark.parametrize(
+    "rotvec",
+    [*random_rotvecs(20), (0, 0, 0), (1e-9, 0, 0), (math.pi - 1e-6, 0, 0), (0, 0.5 * math.pi, 0)],
+)
 def test_so3_matches_scipy(rotvec):
     R = so3_exp(rotvec)
     np.testing.assert_allclose(R, Rotation.from_rotvec(rotvec).as_matrix(), atol=1e-12)
@@ -28,8 +38,9 @@ def test_so3_matches_scipy(rotvec):
 
 
 def test_tiny_rotations_are_not_rounded_away():
-    np.testing.assert_allclose(so3_log(so3_exp((1e-8, -2e-9, 0.0))), (1e-8, -2e-9, 0.0),
-                               rtol=1e-6, atol=1e-15)
+    np.testing.assert_allclose(
+        so3_log(so3_exp((1e-8, -2e-9, 0.0))), (1e-8, -2e-9, 0.0), rtol=1e-6, atol=1e-15
+    )
 
 
 def test_skew_is_cross_product():
@@ -37,8 +48,14 @@ def test_skew_is_cross_product():
     np.testing.assert_allclose(skew(w) @ p, np.cross(w, p))
 
 
-@pytest.mark.parametrize("twist", [*np.c_[RNG.normal(size=(10, 3)), random_rotvecs(10, 3.0)],
-                                   np.r_[0.3, -0.2, 0.1, 1e-7, 0, 0], np.zeros(6)])
+@pytest.mark.parametrize(
+    "twist",
+    [
+        *np.c_[RNG.normal(size=(10, 3)), random_rotvecs(10, 3.0)],
+        np.r_[0.3, -0.2, 0.1, 1e-7, 0, 0],
+        np.zeros(6),
+    ],
+)
 def test_se3_log_inverts_exp(twist):
     np.testing.assert_allclose(se3_log(se3_exp(twist)), twist, atol=1e-9)
 
@@ -68,8 +85,9 @@ def test_pose_error_by_hand():
     desired = make_pose((0.0, 0.0, -1.0))
     # camera 0.1 m to the right and turned 10 deg about its optical axis
     current = desired @ make_pose((0.1, 0.0, 0.0), (0.0, 0.0, math.radians(10)))
-    np.testing.assert_allclose(pose_error(current, desired),
-                               [0.1, 0.0, 0.0, 0.0, 0.0, math.radians(10)], atol=1e-12)
+    np.testing.assert_allclose(
+        pose_error(current, desired), [0.1, 0.0, 0.0, 0.0, 0.0, math.radians(10)], atol=1e-12
+    )
     # a rotated desired frame: the error is expressed in it
     desired = make_pose((1.0, 2.0, 3.0), (0.0, 0.0, math.pi / 2))
     current = make_pose((1.0, 2.5, 3.0), (0.0, 0.0, math.pi / 2))
@@ -81,12 +99,15 @@ def test_invert_pose():
     np.testing.assert_allclose(invert_pose(T) @ T, np.eye(4), atol=1e-12)
 
 
-@pytest.mark.parametrize("bad, message", [
-    (np.eye(3), "4x4"),
-    (np.full((4, 4), np.nan), "finite"),
-    (np.diag([2.0, 1.0, 1.0, 1.0]), "orthonormal"),
-    (np.diag([-1.0, 1.0, 1.0, 1.0]), "orthonormal"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.eye(3), "4x4"),
+        (np.full((4, 4), np.nan), "finite"),
+        (np.diag([2.0, 1.0, 1.0, 1.0]), "orthonormal"),
+        (np.diag([-1.0, 1.0, 1.0, 1.0]), "orthonormal"),
+    ],
+)
 def test_check_pose_rejects(bad, message):
     with pytest.raises(ValueError, match=message):
         check_pose(bad, "start_pose")

@@ -17,7 +17,7 @@ DOTS = [(150, 110), (250, 110), (200, 150), (150, 190), (250, 190), (180, 130)] 
 def dot_plane() -> TexturedPlane:
     texture = np.zeros((301, 401), np.uint8)
     for c, r in DOTS:
-        texture[r - 2:r + 3, c - 2:c + 3] = 255
+        texture[r - 2 : r + 3, c - 2 : c + 3] = 255
     return TexturedPlane(texture, (0.8, 0.6))
 
 
@@ -31,8 +31,8 @@ POSES = [
 
 def centroid(image: np.ndarray, near: np.ndarray, radius: int = 6) -> np.ndarray:
     u0, v0 = np.round(near).astype(int)
-    patch = image[v0 - radius:v0 + radius + 1, u0 - radius:u0 + radius + 1].astype(np.float64)
-    vv, uu = np.mgrid[v0 - radius:v0 + radius + 1, u0 - radius:u0 + radius + 1]
+    patch = image[v0 - radius : v0 + radius + 1, u0 - radius : u0 + radius + 1].astype(np.float64)
+    vv, uu = np.mgrid[v0 - radius : v0 + radius + 1, u0 - radius : u0 + radius + 1]
     return np.array([(uu * patch).sum(), (vv * patch).sum()]) / patch.sum()
 
 
@@ -103,7 +103,8 @@ def test_colour_rendering_keeps_channels():
     texture = np.zeros((50, 50, 3), np.uint8)
     texture[..., 0], texture[..., 2] = 250, 30
     image = PlaneRenderer(TexturedPlane(texture, (1.0, 1.0)), CAMERA).render(
-        make_pose((0.0, 0.0, -1.0)))
+        make_pose((0.0, 0.0, -1.0))
+    )
     assert image.shape == (240, 320, 3) and tuple(image[120, 160]) == (250, 0, 30)
 
 

@@ -25,13 +25,16 @@ def test_path_and_array(tmp_path):
     np.testing.assert_array_equal(load_texture(np.full((4, 4), 0.5)), np.full((4, 4), 128))
 
 
-@pytest.mark.parametrize("spec, error, message", [
-    ("no-such-texture", ValueError, "unknown texture 'no-such-texture'"),
-    ("missing.png", FileNotFoundError, "does not exist"),
-    (np.zeros((4, 4, 2), np.uint8), ValueError, "shape"),
-    (np.full((4, 4), 2.0), ValueError, r"\[0, 1\]"),
-    (np.zeros((4, 4), np.int64), ValueError, "dtype"),
-])
+@pytest.mark.parametrize(
+    "spec, error, message",
+    [
+        ("no-such-texture", ValueError, "unknown texture 'no-such-texture'"),
+        ("missing.png", FileNotFoundError, "does not exist"),
+        (np.zeros((4, 4, 2), np.uint8), ValueError, "shape"),
+        (np.full((4, 4), 2.0), ValueError, r"\[0, 1\]"),
+        (np.zeros((4, 4), np.int64), ValueError, "dtype"),
+    ],
+)
 def test_bad_textures(spec, error, message):
     with pytest.raises(error, match=message):
         load_texture(spec)
