@@ -33,3 +33,26 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if image.ndim == 3 and image.shape[2] == 3:
         return np.dot(image, np.array([0.299, 0.587, 0.114], np.float32))
     return image.reshape(image.shape[0], image.shape[1]).astype(np.float32)
+
+
+def dense_interaction(
+    grad_u: np.ndarray, grad_v: np.ndarray, camera: Camera, depth: float, mask: np.ndarray
+) -> np.ndarray:
+    """``-grad S^T L_x`` (n, 6) for a dense feature map ``S`` with pixel gradients
+    ``(dS/du, dS/dv)``, at the pixels of ``mask``, for a plane at constant ``depth`` (m)."""
+    if not (np.isfinite(depth) and depth > 0):
+        raise ValueError(f"depth must be a positive distance (m), got {depth!r}")
+    x, y = (g[mask] for g in camera.normalized_grid)
+    sx = camera.fx * grad_u[mask].astype(np.float64)
+    sy = camera.fy * grad_v[mask].astype(np.float64)
+    inv_z = 1.0 / depth
+    return np.column_stack(
+        [
+            sx * inv_z,
+            sy * inv_z,
+            -(x * sx + y * sy) * inv_z,
+            -x * y * sx - (1.0 + y * y) * sy,
+            (1.0 + x * x) * sx + x * y * sy,
+            x * sy - y * sx,
+        ]
+    )

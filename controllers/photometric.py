@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.feature import to_grey
+from smm_gym.controllers.feature import dense_interaction, to_grey
 from smm_gym.controllers.laws import LevenbergMarquardt
 
 from smm_gym.camera import Camera
@@ -25,29 +25,6 @@ def image_gradient(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     du = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[None, :], borderType=cv2.BORDER_REPLICATE)
     dv = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[:, None], borderType=cv2.BORDER_REPLICATE)
     return du, dv
-
-
-def dense_interaction(
-    grad_u: np.ndarray, grad_v: np.ndarray, camera: Camera, depth: float, mask: np.ndarray
-) -> np.ndarray:
-    """``-grad S^T L_x`` (n, 6) for a dense feature map ``S`` with pixel gradients
-    ``(dS/du, dS/dv)``, at the pixels of ``mask``, for a plane at constant ``depth`` (m)."""
-    if not (np.isfinite(depth) and depth > 0):
-        raise ValueError(f"depth must be a positive distance (m), got {depth!r}")
-    x, y = (g[mask] for g in camera.normalized_grid)
-    sx = camera.fx * grad_u[mask].astype(np.float64)
-    sy = camera.fy * grad_v[mask].astype(np.float64)
-    inv_z = 1.0 / depth
-    return np.column_stack(
-        [
-            sx * inv_z,
-            sy * inv_z,
-            -(x * sx + y * sy) * inv_z,
-            -x * y * sx - (1.0 + y * y) * sy,
-            (1.0 + x * x) * sx + x * y * sy,
-            x * sy - y * sx,
-        ]
-    )
 
 
 class PhotometricFeature:

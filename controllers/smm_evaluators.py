@@ -1,0 +1,226 @@
+"""Evaluators of a per-pixel Student's t mixture on the pixel grid: direct and low-rank FFT.
+
+The mixture (seed paper eq:gen_smm) puts one bivariate t component (eq:mul_t_dist, d = 2) on
+every pixel ``x_i``, with a scale matrix ``s_i I`` (px^2), ``nu_i`` degrees of freedom and an
+unnormalized weight ``w_i``, all functions of the pixel's 8-bit grey level ``g_i`` only:
+
+    S(x) = (1/Z) sum_i w_i phi(x; x_i, s_i I, nu_i),   Z = sum_i w_i,
+    phi  = Gamma((nu+2)/2) / (Gamma(nu/2) pi nu s) * (1 + |x - x_i|^2 / (nu s))^(-(nu+2)/2).
+
+``direct_mixture`` sums over every pair of pixels (O(n^2), chunked to bound memory): the
+reference. ``LowRankMixture`` uses the fact that a component's shape depends on its grey level
+only: the bank ``K[g, rho] = w_g phi_g(rho)`` (rho = squared distance) is numerically low rank,
+``K ~= sum_k a_k(g) b_k(rho)``, so ``S = (1/Z) sum_k (a_k[I] * b_k)`` is a handful of FFT
+convolutions with kernels spanning the whole image (exact linear convolution, no truncation).
+The rank is chosen so that the bank is reproduced to ``tolerance`` relative to the largest
+value of each column, and ``error_bound`` turns that into a rigorous per-pixel bound on the
+relative error of ``S``. Gradients use the analytic kernel slope the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.fft
+from numpy.typing import NDArray
+from scipy.special import gammaln
+
+LEVELS = 256  # 8-bit grey levels
+
+
+@dataclass(frozen=True)
+class ComponentBank:
+    """Per-grey-level component parameters: weight ``w_g``, scale ``s_g`` (px^2), dof ``nu_g``."""
+
+    weight: NDArray[np.float64]
+    scale: NDArray[np.float64]
+    dof: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        for name in ("weight", "scale", "dof"):
+            value = getattr(self, name)
+            if value.shape != (LEVELS,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be {LEVELS} finite values, one per grey level")
+        if np.any(self.weight < 0) or not np.any(self.weight > 0):
+            raise ValueError("component weights must be >= 0 and not all zero")
+        if np.any(self.scale <= 0) or np.any(self.dof <= 0):
+            raise ValueError("component scales and degrees of freedom must be positive")
+
+    @cached_property
+    def log_norm(self) -> NDArray[np.float64]:
+        """log of ``w_g Gamma((nu+2)/2) / (Gamma(nu/2) pi nu s)`` (-inf for zero weights)."""
+        with np.errstate(divide="ignore"):
+            log_w = np.log(self.weight)
+        nu, s = self.dof, self.scale
+        return log_w + gammaln((nu + 2) / 2) - gammaln(nu / 2) - np.log(np.pi * nu * s)
+
+    def kernel(self, rho: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``w_g phi_g(rho)``, shape (256, len(rho)), for squared distances ``rho`` (px^2)."""
+        a, e = self._shape_terms()
+        return np.exp(self.log_norm[:, None] - e[:, None] * np.log1p(rho[None, :] * a[:, None]))
+
+    def slope(self, rho: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``d(w_g phi_g)/d rho``, shape (256, len(rho)); the gradient is ``2 (x - x_i) slope``."""
+        a, e = self._shape_terms()
+        t = np.log1p(rho[None, :] * a[:, None])
+        return -np.exp(self.log_norm[:, None] - (e[:, None] + 1) * t) * (e * a)[:, None]
+
+    def _shape_terms(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return 1.0 / (self.dof * self.scale), (self.dof + 2) / 2
+
+
+def direct_mixture(
+    image: NDArray[np.uint8], bank: ComponentBank, gradient: bool = False, chunk: int = 256
+) -> tuple[NDArray[np.float64], ...]:
+    """``S`` (H, W) and, with ``gradient``, ``(dS/du, dS/dv)`` by the direct sum over pixel
+    pairs; memory stays at ``chunk x n`` values."""
+    h, w = image.shape
+    grey = image.ravel()
+    v_idx, u_idx = np.divmod(np.arange(h * w), w)
+    sources = bank.weight[grey] > 0
+    su, sv, sg = u_idx[sources].astype(np.float64), v_idx[sources].astype(np.float64), grey[sources]
+    log_c = bank.log_norm[sg]
+    a = 1.0 / (bank.dof * bank.scale)[sg]
+    e = (bank.dof[sg] + 2) / 2
+    total = bank.weight[grey].sum()
+    out = [np.empty(h * w) for _ in range(3 if gradient else 1)]
+    for start in range(0, h * w, chunk):
+        tu = u_idx[start:start + chunk, None].astype(np.float64)
+        tv = v_idx[start:start + chunk, None].astype(np.float64)
+        du, dv = tu - su, tv - sv
+        t = np.log1p((du * du + dv * dv) * a)
+        k = np.exp(log_c - e * t)
+        out[0][start:start + chunk] = k.sum(axis=1) / total
+        if gradient:
+            slope2 = -2.0 * k * (e * a) * np.exp(-t)  # 2 d(w phi)/d rho
+            out[1][start:start + chunk] = (slope2 * du).sum(axis=1) / total
+            out[2][start:start + chunk] = (slope2 * dv).sum(axis=1) / total
+    return tuple(o.reshape(h, w) for o in out)
+
+
+@dataclass(frozen=True)
+class _Factors:
+    """``bank ~= diag(m) ...``: grey-level factors ``a`` (256, r) and kernel spectra (r, ...)."""
+
+    levels: NDArray[np.float64]
+    spectra: NDArray[np.complex128]
+    residual: float
+
+
+class LowRankMixture:
+    """Fast exact evaluator of the mixture for images of one shape (H, W).
+
+    ``tolerance`` bounds, for every grey level and squared distance, the bank's truncation error
+    relative to the largest component value at that distance; ``max_rank`` caps the rank.
+    """
+
+    def __init__(self, bank: ComponentBank, shape: tuple[int, int], tolerance: float = 1e-7,
+                 max_rank: int = 40, dtype: type = np.float64) -> None:
+        if not 0 < tolerance < 1:
+            raise ValueError(f"tolerance must be in (0, 1), got {tolerance!r}")
+        if dtype not in (np.float64, np.float32):
+            raise ValueError(f"dtype must be np.float64 or np.float32, got {dtype!r}")
+        self.bank, self.shape, self.tolerance, self.dtype = bank, shape, tolerance, dtype
+        h, w = shape
+        self._fft_shape = (scipy.fft.next_fast_len(2 * h - 1, real=True),
+                           scipy.fft.next_fast_len(2 * w - 1, real=True))
+        ny, nx = self._fft_shape
+        dy = np.arange(ny)
+        dy = np.where(dy < h, dy, dy - ny)  # circular offsets; |dy| < h covers every pair
+        dx = np.arange(nx)
+        dx = np.where(dx < w, dx, dx - nx)
+        self._dx, self._dy = np.meshgrid(dx.astype(np.float64), dy.astype(np.float64))
+        outside = (np.abs(self._dx) >= w) | (np.abs(self._dy) >= h)
+        rho = self._dx**2 + self._dy**2
+        rho_unique, self._rho_index = np.unique(rho[~outside], return_inverse=True)
+        self._inside = ~outside
+        self.value = self._factorize(bank.kernel(rho_unique), max_rank, None)
+        self.slope = self._factorize(bank.slope(rho_unique), max_rank, "gradient")
+
+    @property
+    def rank(self) -> tuple[int, int]:
+        """Ranks of the value and slope factorizations."""
+        return self.value.levels.shape[0], self.slope.levels.shape[0]
+
+    def _factorize(self, bank: NDArray[np.float64], max_rank: int, kind: str | None) -> _Factors:
+        column_max = np.abs(bank).max(axis=0)
+        relative = bank / column_max
+        u, sing, vt = np.linalg.svd(relative, full_matrices=False)
+        rank, residual = max_rank, np.inf
+        remainder = relative.copy()
+        for r in range(1, min(max_rank, len(sing)) + 1):
+            remainder -= np.outer(u[:, r - 1] * sing[r - 1], vt[r - 1])
+            residual = float(np.abs(remainder).max())
+            if residual <= self.tolerance:
+                rank = r
+                break
+        else:
+            raise ValueError(f"the component bank needs more than rank {max_rank} for "
+                             f"tolerance {self.tolerance:g} (residual {residual:.2e})")
+        basis = (sing[:rank, None] * vt[:rank]) * column_max  # b_k(rho), shape (r, U)
+        spectra = []
+        for b in basis:
+            kernel = np.zeros(self._fft_shape)
+            kernel[self._inside] = b[self._rho_index]
+            if kind is None:
+                spectra.append(scipy.fft.rfft2(kernel))
+            else:  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
+                spectra.append(scipy.fft.rfft2(np.stack([2 * self._dx * kernel,
+                                                         2 * self._dy * kernel])))
+        complex_type = np.complex128 if self.dtype == np.float64 else np.complex64
+        return _Factors(np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
+                        np.array(spectra).astype(complex_type), residual)
+
+    def _convolve(self, image: NDArray[np.uint8], factors: _Factors) -> NDArray[np.float64]:
+        """Linear convolutions of the r level images with their kernels, summed; the FFTs skip
+        the zero padding (rows first over the image's rows only, columns back over them)."""
+        h, w = self.shape
+        ny, nx = self._fft_shape
+        levels = factors.levels[:, image]  # (r, h, w): a_k of every pixel's grey level
+        spectrum = scipy.fft.rfft(levels, n=nx, axis=-1, workers=1)
+        spectrum = scipy.fft.fft(spectrum, n=ny, axis=-2, workers=1)
+        if factors.spectra.ndim == 4:  # gradient: (r, 2, ny, nx/2 + 1) spectra
+            total = np.einsum("kyx,kcyx->cyx", spectrum, factors.spectra)
+        else:
+            total = np.einsum("kyx,kyx->yx", spectrum, factors.spectra)
+        rows = scipy.fft.ifft(total, axis=-2, workers=1)[..., :h, :]
+        return scipy.fft.irfft(rows, n=nx, axis=-1, workers=1)[..., :w]
+
+    def _check(self, image: NDArray[np.uint8]) -> float:
+        if image.shape != self.shape or image.dtype != np.uint8:
+            raise ValueError(f"image must be uint8 of shape {self.shape}, got "
+                             f"{image.dtype} {image.shape}")
+        total = float(self.bank.weight[image].sum())
+        if total <= 0:
+            raise ValueError("the image has no pixel of non-zero mixture weight (all black?)")
+        return total
+
+    def evaluate(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
+        """``S`` (H, W) of a uint8 grey image."""
+        total = self._check(image)
+        return self._convolve(image, self.value) / total
+
+    def gradient(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], ...]:
+        """``(dS/du, dS/dv)`` (each H, W) of a uint8 grey image."""
+        total = self._check(image)
+        grad = self._convolve(image, self.slope) / total
+        return grad[0], grad[1]
+
+    def error_bound(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
+        """Per-pixel bound on ``|S_fast - S| / S`` from the bank truncation (FFT rounding, about
+        1e-15 of the largest value, aside)."""
+        values = self.evaluate(image)
+        h, w = self.shape
+        bank = self.bank.kernel(np.unique(self._dx[self._inside] ** 2
+                                          + self._dy[self._inside] ** 2))
+        column_max = np.abs(bank).max(axis=0)
+        kernel = np.zeros(self._fft_shape)
+        kernel[self._inside] = column_max[self._rho_index]
+        mask = np.zeros(self._fft_shape)
+        mask[:h, :w] = self.bank.weight[image] > 0
+        envelope = scipy.fft.irfft2(scipy.fft.rfft2(mask) * scipy.fft.rfft2(kernel),
+                                    s=self._fft_shape)[:h, :w]
+        total = float(self.bank.weight[image].sum())
+        return self.value.residual * envelope / (total * values)
