@@ -6,8 +6,10 @@ import time
 from typing import Any
 
 import numpy as np
+
 from smm_gym.controllers.feature import VisualFeature
-from smm_gym.controllers.laws import ControlLaw
+from smm_gym.controllers.laws import ControlLaw, saturate
+from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
 
 INTERACTION_MODES = ("desired", "current", "mean")
@@ -16,17 +18,25 @@ INTERACTION_MODES = ("desired", "current", "mean")
 class DirectServo:
     """Drives ``e = s(I) - s(I*)`` to zero with ``law`` and ``L`` at the desired image
     (``"desired"``, computed once per episode), the current one (``"current"``) or their mean
-    (``"mean"``, ESM-like). Uses only the images, the intrinsics and the desired depth.
+    (``"mean"``, ESM-like). Uses only the images, the intrinsics and the desired depth. An
+    optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
+    ``L*`` are recomputed when it does.
     """
 
     privileged = False
 
     def __init__(
-        self, name: str, feature: VisualFeature, law: ControlLaw, interaction: str = "desired"
+        self,
+        name: str,
+        feature: VisualFeature,
+        law: ControlLaw,
+        interaction: str = "desired",
+        schedule: ScaleSchedule | None = None,
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
         self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
+        self.schedule = schedule
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
 
@@ -41,18 +51,24 @@ class DirectServo:
         if not (np.isfinite(self.depth) and self.depth > 0):
             raise ValueError(f"{self.name}: desired_depth must be positive (m), got {self.depth!r}")
         self.columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
+        self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
         self._shape = (self.camera.height, self.camera.width)
         desired = observation.get("desired_image") if isinstance(observation, dict) else None
         if desired is None:
             raise ValueError(f"{self.name}: the observation at reset must hold 'desired_image'")
         self._check_image(desired, "desired_image")
         self.feature.setup(self.camera)
-        self._desired_features = self.feature.compute(desired)
+        if self.schedule is not None:
+            self.schedule.reset(self.feature)
         self._desired = desired
-        self._L_desired = self._interaction(desired)
-        self._H_desired = self._L_desired.T @ self._L_desired
+        self._prepare_desired()
         self.iteration = 0
         self.diagnostics = {}
+
+    def _prepare_desired(self) -> None:
+        self._desired_features = self.feature.compute(self._desired)
+        self._L_desired = self._interaction(self._desired)
+        self._H_desired = self._L_desired.T @ self._L_desired
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any] | None = None):
         if self._desired is None:
@@ -68,13 +84,18 @@ class DirectServo:
             if self.interaction == "mean":
                 L = 0.5 * (L + self._L_desired)
             H = L.T @ L
-        velocity = self.law.velocity(H, L.T @ error, self.iteration)
+        velocity = saturate(self.law.velocity(H, L.T @ error, self.iteration), self.limits)
+        cost = float(error @ error)
         self.diagnostics = {
             "iteration": self.iteration,
-            "feature_error_norm": float(np.linalg.norm(error)),
+            "feature_error_norm": cost**0.5,
             **self.law.state(self.iteration),
-            "compute_ms": 1e3 * (time.perf_counter() - start),
         }
+        if self.schedule is not None:
+            self.diagnostics.update(self.schedule.state())
+            if self.schedule.update(self.feature, cost):
+                self._prepare_desired()
+        self.diagnostics["compute_ms"] = 1e3 * (time.perf_counter() - start)
         self.iteration += 1
         return velocity
 

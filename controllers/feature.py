@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import cv2
 import numpy as np
 
 from smm_gym.camera import Camera
@@ -26,6 +27,28 @@ class VisualFeature(Protocol):
     def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
         """Interaction matrix ``L`` (n, 6) of ``s`` at ``image``, ``ds/dt = L (v, w)``, for a
         scene at constant depth ``depth`` (m)."""
+
+
+def interior_mask(camera: Camera, border: int | None) -> np.ndarray:
+    """Boolean (H, W) mask of the pixels at least ``border`` px from the image edge (default:
+    10 px, at most a tenth of the smaller side, at least 3 px)."""
+    if border is not None and (
+        isinstance(border, bool) or not isinstance(border, int) or border < 0
+    ):
+        raise ValueError(f"border must be a non-negative integer (px), got {border!r}")
+    b = max(3, min(10, min(camera.shape) // 10)) if border is None else border
+    if 2 * b >= min(camera.shape):
+        raise ValueError(f"border {b} px leaves no pixel in a {camera.width}x{camera.height} image")
+    mask = np.zeros(camera.shape, bool)
+    mask[b : camera.height - b, b : camera.width - b] = True
+    return mask
+
+
+def to_grey_u8(image: np.ndarray) -> np.ndarray:
+    """uint8 grey image (H, W) of a uint8 (H, W), (H, W, 1) or (H, W, 3) RGB image."""
+    if image.ndim == 3 and image.shape[2] == 3:
+        return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    return image.reshape(image.shape[0], image.shape[1])
 
 
 def to_grey(image: np.ndarray) -> np.ndarray:

@@ -27,6 +27,13 @@ class ControlLaw(Protocol):
         """Current gain and damping, for per-step diagnostics."""
 
 
+def saturate(velocity: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Scale the whole twist so that no component exceeds its limit (direction kept, as ViSP's
+    ``vpRobot::saturateVelocities``); per-axis clipping by the env would bend the direction."""
+    ratio = float(np.max(np.abs(velocity) / limits))
+    return velocity / ratio if ratio > 1.0 else velocity
+
+
 def _check_gain(gain: float) -> None:
     if not (isinstance(gain, int | float) and math.isfinite(gain) and gain > 0):
         raise ValueError(f"gain must be a positive number (1/s), got {gain!r}")

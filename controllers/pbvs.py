@@ -6,9 +6,9 @@ import time
 from typing import Any
 
 import numpy as np
-from smm_gym.controllers.laws import _check_gain
-from smm_gym.envs.servo_env import TWIST_AXES
 
+from smm_gym.controllers.laws import _check_gain, saturate
+from smm_gym.envs.servo_env import TWIST_AXES
 from smm_gym.geometry import so3_exp
 
 
@@ -27,6 +27,7 @@ class PBVS:
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         self.columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
+        self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
         self.diagnostics = {}
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
@@ -39,4 +40,4 @@ class PBVS:
             "gain": self.gain,
             "compute_ms": 1e3 * (time.perf_counter() - start),
         }
-        return twist[self.columns]
+        return saturate(twist[self.columns], self.limits)

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+
+from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.feature import dense_interaction, to_grey
 from smm_gym.controllers.laws import LevenbergMarquardt
-
-from smm_gym.camera import Camera
 
 _TAPS = np.array([112.0, 913.0, 2047.0]) / 8418.0
 #: 7-tap derivative kernel for ``cv2.filter2D`` (a correlation): sum_k c_k (I(u+k) - I(u-k)).

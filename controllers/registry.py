@@ -5,14 +5,21 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
+from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
-
+from smm_gym.controllers.smm import smm, smm_paper
 from smm_gym.policy import Policy
 
 #: name -> (factory accepting keyword overrides, one-line description)
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
+    "smm": (smm, "Student's t mixture model VS (seed paper), intensity-weighted reading"),
+    "smm-paper": (smm_paper, "SMM with the paper's literal reading (uniform weights, sigma = I)"),
+    "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),
+    "gmm": (pgm, "alias of pgm"),
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
+    "ibvs": (IBVS, "point-feature IBVS on privileged landmark points (privileged)"),
     "pbvs": (PBVS, "pose-based VS oracle on the true pose error (privileged)"),
 }
 

@@ -87,16 +87,16 @@ def direct_mixture(
     total = bank.weight[grey].sum()
     out = [np.empty(h * w) for _ in range(3 if gradient else 1)]
     for start in range(0, h * w, chunk):
-        tu = u_idx[start:start + chunk, None].astype(np.float64)
-        tv = v_idx[start:start + chunk, None].astype(np.float64)
+        tu = u_idx[start : start + chunk, None].astype(np.float64)
+        tv = v_idx[start : start + chunk, None].astype(np.float64)
         du, dv = tu - su, tv - sv
         t = np.log1p((du * du + dv * dv) * a)
         k = np.exp(log_c - e * t)
-        out[0][start:start + chunk] = k.sum(axis=1) / total
+        out[0][start : start + chunk] = k.sum(axis=1) / total
         if gradient:
             slope2 = -2.0 * k * (e * a) * np.exp(-t)  # 2 d(w phi)/d rho
-            out[1][start:start + chunk] = (slope2 * du).sum(axis=1) / total
-            out[2][start:start + chunk] = (slope2 * dv).sum(axis=1) / total
+            out[1][start : start + chunk] = (slope2 * du).sum(axis=1) / total
+            out[2][start : start + chunk] = (slope2 * dv).sum(axis=1) / total
     return tuple(o.reshape(h, w) for o in out)
 
 
@@ -116,16 +116,24 @@ class LowRankMixture:
     relative to the largest component value at that distance; ``max_rank`` caps the rank.
     """
 
-    def __init__(self, bank: ComponentBank, shape: tuple[int, int], tolerance: float = 1e-7,
-                 max_rank: int = 40, dtype: type = np.float64) -> None:
+    def __init__(
+        self,
+        bank: ComponentBank,
+        shape: tuple[int, int],
+        tolerance: float = 1e-7,
+        max_rank: int = 40,
+        dtype: type = np.float64,
+    ) -> None:
         if not 0 < tolerance < 1:
             raise ValueError(f"tolerance must be in (0, 1), got {tolerance!r}")
         if dtype not in (np.float64, np.float32):
             raise ValueError(f"dtype must be np.float64 or np.float32, got {dtype!r}")
         self.bank, self.shape, self.tolerance, self.dtype = bank, shape, tolerance, dtype
         h, w = shape
-        self._fft_shape = (scipy.fft.next_fast_len(2 * h - 1, real=True),
-                           scipy.fft.next_fast_len(2 * w - 1, real=True))
+        self._fft_shape = (
+            scipy.fft.next_fast_len(2 * h - 1, real=True),
+            scipy.fft.next_fast_len(2 * w - 1, real=True),
+        )
         ny, nx = self._fft_shape
         dy = np.arange(ny)
         dy = np.where(dy < h, dy, dy - ny)  # circular offsets; |dy| < h covers every pair
@@ -145,21 +153,33 @@ class LowRankMixture:
         return self.value.levels.shape[0], self.slope.levels.shape[0]
 
     def _factorize(self, bank: NDArray[np.float64], max_rank: int, kind: str | None) -> _Factors:
+        """Rank-r factors with ``max |bank - a b| / column max <= tolerance``: the grey-level
+        factors come from the SVD of a sample of columns (dense near zero distance, log-spaced
+        beyond), the kernels by projecting every column, and the residual is checked on all."""
         column_max = np.abs(bank).max(axis=0)
         relative = bank / column_max
-        u, sing, vt = np.linalg.svd(relative, full_matrices=False)
-        rank, residual = max_rank, np.inf
-        remainder = relative.copy()
-        for r in range(1, min(max_rank, len(sing)) + 1):
-            remainder -= np.outer(u[:, r - 1] * sing[r - 1], vt[r - 1])
-            residual = float(np.abs(remainder).max())
+        n = relative.shape[1]
+        sample = np.unique(np.concatenate([np.arange(min(n, 400)),
+                                           np.geomspace(1, n - 1, 2000).astype(int)]))
+        sampled = relative[:, sample]
+        u = np.linalg.svd(sampled, full_matrices=False)[0]
+        first = 1  # the smallest rank that meets the tolerance on the sample, then on all columns
+        while first < min(max_rank, u.shape[1]):
+            levels = u[:, :first]
+            if np.abs(sampled - levels @ (levels.T @ sampled)).max() <= self.tolerance:
+                break
+            first += 1
+        residual = np.inf
+        for rank in range(first, min(max_rank, u.shape[1]) + 1):
+            levels = u[:, :rank]
+            coefficients = levels.T @ relative
+            residual = float(np.abs(relative - levels @ coefficients).max())
             if residual <= self.tolerance:
-                rank = r
                 break
         else:
             raise ValueError(f"the component bank needs more than rank {max_rank} for "
                              f"tolerance {self.tolerance:g} (residual {residual:.2e})")
-        basis = (sing[:rank, None] * vt[:rank]) * column_max  # b_k(rho), shape (r, U)
+        basis = coefficients * column_max  # b_k(rho), shape (r, U)
         spectra = []
         for b in basis:
             kernel = np.zeros(self._fft_shape)
@@ -170,8 +190,11 @@ class LowRankMixture:
                 spectra.append(scipy.fft.rfft2(np.stack([2 * self._dx * kernel,
                                                          2 * self._dy * kernel])))
         complex_type = np.complex128 if self.dtype == np.float64 else np.complex64
-        return _Factors(np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
-                        np.array(spectra).astype(complex_type), residual)
+        return _Factors(
+            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
+            np.array(spectra).astype(complex_type),
+            residual,
+        )
 
     def _convolve(self, image: NDArray[np.uint8], factors: _Factors) -> NDArray[np.float64]:
         """Linear convolutions of the r level images with their kernels, summed; the FFTs skip
@@ -190,8 +213,9 @@ class LowRankMixture:
 
     def _check(self, image: NDArray[np.uint8]) -> float:
         if image.shape != self.shape or image.dtype != np.uint8:
-            raise ValueError(f"image must be uint8 of shape {self.shape}, got "
-                             f"{image.dtype} {image.shape}")
+            raise ValueError(
+                f"image must be uint8 of shape {self.shape}, got {image.dtype} {image.shape}"
+            )
         total = float(self.bank.weight[image].sum())
         if total <= 0:
             raise ValueError("the image has no pixel of non-zero mixture weight (all black?)")
@@ -213,14 +237,16 @@ class LowRankMixture:
         1e-15 of the largest value, aside)."""
         values = self.evaluate(image)
         h, w = self.shape
-        bank = self.bank.kernel(np.unique(self._dx[self._inside] ** 2
-                                          + self._dy[self._inside] ** 2))
+        bank = self.bank.kernel(
+            np.unique(self._dx[self._inside] ** 2 + self._dy[self._inside] ** 2)
+        )
         column_max = np.abs(bank).max(axis=0)
         kernel = np.zeros(self._fft_shape)
         kernel[self._inside] = column_max[self._rho_index]
         mask = np.zeros(self._fft_shape)
         mask[:h, :w] = self.bank.weight[image] > 0
-        envelope = scipy.fft.irfft2(scipy.fft.rfft2(mask) * scipy.fft.rfft2(kernel),
-                                    s=self._fft_shape)[:h, :w]
+        envelope = scipy.fft.irfft2(
+            scipy.fft.rfft2(mask) * scipy.fft.rfft2(kernel), s=self._fft_shape
+        )[:h, :w]
         total = float(self.bank.weight[image].sum())
         return self.value.residual * envelope / (total * values)

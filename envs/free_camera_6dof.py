@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from smm_gym.envs.textured_plane_env import TexturedPlaneEnv
-
 from smm_gym.geometry import Pose, make_pose_euler
 
 
@@ -13,9 +12,9 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     The 3-D positioning task of the SMM paper (Section 6.1, Table 2) and of ViSP's photometric
     servoing example: a camera with six degrees of freedom servos towards the desired view of a
     textured plane. Default scene as `Planar3DoF-v0` (scikit-image `camera` photograph on a
-    3.2 m x 3.2 m plane, 100 x 100 camera, 80 deg horizontal field of view, desired depth 1 m);
+    3.2 m x 3.2 m plane, 100 x 100 camera, 46 deg horizontal field of view, desired depth 2 m);
     every start of the paper's Table 2 (0.5 m farther than the desired pose, up to 0.45 m aside
-    and 20 deg about the optical axis) keeps at least 87 % of the desired view in sight.
+    and 20 deg about the optical axis) keeps at least 74 % of the desired view in sight.
 
     ## Action Space
     `Box(-limits, limits, (6,), float32)`: the camera twist `(vx, vy, vz, wx, wy, wz)` in the

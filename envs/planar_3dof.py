@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from smm_gym.envs.textured_plane_env import TexturedPlaneEnv
 
+from smm_gym.envs.textured_plane_env import TexturedPlaneEnv
 from smm_gym.geometry import Pose, make_pose
 
 
@@ -16,9 +16,9 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     The 2-D positioning task of the SMM paper (Section 6.1, Table 1): a camera keeps its optical
     axis normal to a textured plane at a fixed depth and moves in `x`, `y` and around its optical
     axis until its image matches the desired image. The default scene: the scikit-image
-    `camera` photograph on a 3.2 m x 3.2 m plane, a 100 x 100 camera with an 80 deg horizontal
-    field of view, desired depth 1 m (the desired view covers 1.68 m x 1.68 m of the plane).
-    Every start of the paper's Table 1 keeps at least 53 % of the desired view in sight.
+    `camera` photograph on a 3.2 m x 3.2 m plane, a 100 x 100 camera with a 46 deg horizontal
+    field of view, desired depth 2 m (the desired view covers 1.70 m x 1.70 m of the plane).
+    Every start of the paper's Table 1 keeps at least 58 % of the desired view in sight.
 
     ## Action Space
     `Box(-limits, limits, (3,), float32)`: the camera twist `(vx, vy, wz)` in the camera frame,
@@ -63,8 +63,8 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     ## Arguments
     `image_size=(H, W)` (100, 100); `channels` (1); `texture` (a name of
     `smm_gym.textures.TEXTURE_NAMES`, an image path or an array); `plane_size` (m, default 3.2 m
-    on the shorter side, texture aspect kept); `horizontal_fov_deg` (80) or
-    `intrinsics=(fx, fy, cx, cy)` in pixels; `desired_depth` (1.0 m); `background` (0);
+    on the shorter side, texture aspect kept); `horizontal_fov_deg` (46) or
+    `intrinsics=(fx, fy, cx, cy)` in pixels; `desired_depth` (2.0 m); `background` (0);
     `dt` (0.04 s); velocity limits; success tolerances; `terminate_on_success`;
     `min_visible_fraction`; start ranges; `workspace_depth`; `perturbations` (names from
     `"occluded"`, `"lighting"`, `"noisy"`, or Perturbation objects) with strengths

@@ -16,9 +16,9 @@ import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from smm_gym.envs.perturbations import Perturbation
 
 from smm_gym.camera import Camera
+from smm_gym.envs.perturbations import Perturbation
 from smm_gym.geometry import Pose, check_pose, pose_error, se3_exp
 
 #: Names of the 6 twist components, in order (camera frame, m/s and rad/s).
@@ -119,6 +119,10 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
     def _workspace_failure(self, wTc: Pose) -> str | None:
         raise NotImplementedError
 
+    def _landmarks(self, wTd: Pose) -> np.ndarray:
+        """World coordinates (N, 3) of target points seen in the desired view (for oracles)."""
+        raise NotImplementedError
+
     def _set_desired(self, wTd: Pose) -> None:
         """Prepare anything that depends on the desired pose (called before sampling)."""
 
@@ -157,6 +161,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             camera=self.camera,
             desired_depth=self.desired_depth(wTd),
             twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes),
+            velocity_limits=self._high.copy(),
+            dt=self.dt,
+            landmarks=self._landmarks(wTd),
         )
         return observation, info
 

@@ -13,10 +13,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
-from smm_gym.envs.servo_env import ServoEnv
 
 from smm_gym.camera import Camera
+from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
+from smm_gym.envs.servo_env import ServoEnv
 from smm_gym.geometry import Pose, make_pose
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
 from smm_gym.textures import load_texture
@@ -38,9 +38,9 @@ class TexturedPlaneEnv(ServoEnv):
         channels: int = 1,
         texture: str | Path | np.ndarray = "camera",
         plane_size: tuple[float, float] | None = None,
-        horizontal_fov_deg: float = 80.0,
+        horizontal_fov_deg: float = 46.0,
         intrinsics: tuple[float, float, float, float] | None = None,
-        desired_depth: float = 1.0,
+        desired_depth: float = 2.0,
         background: int = 0,
         start_translation_range: Sequence[float] = (0.3, 0.3, 0.3),
         start_rotation_range_deg: Sequence[float] = (10.0, 10.0, 20.0),
@@ -124,6 +124,23 @@ class TexturedPlaneEnv(ServoEnv):
         if self._overlap is None or not np.array_equal(self._overlap_pose, wTd):
             self._overlap = ViewOverlap(self.plane, self.camera, wTd)
             self._overlap_pose = wTd.copy()
+
+    def _landmarks(self, wTd: Pose) -> np.ndarray:
+        """The plane points under the desired image's centre and its four quarter points."""
+        w, h = self.camera.width, self.camera.height
+        pixels = np.array(
+            [
+                [w / 2, h / 2],
+                [w / 4, h / 4],
+                [3 * w / 4, h / 4],
+                [3 * w / 4, 3 * h / 4],
+                [w / 4, 3 * h / 4],
+            ]
+        )
+        rays = np.column_stack([pixels, np.ones(len(pixels))]) @ np.linalg.inv(self.camera.K).T
+        rays_world = rays @ wTd[:3, :3].T
+        scale = -wTd[2, 3] / rays_world[:, 2]  # intersection with the plane z = 0
+        return wTd[:3, 3] + scale[:, None] * rays_world
 
     def _render_view(self, wTc: Pose) -> np.ndarray:
         return self.renderer.render(wTc)

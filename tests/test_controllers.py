@@ -5,11 +5,11 @@ import math
 
 import numpy as np
 import pytest
+
+from smm_gym.camera import Camera
 from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
 from smm_gym.controllers.photometric import DERIVATIVE_KERNEL, PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
-
-from smm_gym.camera import Camera
 from smm_gym.geometry import make_pose, se3_exp
 from smm_gym.harness import make_env, run_episode
 from smm_gym.rendering import PlaneRenderer, TexturedPlane

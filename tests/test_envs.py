@@ -102,7 +102,7 @@ def test_info_keys_and_render(env_id):
         "desired_depth",
     ):
         assert key in info
-    assert info["desired_depth"] == pytest.approx(1.0)
+    assert info["desired_depth"] == pytest.approx(2.0)
     assert info["translation_error"] == pytest.approx(np.linalg.norm(info["pose_error"][:3]))
     assert info["rotation_error"] == pytest.approx(
         math.degrees(np.linalg.norm(info["pose_error"][3:]))
@@ -167,7 +167,7 @@ def test_integration_follows_the_twist():
     env.reset(seed=0, options={"start_pose": start})
     _, _, _, _, info = env.step(np.array([0.5, 0.0, 0.0], np.float32))
     # the camera x axis points along world +y after the 90 deg turn
-    np.testing.assert_allclose(info["camera_pose"][:3, 3], (0.0, 0.02, -1.0), atol=1e-7)
+    np.testing.assert_allclose(info["camera_pose"][:3, 3], (0.0, 0.02, -2.0), atol=1e-7)
 
 
 def test_success_and_termination_flags():
@@ -194,8 +194,8 @@ def test_failure_when_the_target_is_lost():
 
 def test_failure_out_of_workspace():
     env = make("smm_gym/FreeCamera6DoF-v0")
-    env.reset(seed=0, options={"start_pose": make_pose((0.0, 0.0, -1.0))})
-    for _ in range(200):
+    env.reset(seed=0, options={"start_pose": make_pose((0.0, 0.0, -2.0))})
+    for _ in range(300):
         _, _, terminated, _, info = env.step(np.array([0, 0, -1.0, 0, 0, 0]))  # backwards
         if terminated:
             break

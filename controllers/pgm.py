@@ -1,0 +1,94 @@
+"""Photometric Gaussian mixture (PGM) visual servoing (Crombez, Mouaddib, Caron, Chaumette).
+
+Every pixel ``u`` is a Gaussian of weight ``I(u)`` and extension ``lambda_g`` (px); the feature
+is the mixture on the pixel grid, ``G(u_g) = sum_u I(u) exp(-|u - u_g|^2 / (2 lambda_g^2))``
+(REFERENCES.md s. 3): an unnormalized Gaussian filter of the image with zero padding, computed
+separably (``cv2.sepFilter2D``, kernel truncated at ``truncate * lambda_g``). Its gradient is
+analytic, ``dG/du_g = sum_u I(u) E (u - u_g) / lambda_g^2`` (a derivative-of-Gaussian filter),
+and ``L_G = -grad G^T L_x``. ``lambda_g`` follows the authors' coarse-to-fine schedule: start
+large, halve when the cost stalls, end small; the law is Gauss-Newton with L at the current
+image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from smm_gym.camera import Camera
+from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey
+from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.schedules import CoarseToFine
+
+
+class PGMFeature:
+    """``G`` over the pixels inside ``border`` for extension ``lambda_g`` (px)."""
+
+    def __init__(self, lambda_g: float = 1.0, border: int | None = None, truncate: float = 4.0):
+        if not truncate >= 3.0:
+            raise ValueError(f"truncate must be >= 3 (kernel radius in lambda_g), got {truncate!r}")
+        self.border, self.truncate = border, float(truncate)
+        self.lambda_g = self._check(lambda_g)
+
+    @staticmethod
+    def _check(lambda_g: float) -> float:
+        if not (math.isfinite(lambda_g) and lambda_g > 0):
+            raise ValueError(f"lambda_g must be a positive extension (px), got {lambda_g!r}")
+        return float(lambda_g)
+
+    def setup(self, camera: Camera) -> None:
+        self.camera = camera
+        self.mask = interior_mask(camera, self.border)
+
+    def set_scale(self, lambda_g: float) -> None:
+        self.lambda_g = self._check(lambda_g)
+
+    def _kernels(self) -> tuple[np.ndarray, np.ndarray]:
+        radius = max(1, math.ceil(self.truncate * self.lambda_g))
+        j = np.arange(-radius, radius + 1, dtype=np.float64)
+        gauss = np.exp(-(j * j) / (2.0 * self.lambda_g**2))
+        return gauss.astype(np.float32), (gauss * j / self.lambda_g**2).astype(np.float32)
+
+    def _filter(self, grey: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+        return cv2.sepFilter2D(grey, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
+
+    def compute(self, image: np.ndarray) -> np.ndarray:
+        gauss, _ = self._kernels()
+        return self._filter(to_grey(image), gauss, gauss)[self.mask].astype(np.float64)
+
+    def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
+        gauss, slope = self._kernels()
+        grey = to_grey(image)
+        du = self._filter(grey, slope, gauss)  # d/du_g: the derivative kernel along x
+        dv = self._filter(grey, gauss, slope)
+        return dense_interaction(du, dv, self.camera, depth, self.mask)
+
+
+def pgm(
+    gain: float = 4.0,
+    lambda_start: float = 8.0,
+    lambda_final: float = 1.0,
+    min_iterations: int = 60,
+    stall: float = 1e-4,
+    interaction: str = "current",
+    law: str = "gn",
+    mu: float = 0.01,
+    border: int | None = None,
+) -> DirectServo:
+    """PGM with the coarse-to-fine ``lambda_g`` schedule (start ``lambda_start`` px, halve
+    after at least ``min_iterations`` iterations once the cost changes by less than ``stall``
+    per iteration, down to ``lambda_final``); Gauss-Newton, L at the current image."""
+    if law not in ("gn", "lm"):
+        raise ValueError(f"law must be 'gn' or 'lm', got {law!r}")
+    control = GaussNewton(gain) if law == "gn" else LevenbergMarquardt(gain, mu, mu, 0)
+    schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall)
+    return DirectServo(
+        name="pgm",
+        feature=PGMFeature(lambda_final, border),
+        law=control,
+        interaction=interaction,
+        schedule=schedule,
+    )

@@ -1,0 +1,182 @@
+"""Student's t mixture model (SMM) visual servoing, after Mithun et al. (the seed paper).
+
+Every pixel ``i`` of the image is one bivariate Student's t component (eq:mul_t_dist) centred on
+the pixel, the image is their mixture (eq:gen_smm) evaluated on the pixel grid, the error is
+``S(I) - S(I*)`` (eq:smm_error) and the law ``v = -lambda L_smm^+ e`` (Gauss-Newton) with
+``L_smm = -grad S^T L_x`` (eq:L_matrix_stack, eq:opti_flow_constr) at the desired image.
+
+The paper leaves gaps (REFERENCES.md s. 1); ``SMMModel`` resolves each one explicitly:
+
+1. ``delta`` is written with ``Sigma``; it is the Mahalanobis distance, with ``Sigma^-1``.
+2. ``nu = 2 sigma / (sigma - 1)`` (eq:inten_to_dof, from eq:var_dof) is a valid dof (> 2) only
+   for ``sigma > 1``, and raw 0..255 intensities make ``nu ~ 2`` everywhere. ``variance=
+   "scaled"`` (default) maps the intensity to ``sigma_i = 1 + variance_gain I_i / 255`` (dark
+   pixels near-Gaussian, bright ones heavy-tailed, ``nu >= 2 (1 + g) / g``, 3 for the default
+   gain 2); ``"raw"`` takes ``sigma_i = I_i`` as the text says, floored at ``1 + 1e-3``.
+3. The mixing proportions: ``weights="intensity"`` (default) ``pi_i ~ I_i`` (as PGM weights
+   its Gaussians); ``"uniform"`` ``pi_i = 1/n``.
+4. "Covariance proportional to intensity" needs a pixel bandwidth ``h``: ``Sigma_i = h^2 c_i I``
+   with ``covariance="variance"`` (default) ``c_i = sigma_i`` (the same intensity-driven
+   variance that sets the dof), or ``"intensity"`` ``c_i = max(I_i, 1) / 255`` (literal).
+5. The univariate formula (eq:t-dist) and "tuning parameter mu" are slips; nothing uses them.
+
+``SMMModel.paper()`` reads the text as literally as a working model allows (uniform weights, raw
+intensities as variances, covariance proportional to intensity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+
+from smm_gym.camera import Camera
+from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey_u8
+from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.schedules import CoarseToFine
+from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
+
+WEIGHTS = ("intensity", "uniform")
+VARIANCES = ("scaled", "raw")
+COVARIANCES = ("variance", "intensity")
+
+
+@dataclass(frozen=True)
+class SMMModel:
+    """How grey levels map to Student's t components (the gap resolutions above)."""
+
+    bandwidth: float = 2.0
+    weights: str = "intensity"
+    variance: str = "scaled"
+    variance_gain: float = 2.0
+    covariance: str = "variance"
+    max_dof: float = 1e6
+
+    def __post_init__(self) -> None:
+        for name, allowed in (
+            ("weights", WEIGHTS),
+            ("variance", VARIANCES),
+            ("covariance", COVARIANCES),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name in ("bandwidth", "variance_gain", "max_dof"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value!r}")
+
+    @classmethod
+    def paper(cls, bandwidth: float = 2.0) -> SMMModel:
+        """The literal reading: uniform weights, sigma = I, Sigma proportional to I."""
+        return cls(bandwidth=bandwidth, weights="uniform", variance="raw", covariance="intensity")
+
+    def bank(self) -> ComponentBank:
+        """Component parameters of every grey level 0..255."""
+        g = np.arange(LEVELS, dtype=np.float64)
+        if self.variance == "scaled":
+            sigma = 1.0 + self.variance_gain * g / 255.0
+        else:
+            sigma = np.maximum(g, 1.0 + 1e-3)
+        excess = sigma - 1.0
+        dof = np.where(excess > 0, 2.0 * sigma / np.where(excess > 0, excess, 1.0), np.inf)
+        dof = np.minimum(dof, self.max_dof)
+        c = sigma if self.covariance == "variance" else np.maximum(g, 1.0) / 255.0
+        weight = g if self.weights == "intensity" else np.ones(LEVELS)
+        return ComponentBank(weight=weight, scale=self.bandwidth**2 * c, dof=dof)
+
+
+@lru_cache(maxsize=16)
+def _evaluator(
+    model: SMMModel, shape: tuple[int, int], tolerance: float, single: bool
+) -> LowRankMixture:
+    return LowRankMixture(
+        model.bank(), shape, tolerance, dtype=np.float32 if single else np.float64
+    )
+
+
+class SMMFeature:
+    """``s = S(I)`` over the pixels inside ``border``, by the low-rank FFT evaluator.
+
+    ``tolerance`` is the evaluator's relative bank tolerance (1e-7 reproduces the direct sum to
+    about 1e-7); ``single`` evaluates in float32 (faster, about 1e-5 relative).
+    """
+
+    def __init__(
+        self,
+        model: SMMModel = SMMModel(),
+        border: int | None = None,
+        tolerance: float = 1e-7,
+        single: bool = False,
+    ) -> None:
+        self.model, self.border, self.tolerance, self.single = model, border, tolerance, single
+        interior_mask(Camera(1.0, 1.0, 0.0, 0.0, 64, 64), border)  # validates border early
+
+    def setup(self, camera: Camera) -> None:
+        self.camera = camera
+        self.mask = interior_mask(camera, self.border)
+        self.set_scale(self.model.bandwidth)
+
+    def set_scale(self, bandwidth: float) -> None:
+        """Change the bandwidth ``h`` (px), for coarse-to-fine schedules."""
+        self.model = replace(self.model, bandwidth=float(bandwidth))
+        self.evaluator = _evaluator(self.model, self.camera.shape, self.tolerance, self.single)
+
+    def compute(self, image: np.ndarray) -> np.ndarray:
+        return self.evaluator.evaluate(to_grey_u8(image))[self.mask].astype(np.float64)
+
+    def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
+        du, dv = self.evaluator.gradient(to_grey_u8(image))
+        return dense_interaction(du, dv, self.camera, depth, self.mask)
+
+
+def smm(
+    gain: float = 10.0,
+    law: str = "gn",
+    interaction: str = "desired",
+    bandwidth: float = 2.0,
+    weights: str = "intensity",
+    variance: str = "scaled",
+    variance_gain: float = 2.0,
+    covariance: str = "variance",
+    border: int | None = None,
+    tolerance: float = 1e-7,
+    single: bool = False,
+    mu: float = 0.01,
+    coarse_to_fine: float | None = None,
+    name: str = "smm",
+) -> DirectServo:
+    """SMM visual servoing: Gauss-Newton (``law="gn"``, the paper's) or Levenberg-Marquardt
+    (``"lm"``, damping ``mu``), L at the desired image by default. ``coarse_to_fine=h0``
+    starts at bandwidth ``h0`` and halves it on stall down to ``bandwidth``."""
+    model = SMMModel(
+        bandwidth=bandwidth,
+        weights=weights,
+        variance=variance,
+        variance_gain=variance_gain,
+        covariance=covariance,
+    )
+    if law not in ("gn", "lm"):
+        raise ValueError(f"law must be 'gn' or 'lm', got {law!r}")
+    control = GaussNewton(gain) if law == "gn" else LevenbergMarquardt(gain, mu, mu, 0)
+    schedule = (
+        None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
+    )
+    return DirectServo(
+        name=name,
+        feature=SMMFeature(model, border, tolerance, single),
+        law=control,
+        interaction=interaction,
+        schedule=schedule,
+    )
+
+
+def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:
+    """SMM with the literal reading of the paper (``SMMModel.paper()``), Gauss-Newton."""
+    paper = SMMModel.paper(bandwidth)
+    fields = {"weights": paper.weights, "variance": paper.variance, "covariance": paper.covariance}
+    return smm(gain=gain, bandwidth=bandwidth, name="smm-paper", **{**fields, **kwargs})
+
+
+__all__ = ["SMMFeature", "SMMModel", "smm", "smm_paper"]

@@ -1,0 +1,129 @@
+"""The SMM model: fast evaluator against the direct sum, gap resolutions, gradient, errors."""
+
+import cv2
+import numpy as np
+import pytest
+
+from smm_gym.controllers.smm import SMMFeature, SMMModel, smm, smm_paper
+from smm_gym.controllers.smm_evaluators import ComponentBank, LowRankMixture, direct_mixture
+from smm_gym.textures import load_texture
+
+
+def real_image(name: str, shape: tuple[int, int]) -> np.ndarray:
+    return cv2.resize(load_texture(name), shape[::-1], interpolation=cv2.INTER_AREA)
+
+
+@pytest.mark.parametrize(
+    "model", [SMMModel(), SMMModel.paper(), SMMModel(bandwidth=1.0)], ids=["default", "paper", "h1"]
+)
+@pytest.mark.parametrize("texture", ["camera", "coffee"])
+def test_fast_matches_direct_at_50x50(model, texture):
+    image = real_image(texture, (50, 50))
+    bank = model.bank()
+    direct, du, dv = direct_mixture(image, bank, gradient=True)
+    fast = LowRankMixture(bank, image.shape)
+    values = fast.evaluate(image)
+    assert np.max(np.abs(values - direct) / direct) < 1e-6
+    bound = fast.error_bound(image)
+    assert np.all(np.abs(values - direct) / direct <= bound + 1e-12)  # the bound holds
+    gu, gv = fast.gradient(image)
+    scale = max(np.abs(du).max(), np.abs(dv).max())
+    assert np.abs(gu - du).max() < 1e-6 * scale and np.abs(gv - dv).max() < 1e-6 * scale
+
+
+def test_fast_matches_direct_on_a_non_square_image():
+    image = real_image("astronaut", (30, 44))
+    bank = SMMModel().bank()
+    (direct,) = direct_mixture(image, bank)
+    assert (
+        np.max(np.abs(LowRankMixture(bank, image.shape).evaluate(image) - direct) / direct) < 1e-6
+    )
+
+
+def test_direct_sum_by_hand():
+    """Two lit pixels: S at a third pixel is the weighted sum of two t densities."""
+    image = np.zeros((3, 4), np.uint8)
+    image[0, 0], image[2, 3] = 100, 200
+    model = SMMModel()
+    bank = model.bank()
+    (values,) = direct_mixture(image, bank)
+    from scipy.stats import multivariate_t
+
+    def density(g, point, centre):
+        return multivariate_t(loc=centre, shape=bank.scale[g] * np.eye(2), df=bank.dof[g]).pdf(
+            point
+        )
+
+    target = (1, 2)  # (v, u) -> point (u, v) = (2, 1)
+    expected = (100 * density(100, (2, 1), (0, 0)) + 200 * density(200, (2, 1), (3, 2))) / 300
+    assert values[target] == pytest.approx(expected, rel=1e-12)
+
+
+def test_gap_resolutions():
+    g = np.arange(256.0)
+    default = SMMModel().bank()
+    sigma = 1 + 2 * g / 255
+    np.testing.assert_allclose(default.dof[1:], 2 * sigma[1:] / (sigma[1:] - 1))  # eq:inten_to_dof
+    assert default.dof.min() == pytest.approx(3.0)  # nu >= 2 (1 + gain) / gain
+    np.testing.assert_allclose(default.scale, 4.0 * sigma)  # Sigma = h^2 sigma I
+    np.testing.assert_allclose(default.weight, g)  # pi ~ I
+    paper = SMMModel.paper().bank()
+    assert np.all(paper.weight == 1.0)
+    assert np.all(paper.dof > 2.0) and paper.dof[255] == pytest.approx(2 * 255 / 254)
+    np.testing.assert_allclose(paper.scale[1:], 4.0 * g[1:] / 255)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"weights": "sqrt"}, "weights"),
+        ({"variance": "log"}, "variance"),
+        ({"bandwidth": 0.0}, "bandwidth"),
+        ({"covariance": "x"}, "covariance"),
+    ],
+)
+def test_bad_model_parameters(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SMMModel(**kwargs)
+
+
+def test_bad_inputs():
+    bank = SMMModel().bank()
+    fast = LowRankMixture(bank, (20, 20))
+    with pytest.raises(ValueError, match="uint8 of shape"):
+        fast.evaluate(np.zeros((20, 21), np.uint8))
+    with pytest.raises(ValueError, match="uint8 of shape"):
+        fast.evaluate(np.zeros((20, 20), np.float32))
+    with pytest.raises(ValueError, match="all black"):
+        fast.evaluate(np.zeros((20, 20), np.uint8))
+    with pytest.raises(ValueError, match="tolerance"):
+        LowRankMixture(bank, (20, 20), tolerance=0.0)
+    with pytest.raises(ValueError, match="weights"):
+        ComponentBank(np.zeros(256), np.ones(256), np.ones(256))
+    with pytest.raises(ValueError, match="gain"):
+        smm(gain=-1.0)
+    with pytest.raises(ValueError, match="law"):
+        smm(law="newton")
+
+
+def test_works_at_320x240_within_bounded_memory():
+    image = real_image("camera", (240, 320))
+    feature = SMMFeature()
+    from smm_gym.camera import Camera
+
+    feature.setup(Camera.from_fov(320, 240, 60.0))
+    s = feature.compute(image)
+    assert s.shape == (feature.mask.sum(),) and np.all(s > 0)
+
+
+def test_single_precision_is_close():
+    image = real_image("camera", (40, 40))
+    bank = SMMModel().bank()
+    exact = LowRankMixture(bank, image.shape).evaluate(image)
+    single = LowRankMixture(bank, image.shape, tolerance=1e-5, dtype=np.float32).evaluate(image)
+    assert np.max(np.abs(single - exact) / exact) < 1e-4
+
+
+def test_presets_are_distinct_controllers():
+    assert smm().name == "smm" and smm_paper().name == "smm-paper"
+    assert smm_paper().feature.model.weights == "uniform"
