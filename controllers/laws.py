@@ -27,6 +27,20 @@ class ControlLaw(Protocol):
         """Current gain and damping, for per-step diagnostics."""
 
 
+LAWS = ("gn", "lm")
+
+
+def make_law(
+    name: str, gain: float, mu: float = 0.01, mu_final: float = 1e-4, mu_switch_iteration: int = 90
+) -> ControlLaw:
+    """``"gn"`` (Gauss-Newton) or ``"lm"`` (Levenberg-Marquardt with the two-stage mu)."""
+    if name == "gn":
+        return GaussNewton(gain)
+    if name == "lm":
+        return LevenbergMarquardt(gain, mu, mu_final, mu_switch_iteration)
+    raise ValueError(f"law must be one of {LAWS}, got {name!r}")
+
+
 def saturate(velocity: np.ndarray, limits: np.ndarray) -> np.ndarray:
     """Scale the whole twist so that no component exceeds its limit (direction kept, as ViSP's
     ``vpRobot::saturateVelocities``); per-axis clipping by the env would bend the direction."""

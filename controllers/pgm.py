@@ -6,8 +6,7 @@ is the mixture on the pixel grid, ``G(u_g) = sum_u I(u) exp(-|u - u_g|^2 / (2 la
 separably (``cv2.sepFilter2D``, kernel truncated at ``truncate * lambda_g``). Its gradient is
 analytic, ``dG/du_g = sum_u I(u) E (u - u_g) / lambda_g^2`` (a derivative-of-Gaussian filter),
 and ``L_G = -grad G^T L_x``. ``lambda_g`` follows the authors' coarse-to-fine schedule: start
-large, halve when the cost stalls, end small; the law is Gauss-Newton with L at the current
-image.
+large, halve when the cost stalls, end small.
 """
 
 from __future__ import annotations
@@ -20,17 +19,25 @@ import numpy as np
 from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey
-from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.laws import make_law
 from smm_gym.controllers.schedules import CoarseToFine
 
 
 class PGMFeature:
     """``G`` over the pixels inside ``border`` for extension ``lambda_g`` (px)."""
 
-    def __init__(self, lambda_g: float = 1.0, border: int | None = None, truncate: float = 4.0):
+    def __init__(
+        self,
+        lambda_g: float = 1.0,
+        border: int | None = None,
+        truncate: float = 4.0,
+        border_lambdas: float = 2.0,
+    ) -> None:
         if not truncate >= 3.0:
             raise ValueError(f"truncate must be >= 3 (kernel radius in lambda_g), got {truncate!r}")
-        self.border, self.truncate = border, float(truncate)
+        if not border_lambdas >= 0:
+            raise ValueError(f"border_lambdas must be >= 0, got {border_lambdas!r}")
+        self.border, self.truncate, self.border_lambdas = border, float(truncate), border_lambdas
         self.lambda_g = self._check(lambda_g)
 
     @staticmethod
@@ -41,10 +48,17 @@ class PGMFeature:
 
     def setup(self, camera: Camera) -> None:
         self.camera = camera
-        self.mask = interior_mask(camera, self.border)
+        self.set_scale(self.lambda_g)
 
     def set_scale(self, lambda_g: float) -> None:
+        """Change ``lambda_g``; the feature keeps the pixels at least ``border_lambdas *
+        lambda_g`` from the edge, where the zero padding outside the image does not pull ``G``
+        down (that fall-off does not move with the scene and would corrupt ``L_G``)."""
         self.lambda_g = self._check(lambda_g)
+        base = interior_mask(self.camera, self.border)
+        margin = math.ceil(self.border_lambdas * self.lambda_g)
+        inner = interior_mask(self.camera, min(margin, (min(self.camera.shape) - 1) // 2))
+        self.mask = base & inner
 
     def _kernels(self) -> tuple[np.ndarray, np.ndarray]:
         radius = max(1, math.ceil(self.truncate * self.lambda_g))
@@ -68,26 +82,32 @@ class PGMFeature:
 
 
 def pgm(
-    gain: float = 4.0,
-    lambda_start: float = 8.0,
+    gain: float = 30.0,
+    lambda_start: float = 4.0,
     lambda_final: float = 1.0,
     min_iterations: int = 60,
     stall: float = 1e-4,
-    interaction: str = "current",
-    law: str = "gn",
+    interaction: str = "desired",
+    law: str = "lm",
     mu: float = 0.01,
     border: int | None = None,
+    border_lambdas: float = 2.0,
 ) -> DirectServo:
     """PGM with the coarse-to-fine ``lambda_g`` schedule (start ``lambda_start`` px, halve
     after at least ``min_iterations`` iterations once the cost changes by less than ``stall``
-    per iteration, down to ``lambda_final``); Gauss-Newton, L at the current image."""
-    if law not in ("gn", "lm"):
-        raise ValueError(f"law must be 'gn' or 'lm', got {law!r}")
-    control = GaussNewton(gain) if law == "gn" else LevenbergMarquardt(gain, mu, mu, 0)
+    per iteration, down to ``lambda_final``).
+
+    The default law is the one every direct controller of the suite shares, Levenberg-Marquardt
+    with L at the desired image and ViSP's schedule (gain 30/s, mu 0.01 then 1e-4), so that the
+    leaderboard compares features, not laws. The authors' law is
+    ``pgm(law="gn", interaction="current", gain=4.0)`` (Gauss-Newton, gain 0.16 per 0.04 s
+    iteration, L at the current image).
+    """
+    control = make_law(law, gain, mu)
     schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall)
     return DirectServo(
         name="pgm",
-        feature=PGMFeature(lambda_final, border),
+        feature=PGMFeature(lambda_final, border, border_lambdas=border_lambdas),
         law=control,
         interaction=interaction,
         schedule=schedule,

@@ -9,13 +9,14 @@ from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
-from smm_gym.controllers.smm import smm, smm_paper
+from smm_gym.controllers.smm import smm, smm_fast, smm_paper
 from smm_gym.policy import Policy
 
 #: name -> (factory accepting keyword overrides, one-line description)
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "smm": (smm, "Student's t mixture model VS (seed paper), intensity-weighted reading"),
     "smm-paper": (smm_paper, "SMM with the paper's literal reading (uniform weights, sigma = I)"),
+    "smm-fast": (smm_fast, "SMM in float32 with tails cut at 64 px, for large images"),
     "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),
     "gmm": (pgm, "alias of pgm"),
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),

@@ -34,7 +34,7 @@ import numpy as np
 from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey_u8
-from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.laws import make_law
 from smm_gym.controllers.schedules import CoarseToFine
 from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
 
@@ -89,10 +89,17 @@ class SMMModel:
 
 @lru_cache(maxsize=16)
 def _evaluator(
-    model: SMMModel, shape: tuple[int, int], tolerance: float, single: bool
+    model: SMMModel,
+    shape: tuple[int, int],
+    tolerance: float,
+    single: bool,
+    support_radius: float | None,
 ) -> LowRankMixture:
+    """One evaluator per model and image shape, built once per process (its set-up is the
+    bank factorization: 0.1 s at 100x100, about 1 s at 320x240)."""
+    dtype = np.float32 if single else np.float64
     return LowRankMixture(
-        model.bank(), shape, tolerance, dtype=np.float32 if single else np.float64
+        model.bank(), shape, tolerance, dtype=dtype, support_radius=support_radius
     )
 
 
@@ -100,7 +107,9 @@ class SMMFeature:
     """``s = S(I)`` over the pixels inside ``border``, by the low-rank FFT evaluator.
 
     ``tolerance`` is the evaluator's relative bank tolerance (1e-7 reproduces the direct sum to
-    about 1e-7); ``single`` evaluates in float32 (faster, about 1e-5 relative).
+    about 1e-7); ``single`` evaluates in float32 (faster, about 1e-5 relative);
+    ``support_radius`` (px) cuts the components' tails off (a model variant, for speed on
+    large images).
     """
 
     def __init__(
@@ -109,8 +118,10 @@ class SMMFeature:
         border: int | None = None,
         tolerance: float = 1e-7,
         single: bool = False,
+        support_radius: float | None = None,
     ) -> None:
         self.model, self.border, self.tolerance, self.single = model, border, tolerance, single
+        self.support_radius = support_radius
         interior_mask(Camera(1.0, 1.0, 0.0, 0.0, 64, 64), border)  # validates border early
 
     def setup(self, camera: Camera) -> None:
@@ -121,7 +132,9 @@ class SMMFeature:
     def set_scale(self, bandwidth: float) -> None:
         """Change the bandwidth ``h`` (px), for coarse-to-fine schedules."""
         self.model = replace(self.model, bandwidth=float(bandwidth))
-        self.evaluator = _evaluator(self.model, self.camera.shape, self.tolerance, self.single)
+        self.evaluator = _evaluator(
+            self.model, self.camera.shape, self.tolerance, self.single, self.support_radius
+        )
 
     def compute(self, image: np.ndarray) -> np.ndarray:
         return self.evaluator.evaluate(to_grey_u8(image))[self.mask].astype(np.float64)
@@ -132,8 +145,8 @@ class SMMFeature:
 
 
 def smm(
-    gain: float = 10.0,
-    law: str = "gn",
+    gain: float = 30.0,
+    law: str = "lm",
     interaction: str = "desired",
     bandwidth: float = 2.0,
     weights: str = "intensity",
@@ -143,13 +156,18 @@ def smm(
     border: int | None = None,
     tolerance: float = 1e-7,
     single: bool = False,
+    support_radius: float | None = None,
     mu: float = 0.01,
+    mu_final: float = 1e-4,
+    mu_switch_iteration: int = 90,
     coarse_to_fine: float | None = None,
     name: str = "smm",
 ) -> DirectServo:
-    """SMM visual servoing: Gauss-Newton (``law="gn"``, the paper's) or Levenberg-Marquardt
-    (``"lm"``, damping ``mu``), L at the desired image by default. ``coarse_to_fine=h0``
-    starts at bandwidth ``h0`` and halves it on stall down to ``bandwidth``."""
+    """SMM visual servoing with L at the desired image (as the paper). The default law is
+    Levenberg-Marquardt with ViSP's photometric schedule (gain 30/s, mu 0.01 then 1e-4 after 90
+    iterations): on the 6-DOF starts of the paper's Table 2 the paper's plain Gauss-Newton
+    (``law="gn"``) diverges (docs/controllers.md). ``coarse_to_fine=h0`` starts at bandwidth
+    ``h0`` and halves it on stall down to ``bandwidth``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -157,15 +175,13 @@ def smm(
         variance_gain=variance_gain,
         covariance=covariance,
     )
-    if law not in ("gn", "lm"):
-        raise ValueError(f"law must be 'gn' or 'lm', got {law!r}")
-    control = GaussNewton(gain) if law == "gn" else LevenbergMarquardt(gain, mu, mu, 0)
+    control = make_law(law, gain, mu, mu_final, mu_switch_iteration)
     schedule = (
         None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
     )
     return DirectServo(
         name=name,
-        feature=SMMFeature(model, border, tolerance, single),
+        feature=SMMFeature(model, border, tolerance, single, support_radius),
         law=control,
         interaction=interaction,
         schedule=schedule,
@@ -173,10 +189,25 @@ def smm(
 
 
 def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:
-    """SMM with the literal reading of the paper (``SMMModel.paper()``), Gauss-Newton."""
+    """SMM with the literal reading of the paper (``SMMModel.paper()``) and its Gauss-Newton
+    law ``v = -lambda L^+ e``."""
     paper = SMMModel.paper(bandwidth)
-    fields = {"weights": paper.weights, "variance": paper.variance, "covariance": paper.covariance}
+    fields = {
+        "weights": paper.weights,
+        "variance": paper.variance,
+        "covariance": paper.covariance,
+        "law": "gn",
+    }
     return smm(gain=gain, bandwidth=bandwidth, name="smm-paper", **{**fields, **kwargs})
 
 
-__all__ = ["SMMFeature", "SMMModel", "smm", "smm_paper"]
+def smm_fast(support_radius: float = 64.0, **kwargs) -> DirectServo:
+    """SMM for large images: float32, bank tolerance 1e-4, components cut off at
+    ``support_radius`` px (about 5 ms a feature evaluation at 320x240 against 46 ms exact)."""
+    options = {
+        "single": True,
+        "tolerance": 1e-4,
+        "support_radius": support_radius,
+        "name": "smm-fast",
+    }
+    return smm(**{**options, **kwargs})

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import cv2
 import numpy as np
 import scipy.fft
 from numpy.typing import NDArray
@@ -72,10 +73,15 @@ class ComponentBank:
 
 
 def direct_mixture(
-    image: NDArray[np.uint8], bank: ComponentBank, gradient: bool = False, chunk: int = 256
+    image: NDArray[np.uint8],
+    bank: ComponentBank,
+    gradient: bool = False,
+    support_radius: float | None = None,
+    chunk: int = 256,
 ) -> tuple[NDArray[np.float64], ...]:
     """``S`` (H, W) and, with ``gradient``, ``(dS/du, dS/dv)`` by the direct sum over pixel
-    pairs; memory stays at ``chunk x n`` values."""
+    pairs (those within ``support_radius`` px if given); memory stays at ``chunk x n``."""
+    reach2 = np.inf if support_radius is None else float(support_radius) ** 2
     h, w = image.shape
     grey = image.ravel()
     v_idx, u_idx = np.divmod(np.arange(h * w), w)
@@ -90,8 +96,9 @@ def direct_mixture(
         tu = u_idx[start : start + chunk, None].astype(np.float64)
         tv = v_idx[start : start + chunk, None].astype(np.float64)
         du, dv = tu - su, tv - sv
-        t = np.log1p((du * du + dv * dv) * a)
-        k = np.exp(log_c - e * t)
+        rho = du * du + dv * dv
+        t = np.log1p(rho * a)
+        k = np.where(rho <= reach2, np.exp(log_c - e * t), 0.0)
         out[0][start : start + chunk] = k.sum(axis=1) / total
         if gradient:
             slope2 = -2.0 * k * (e * a) * np.exp(-t)  # 2 d(w phi)/d rho
@@ -114,6 +121,10 @@ class LowRankMixture:
 
     ``tolerance`` bounds, for every grey level and squared distance, the bank's truncation error
     relative to the largest component value at that distance; ``max_rank`` caps the rank.
+    ``support_radius`` (px) cuts the components off beyond that distance (a variant of the
+    model, evaluated exactly; the direct sum takes the same argument): the FFTs shrink from
+    ``(2H - 1) x (2W - 1)`` to ``(H + R) x (W + R)``. ``dtype=np.float32`` halves the cost at
+    about 1e-6 of the largest value.
     """
 
     def __init__(
@@ -123,25 +134,36 @@ class LowRankMixture:
         tolerance: float = 1e-7,
         max_rank: int = 40,
         dtype: type = np.float64,
+        support_radius: float | None = None,
     ) -> None:
         if not 0 < tolerance < 1:
             raise ValueError(f"tolerance must be in (0, 1), got {tolerance!r}")
         if dtype not in (np.float64, np.float32):
             raise ValueError(f"dtype must be np.float64 or np.float32, got {dtype!r}")
+        if support_radius is not None and not support_radius >= 1:
+            raise ValueError(f"support_radius must be >= 1 px or None, got {support_radius!r}")
         self.bank, self.shape, self.tolerance, self.dtype = bank, shape, tolerance, dtype
         h, w = shape
+        reach = (
+            (h - 1, w - 1)
+            if support_radius is None
+            else (min(h - 1, int(support_radius)), min(w - 1, int(support_radius)))
+        )
+        # circular size N >= H + reach: offsets |d| <= reach never alias with |x - i| < H
         self._fft_shape = (
-            scipy.fft.next_fast_len(2 * h - 1, real=True),
-            scipy.fft.next_fast_len(2 * w - 1, real=True),
+            scipy.fft.next_fast_len(h + reach[0], real=True),
+            scipy.fft.next_fast_len(w + reach[1], real=True),
         )
         ny, nx = self._fft_shape
         dy = np.arange(ny)
-        dy = np.where(dy < h, dy, dy - ny)  # circular offsets; |dy| < h covers every pair
+        dy = np.where(dy <= reach[0], dy, dy - ny)
         dx = np.arange(nx)
-        dx = np.where(dx < w, dx, dx - nx)
+        dx = np.where(dx <= reach[1], dx, dx - nx)
         self._dx, self._dy = np.meshgrid(dx.astype(np.float64), dy.astype(np.float64))
-        outside = (np.abs(self._dx) >= w) | (np.abs(self._dy) >= h)
         rho = self._dx**2 + self._dy**2
+        outside = (np.abs(self._dx) > reach[1]) | (np.abs(self._dy) > reach[0])
+        if support_radius is not None:
+            outside |= rho > float(support_radius) ** 2
         rho_unique, self._rho_index = np.unique(rho[~outside], return_inverse=True)
         self._inside = ~outside
         self.value = self._factorize(bank.kernel(rho_unique), max_rank, None)
@@ -159,8 +181,9 @@ class LowRankMixture:
         column_max = np.abs(bank).max(axis=0)
         relative = bank / column_max
         n = relative.shape[1]
-        sample = np.unique(np.concatenate([np.arange(min(n, 400)),
-                                           np.geomspace(1, n - 1, 2000).astype(int)]))
+        sample = np.unique(
+            np.concatenate([np.arange(min(n, 400)), np.geomspace(1, n - 1, 2000).astype(int)])
+        )
         sampled = relative[:, sample]
         u = np.linalg.svd(sampled, full_matrices=False)[0]
         first = 1  # the smallest rank that meets the tolerance on the sample, then on all columns
@@ -177,8 +200,10 @@ class LowRankMixture:
             if residual <= self.tolerance:
                 break
         else:
-            raise ValueError(f"the component bank needs more than rank {max_rank} for "
-                             f"tolerance {self.tolerance:g} (residual {residual:.2e})")
+            raise ValueError(
+                f"the component bank needs more than rank {max_rank} for "
+                f"tolerance {self.tolerance:g} (residual {residual:.2e})"
+            )
         basis = coefficients * column_max  # b_k(rho), shape (r, U)
         spectra = []
         for b in basis:
@@ -187,8 +212,9 @@ class LowRankMixture:
             if kind is None:
                 spectra.append(scipy.fft.rfft2(kernel))
             else:  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
-                spectra.append(scipy.fft.rfft2(np.stack([2 * self._dx * kernel,
-                                                         2 * self._dy * kernel])))
+                spectra.append(
+                    scipy.fft.rfft2(np.stack([2 * self._dx * kernel, 2 * self._dy * kernel]))
+                )
         complex_type = np.complex128 if self.dtype == np.float64 else np.complex64
         return _Factors(
             np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
@@ -201,7 +227,7 @@ class LowRankMixture:
         the zero padding (rows first over the image's rows only, columns back over them)."""
         h, w = self.shape
         ny, nx = self._fft_shape
-        levels = factors.levels[:, image]  # (r, h, w): a_k of every pixel's grey level
+        levels = np.stack([cv2.LUT(image, lut) for lut in factors.levels])  # a_k[I], (r, h, w)
         spectrum = scipy.fft.rfft(levels, n=nx, axis=-1, workers=1)
         spectrum = scipy.fft.fft(spectrum, n=ny, axis=-2, workers=1)
         if factors.spectra.ndim == 4:  # gradient: (r, 2, ny, nx/2 + 1) spectra

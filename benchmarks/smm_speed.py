@@ -1,0 +1,124 @@
+"""SMM features: direct O(n^2) sum against the low-rank FFT evaluator, and one SMM servo iteration.
+
+Usage: python benchmarks/smm_speed.py [--repeats N]
+
+Images are desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
+50x50, 100x100 (direct and fast) and 320x240 (fast only). The full iteration (render, features,
+control law) runs the SMM controller on the ViSP scene (320x240, px = 870) from ViSP's start,
+next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import _common
+import gymnasium as gym
+import numpy as np
+
+from smm_gym.controllers.feature import to_grey_u8
+from smm_gym.controllers.registry import make_controller
+from smm_gym.controllers.smm import SMMModel
+from smm_gym.controllers.smm_evaluators import LowRankMixture, direct_mixture
+from smm_gym.harness import make_env
+from smm_gym.scenarios import get_scenario
+
+VISP_MS = 8.4
+
+
+def desired_image(texture: str, shape: tuple[int, int]) -> np.ndarray:
+    env = gym.make("smm_gym/FreeCamera6DoF-v0", image_size=shape, texture=texture)
+    obs, _ = env.reset(seed=0)
+    return to_grey_u8(obs["desired_image"])
+
+
+def servo_iteration_ms(controller: str, steps: int, **overrides) -> float:
+    scenario = get_scenario("visp")
+    env = make_env("FreeCamera6DoF-v0", steps + 1, **scenario.env_kwargs)
+    (spec,) = scenario.episodes()
+    obs, info = env.reset(seed=0, options=spec.reset_options(env.unwrapped.default_desired_pose))
+    policy = make_controller(controller, **overrides)
+    policy.reset(obs, info)
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(policy.act(obs, info))
+    return 1e3 * (time.perf_counter() - start) / steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=20)
+    args = parser.parse_args()
+    _common.one_core()
+    bank = SMMModel().bank()
+    rows = []
+    for shape in ((50, 50), (100, 100), (240, 320)):
+        for texture in ("camera", "astronaut"):
+            image = desired_image(texture, shape)
+            tic = time.perf_counter()
+            fast = LowRankMixture(bank, shape)
+            setup_s = time.perf_counter() - tic
+            fast_ms = _common.median_ms(lambda f=fast, i=image: f.evaluate(i), args.repeats)
+            row = {
+                "shape": list(shape),
+                "texture": texture,
+                "rank": fast.rank[0],
+                "setup_s": round(setup_s, 3),
+                "fast_ms": round(fast_ms, 3),
+            }
+            if shape[0] <= 100:
+                tic = time.perf_counter()
+                (direct,) = direct_mixture(image, bank)
+                direct_ms = 1e3 * (time.perf_counter() - tic)
+                values = fast.evaluate(image)
+                row.update(
+                    direct_ms=round(direct_ms, 1),
+                    speedup=round(direct_ms / fast_ms, 1),
+                    max_rel_diff=float(np.max(np.abs(values - direct) / direct)),
+                    error_bound=float(fast.error_bound(image).max()),
+                )
+            rows.append(row)
+
+    print(
+        f"{'size':>8} {'texture':>10} {'rank':>5} {'direct ms':>10} {'fast ms':>9} "
+        f"{'speed-up':>9} {'max rel diff':>13} {'bound':>9}"
+    )
+    for r in rows:
+        h, w = r["shape"]
+        direct = f"{r['direct_ms']:.0f}" if "direct_ms" in r else "-"
+        speedup = f"{r['speedup']:.0f}x" if "speedup" in r else "-"
+        diff = f"{r['max_rel_diff']:.1e}" if "max_rel_diff" in r else "-"
+        bound = f"{r['error_bound']:.1e}" if "error_bound" in r else "-"
+        print(
+            f"{f'{w}x{h}':>8} {r['texture']:>10} {r['rank']:>5} {direct:>10} "
+            f"{r['fast_ms']:>9.2f} {speedup:>9} {diff:>13} {bound:>9}"
+        )
+
+    iterations = {}
+    for label, name, overrides in (
+        ("smm (exact)", "smm", {}),
+        ("smm-fast (float32, tol 1e-4, 64 px tails)", "smm-fast", {}),
+        ("photometric", "photometric", {}),
+    ):
+        servo_iteration_ms(name, 3, **overrides)  # builds the evaluator cache
+        iterations[label] = round(servo_iteration_ms(name, 60, **overrides), 2)
+    print("\nfull servo iteration at 320x240 (render + features + law), one core:")
+    for label, ms in iterations.items():
+        print(f"  {label:<44} {ms:7.2f} ms   ({VISP_MS / ms:.2f}x ViSP's {VISP_MS} ms)")
+    print(
+        json.dumps(
+            {
+                "benchmark": "smm_speed",
+                "versions": _common.versions(),
+                "features": rows,
+                "iteration_ms_320x240": iterations,
+                "visp_photometric_ms": VISP_MS,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
