@@ -9,21 +9,15 @@ texture once per call with a fixed homography: the floor any textured-plane rend
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 import argparse
 import json
-import platform
 import time
 
+import _common
 import cv2
 import gymnasium as gym
 import numpy as np
 
-import smm_gym
 from smm_gym.textures import load_texture
 
 ENVS = ("smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0")
@@ -62,9 +56,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=3000)
     args = parser.parse_args()
-    cv2.setNumThreads(1)
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    _common.one_core()
 
     rows = []
     for size in SIZES:
@@ -91,17 +83,7 @@ def main() -> None:
     target = min(r["steps_per_s"] for r in rows if r["image_size"] == [100, 100])
     print(f"slowest env at 100x100: {target:.0f} steps/s (target >= 5000 on one core)")
     print(
-        json.dumps(
-            {
-                "benchmark": "env_throughput",
-                "suite_version": smm_gym.__version__,
-                "machine": platform.machine(),
-                "python": platform.python_version(),
-                "opencv": cv2.__version__,
-                "numpy": np.__version__,
-                "results": rows,
-            }
-        )
+        json.dumps({"benchmark": "env_throughput", "versions": _common.versions(), "results": rows})
     )
 
 

@@ -31,7 +31,7 @@ class PGMFeature:
         lambda_g: float = 1.0,
         border: int | None = None,
         truncate: float = 4.0,
-        border_lambdas: float = 2.0,
+        border_lambdas: float = 3.0,
     ) -> None:
         if not truncate >= 3.0:
             raise ValueError(f"truncate must be >= 3 (kernel radius in lambda_g), got {truncate!r}")
@@ -86,16 +86,17 @@ def pgm(
     lambda_start: float = 4.0,
     lambda_final: float = 1.0,
     min_iterations: int = 60,
-    stall: float = 1e-4,
+    stall: float = 0.01,
+    patience: int = 10,
     interaction: str = "desired",
     law: str = "lm",
     mu: float = 0.01,
     border: int | None = None,
-    border_lambdas: float = 2.0,
+    border_lambdas: float = 3.0,
 ) -> DirectServo:
     """PGM with the coarse-to-fine ``lambda_g`` schedule (start ``lambda_start`` px, halve
-    after at least ``min_iterations`` iterations once the cost changes by less than ``stall``
-    per iteration, down to ``lambda_final``).
+    after at least ``min_iterations`` iterations once the best cost has not dropped by
+    ``stall`` in ``patience`` iterations, down to ``lambda_final``; ``CoarseToFine``).
 
     The default law is the one every direct controller of the suite shares, Levenberg-Marquardt
     with L at the desired image and ViSP's schedule (gain 30/s, mu 0.01 then 1e-4), so that the
@@ -104,7 +105,7 @@ def pgm(
     iteration, L at the current image).
     """
     control = make_law(law, gain, mu)
-    schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall)
+    schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall, patience)
     return DirectServo(
         name="pgm",
         feature=PGMFeature(lambda_final, border, border_lambdas=border_lambdas),

@@ -20,9 +20,15 @@ class ScaleSchedule(Protocol):
 
 
 class CoarseToFine:
-    """Start ``attribute`` at ``start``; once at least ``min_iterations`` iterations ran at the
-    current scale and the cost's relative change in one iteration fell below ``stall``, halve
-    it, down to ``final`` (REFERENCES.md s. 3: PGM's robot schedule)."""
+    """Start ``attribute`` at ``start`` and halve it, down to ``final``, when the cost stalls:
+    at least ``min_iterations`` iterations ran at the current scale and the best cost seen at
+    this scale has not dropped by more than a fraction ``stall`` in the last ``patience``
+    iterations.
+
+    The PGM authors' robot code halves on a small one-step relative change of the cost
+    (REFERENCES.md s. 3); with 8-bit images the cost of a converged servo jitters around its
+    floor and a one-step test never fires, hence the best-so-far test.
+    """
 
     def __init__(
         self,
@@ -30,27 +36,38 @@ class CoarseToFine:
         start: float,
         final: float,
         min_iterations: int = 60,
-        stall: float = 1e-4,
+        stall: float = 0.01,
+        patience: int = 10,
     ) -> None:
         if not (math.isfinite(start) and math.isfinite(final) and 0 < final <= start):
             raise ValueError(f"need 0 < final <= start, got start={start!r}, final={final!r}")
-        if min_iterations < 1 or not stall > 0:
-            raise ValueError("min_iterations must be >= 1 and stall > 0")
+        if min_iterations < 1 or patience < 1 or not 0 < stall < 1:
+            raise ValueError("min_iterations and patience must be >= 1 and stall in (0, 1)")
         self.attribute, self.start, self.final = attribute, float(start), float(final)
-        self.min_iterations, self.stall = int(min_iterations), float(stall)
+        self.min_iterations, self.stall, self.patience = int(min_iterations), stall, patience
 
     def reset(self, feature: Any) -> None:
-        self.scale, self._count, self._previous = self.start, 0, None
+        self.scale = self.start
+        self._new_level()
         feature.set_scale(self.scale)
 
+    def _new_level(self) -> None:
+        self._count, self._best, self._since_best = 0, math.inf, 0
+
     def update(self, feature: Any, cost: float) -> bool:
-        previous, self._previous = self._previous, cost
         self._count += 1
-        if self.scale <= self.final or previous is None or self._count < self.min_iterations:
+        if cost < self._best * (1.0 - self.stall):
+            self._best, self._since_best = cost, 0
+        else:
+            self._since_best += 1
+        if (
+            self.scale <= self.final
+            or self._count < self.min_iterations
+            or self._since_best < self.patience
+        ):
             return False
-        if abs(previous - cost) > self.stall * max(previous, 1e-300):
-            return False
-        self.scale, self._count, self._previous = max(self.scale / 2, self.final), 0, None
+        self.scale = max(self.scale / 2, self.final)
+        self._new_level()
         feature.set_scale(self.scale)
         return True
 

@@ -8,8 +8,10 @@ import pytest
 
 from smm_gym.camera import Camera
 from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
+from smm_gym.controllers.pgm import PGMFeature
 from smm_gym.controllers.photometric import DERIVATIVE_KERNEL, PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
+from smm_gym.controllers.smm import SMMFeature
 from smm_gym.geometry import make_pose, se3_exp
 from smm_gym.harness import make_env, run_episode
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
@@ -24,39 +26,67 @@ def test_derivative_kernel_is_exact_on_ramps():
     np.testing.assert_allclose(du[:, 5:-5], 3.0, rtol=1e-6)
 
 
-@pytest.mark.parametrize(
-    "camera",
-    [Camera.from_fov(100, 100, 80.0), Camera(870.0, 870.0, 160.0, 120.0, 320, 240)],
-    ids=["100x100", "visp-320x240"],
-)
-def test_photometric_interaction_matches_finite_differences(camera, smooth_texture):
-    """Each column of L_I matches central differences of rendered (unquantized) images for a
-    camera motion of about half a pixel along that axis, within 12 % relative error (norm over
-    pixels). The texture is band-limited; on textures with pixel-scale detail the 7-tap filter's
-    smoothed gradient departs from the true one by up to ~50 %, which is inherent to the method.
+FD_CASES = {
+    # name: (feature factory, camera, rendered dtype, motion in px, tolerance)
+    "photometric-100": (PhotometricFeature, Camera.from_fov(100, 100, 80.0), np.float32, 0.5, 0.12),
+    "photometric-visp": (
+        PhotometricFeature,
+        Camera(870.0, 870.0, 160.0, 120.0, 320, 240),
+        np.float32,
+        0.5,
+        0.12,
+    ),
+    "pgm-lambda1": (
+        lambda: PGMFeature(1.0),
+        Camera.from_fov(100, 100, 80.0),
+        np.float32,
+        0.5,
+        0.12,
+    ),
+    "pgm-lambda4": (
+        lambda: PGMFeature(4.0),
+        Camera.from_fov(100, 100, 80.0),
+        np.float32,
+        0.5,
+        0.12,
+    ),
+    "smm": (SMMFeature, Camera.from_fov(100, 100, 80.0), np.uint8, 1.0, 0.25),
+}
+
+
+@pytest.mark.parametrize("case", FD_CASES)
+def test_interaction_matrices_match_finite_differences(case, smooth_texture):
+    """Each column of L matches central differences of the features of rendered images for a
+    camera motion along that axis (``motion`` px at the image edge), relative error (norm over
+    pixels) below the case's tolerance. The texture is band-limited: on textures with pixel-scale
+    detail the 7-tap filter's smoothed gradient departs from the true image derivative by up to
+    ~50 %, which is inherent to photometric VS. SMM takes 8-bit images (its components depend on
+    the grey level), whose quantization widens the finite differences' error to ~20 %. PGM's
+    ``-grad G^T L_x`` ignores the divergence of the image motion, which a lambda-wide Gaussian
+    turns into an error growing with lambda^2 (17 % on the vz column at lambda = 4 px).
     """
+    factory, camera, dtype, motion, tolerance = FD_CASES[case]
     size = (3.2, 3.2) if camera.width == 100 else (0.6, 0.43)
     renderer = PlaneRenderer(TexturedPlane(smooth_texture, size), camera)
     wTc = make_pose((0.0, 0.0, -1.0))
-    feature = PhotometricFeature()
+    feature = factory()
     feature.setup(camera)
-    L = feature.interaction(renderer.render(wTc, np.float32), depth=1.0)
+    L = feature.interaction(renderer.render(wTc, dtype), depth=1.0)
     half = max(camera.width, camera.height) / 2
-    steps = [
-        0.5 / camera.fx,
-        0.5 / camera.fy,
-        2.5 / camera.fx,
-        0.5 / camera.fy,
-        0.5 / camera.fx,
-        0.5 / half,
-    ]
+    steps = (
+        np.array(
+            [1 / camera.fx, 1 / camera.fy, 5 / camera.fx, 1 / camera.fy, 1 / camera.fx, 1 / half]
+        )
+        * motion
+    )
     for k, h in enumerate(steps):
         twist = np.zeros(6)
         twist[k] = h
-        plus = feature.compute(renderer.render(wTc @ se3_exp(twist), np.float32))
-        minus = feature.compute(renderer.render(wTc @ se3_exp(-twist), np.float32))
+        plus = feature.compute(renderer.render(wTc @ se3_exp(twist), dtype))
+        minus = feature.compute(renderer.render(wTc @ se3_exp(-twist), dtype))
         fd = (plus - minus) / (2 * h)
-        assert np.linalg.norm(L[:, k] - fd) / np.linalg.norm(fd) < 0.12, k
+        error = np.linalg.norm(L[:, k] - fd) / np.linalg.norm(fd)
+        assert error < tolerance, (k, error)
 
 
 def test_laws_on_a_linear_problem():

@@ -1,0 +1,78 @@
+"""Milliseconds per iteration of every registered controller at 100x100 and 320x240.
+
+Usage: python benchmarks/controller_step.py [--steps N]
+
+Each controller runs on FreeCamera6DoF-v0 (one core) from the third start of the paper's
+Table 2 (100x100, the default scene) and from ViSP's start (320x240, px = 870). The policy time
+is ``act`` alone; the iteration adds the env step (render, integration, info). Set-up at reset
+(the SMM bank factorization, cached per process) is excluded and reported apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import _common
+
+from smm_gym.controllers.registry import CONTROLLERS, make_controller
+from smm_gym.harness import make_env
+from smm_gym.scenarios import get_scenario
+
+SCENES = {"100x100": ("paper-table2", 2), "320x240": ("visp", 0)}
+
+
+def measure(name: str, scene: str, steps: int) -> dict[str, float]:
+    scenario_name, index = SCENES[scene]
+    scenario = get_scenario(scenario_name)
+    env = make_env("FreeCamera6DoF-v0", steps + 1, **scenario.env_kwargs)
+    spec = scenario.episodes()[index]
+    obs, info = env.reset(seed=0, options=spec.reset_options(env.unwrapped.default_desired_pose))
+    policy = make_controller(name)
+    tic = time.perf_counter()
+    policy.reset(obs, info)
+    reset_ms = 1e3 * (time.perf_counter() - tic)
+    policy_s = 0.0
+    start = time.perf_counter()
+    for _ in range(steps):
+        tic = time.perf_counter()
+        action = policy.act(obs, info)
+        policy_s += time.perf_counter() - tic
+        obs, _, _, _, info = env.step(action)
+    total = time.perf_counter() - start
+    return {
+        "controller": name,
+        "scene": scene,
+        "reset_ms": round(reset_ms, 2),
+        "policy_ms": round(1e3 * policy_s / steps, 3),
+        "iteration_ms": round(1e3 * total / steps, 3),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=50)
+    args = parser.parse_args()
+    _common.one_core()
+    names = [n for n in CONTROLLERS if n != "gmm"]  # gmm is an alias of pgm
+    rows = []
+    for scene in SCENES:
+        for name in names:
+            measure(name, scene, 2)  # warm the caches (SMM evaluators)
+            rows.append(measure(name, scene, args.steps))
+    print(f"{'controller':<12} {'scene':>8} {'policy ms':>10} {'iteration ms':>13} {'reset ms':>9}")
+    for r in rows:
+        print(
+            f"{r['controller']:<12} {r['scene']:>8} {r['policy_ms']:>10.3f} "
+            f"{r['iteration_ms']:>13.3f} {r['reset_ms']:>9.1f}"
+        )
+    print(
+        json.dumps(
+            {"benchmark": "controller_step", "versions": _common.versions(), "results": rows}
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
