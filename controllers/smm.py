@@ -158,7 +158,7 @@ def smm(
     single: bool = False,
     support_radius: float | None = None,
     mu: float = 0.01,
-    mu_final: float = 1e-4,
+    mu_final: float = 0.01,
     mu_switch_iteration: int = 90,
     coarse_to_fine: float | None = None,
     name: str = "smm",

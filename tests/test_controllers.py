@@ -27,7 +27,7 @@ def test_derivative_kernel_is_exact_on_ramps():
 
 
 FD_CASES = {
-    # name: (feature factory, camera, rendered dtype, motion in px, tolerance)
+    # name: (feature factory, camera, rendered dtype, motion in px, tolerance or per-column ones)
     "photometric-100": (PhotometricFeature, Camera.from_fov(100, 100, 80.0), np.float32, 0.5, 0.12),
     "photometric-visp": (
         PhotometricFeature,
@@ -48,7 +48,7 @@ FD_CASES = {
         Camera.from_fov(100, 100, 80.0),
         np.float32,
         0.5,
-        0.12,
+        (0.05, 0.05, 0.2, 0.07, 0.07, 0.05),  # vz: the divergence term, see the docstring
     ),
     "smm": (SMMFeature, Camera.from_fov(100, 100, 80.0), np.uint8, 1.0, 0.25),
 }
@@ -66,6 +66,7 @@ def test_interaction_matrices_match_finite_differences(case, smooth_texture):
     turns into an error growing with lambda^2 (17 % on the vz column at lambda = 4 px).
     """
     factory, camera, dtype, motion, tolerance = FD_CASES[case]
+    tolerances = np.broadcast_to(tolerance, 6)
     size = (3.2, 3.2) if camera.width == 100 else (0.6, 0.43)
     renderer = PlaneRenderer(TexturedPlane(smooth_texture, size), camera)
     wTc = make_pose((0.0, 0.0, -1.0))
@@ -86,7 +87,7 @@ def test_interaction_matrices_match_finite_differences(case, smooth_texture):
         minus = feature.compute(renderer.render(wTc @ se3_exp(-twist), dtype))
         fd = (plus - minus) / (2 * h)
         error = np.linalg.norm(L[:, k] - fd) / np.linalg.norm(fd)
-        assert error < tolerance, (k, error)
+        assert error < tolerances[k], (k, error)
 
 
 def test_laws_on_a_linear_problem():
@@ -120,12 +121,43 @@ def test_photometric_converges_on_the_visp_scenario():
     assert result.final_translation_error < 1e-3 and result.final_rotation_error < 0.1
 
 
-def test_photometric_converges_on_paper_table1():
-    results = run("Planar3DoF-v0", "photometric", "paper-table1")
+@pytest.mark.parametrize("controller", ["photometric", "smm", "pgm", "ibvs"])
+def test_converges_on_paper_table1(controller):
+    results = run("Planar3DoF-v0", controller, "paper-table1")
     assert len(results) == 5
     for r in results:
         assert r.success, r
         assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
+
+
+@pytest.mark.parametrize("controller", ["photometric", "smm", "pgm", "ibvs"])
+def test_converges_on_paper_table2_starts_3_and_4(controller):
+    scenario = get_scenario("paper-table2")
+    env = make_env("FreeCamera6DoF-v0", 800)
+    for spec in scenario.episodes()[2:4]:
+        r = run_episode(env, make_controller(controller), spec)
+        assert r.success and r.stop_reason == "converged", r
+        assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
+
+
+def test_pgm_schedule_is_coarse_to_fine_and_restarts():
+    env = make_env("FreeCamera6DoF-v0", 400)
+    policy = make_controller("pgm")
+    (spec,) = get_scenario("paper-table2").episodes(count=3)[2:]
+    obs, info = env.reset(
+        seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+    )
+    policy.reset(obs, info)
+    scales = []
+    for _ in range(400):
+        obs, *_, info = env.step(policy.act(obs, info))
+        scales.append(policy.diagnostics["lambda_g"])
+    assert scales[0] == 4.0 and scales[-1] == 1.0 and scales == sorted(scales, reverse=True)
+    policy.reset(*env.reset(seed=0))
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    policy.act(obs, info)
+    assert policy.diagnostics["lambda_g"] == 4.0
 
 
 @pytest.mark.parametrize("env_id", ["Planar3DoF-v0", "FreeCamera6DoF-v0"])
@@ -148,11 +180,11 @@ def test_controllers_reset_clears_state():
     assert b.final_pose_error == c.final_pose_error
 
 
-@pytest.fixture
-def reset_photometric():
+@pytest.fixture(params=["photometric", "smm", "pgm"])
+def reset_photometric(request):
     env = make_env("Planar3DoF-v0", 10, image_size=(40, 40))
     obs, info = env.reset(seed=0)
-    policy = photometric()
+    policy = make_controller(request.param)
     policy.reset(obs, info)
     return policy, obs, info
 
