@@ -28,7 +28,10 @@ def test_list_shows_every_id(capsys):
     out = capsys.readouterr().out
     for env_id in smm_gym.ENV_IDS:
         assert env_id in out
-    assert "photometric" in out and "pbvs" in out
+    from smm_gym.controllers.registry import CONTROLLERS
+
+    for name in CONTROLLERS:
+        assert name in out
 
 
 def test_scenarios(capsys):
