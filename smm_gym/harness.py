@@ -19,6 +19,14 @@ import numpy as np
 
 from smm_gym.envs.registration import NAMESPACE
 from smm_gym.envs.servo_env import TWIST_AXES
+from smm_gym.geometry import so3_log
+from smm_gym.metrics import (
+    path_length,
+    success_cns,
+    success_inria,
+    success_precise,
+    velocity_smoothness,
+)
 from smm_gym.policy import Policy
 from smm_gym.scenarios import EpisodeSpec
 
@@ -37,7 +45,7 @@ class StopRule:
 
 @dataclass
 class EpisodeResult:
-    """Figures of one episode (errors in m and deg, times in ms)."""
+    """Figures of one episode (errors in m and deg, times in ms, path in m)."""
 
     env: str
     controller: str
@@ -51,13 +59,20 @@ class EpisodeResult:
     initial_rotation_error: float
     final_translation_error: float
     final_rotation_error: float
+    initial_visible_fraction: float
     iterations: int
     success: bool
+    success_inria: bool
+    success_cns: bool
     steps_to_success: int | None
     failure: str | None
     stop_reason: str
+    path_length: float
+    velocity_smoothness: float
     ms_per_step: float
     policy_ms_per_step: float
+    privileged: bool
+    trajectory: dict[str, list] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -85,14 +100,21 @@ def run_episode(
     scenario: str = "",
     episode: int = 0,
     stop_rule: StopRule = StopRule(),
+    record_trajectory: bool = True,
 ) -> EpisodeResult:
-    """Run one episode of ``policy`` on ``env`` from ``spec`` and measure it."""
+    """Run one episode of ``policy`` on ``env`` from ``spec`` and measure it.
+
+    The trajectory (camera positions and theta-u per step, commanded twists, feature error
+    norms from the policy's diagnostics) is kept when ``record_trajectory``.
+    """
     options = spec.reset_options(env.unwrapped.default_desired_pose)
     observation, info = env.reset(seed=spec.seed, options=options)
     initial = info
+    dt = float(info.get("dt", 0.04))
     policy.reset(observation, info)
     linear = np.array([TWIST_AXES.index(a) < 3 for a in info["twist_axes"]])
     thresholds = np.where(linear, stop_rule.linear, stop_rule.angular)
+    poses, twists, feature_errors = [_pose_row(info["camera_pose"])], [], []
     steps, quiet, policy_time, stop_reason, failure = 0, 0, 0.0, "max_steps", None
     steps_to_success = 0 if info["is_success"] else None
     start = time.perf_counter()
@@ -110,6 +132,9 @@ def run_episode(
             failure, stop_reason = f"invalid_action: {exc}", "error"
             break
         steps += 1
+        twists.append(action.tolist())
+        poses.append(_pose_row(info["camera_pose"]))
+        feature_errors.append(float(policy.diagnostics.get("feature_error_norm", math.nan)))
         if info["is_success"]:
             steps_to_success = steps if steps_to_success is None else steps_to_success
         else:
@@ -124,6 +149,17 @@ def run_episode(
         if truncated:
             break
     elapsed = time.perf_counter() - start
+    t0, r0 = initial["translation_error"], initial["rotation_error"]
+    t, r = info["translation_error"], info["rotation_error"]
+    trajectory = None
+    if record_trajectory:
+        trajectory = {
+            "camera": poses,
+            "twist": twists,
+            "feature_error_norm": feature_errors,
+            "twist_axes": list(initial["twist_axes"]),
+            "dt": dt,
+        }
     return EpisodeResult(
         env=env.spec.id if env.spec else type(env.unwrapped).__name__,
         controller=policy.name,
@@ -133,18 +169,30 @@ def run_episode(
         seed=spec.seed,
         initial_pose_error=[float(x) for x in initial["pose_error"]],
         final_pose_error=[float(x) for x in info["pose_error"]],
-        initial_translation_error=initial["translation_error"],
-        initial_rotation_error=initial["rotation_error"],
-        final_translation_error=info["translation_error"],
-        final_rotation_error=info["rotation_error"],
+        initial_translation_error=t0,
+        initial_rotation_error=r0,
+        final_translation_error=t,
+        final_rotation_error=r,
+        initial_visible_fraction=float(initial["visible_fraction"]),
         iterations=steps,
-        success=bool(info["is_success"]) and failure is None,
+        success=success_precise(t, r) and failure is None,
+        success_inria=success_inria(t0, r0, t, r) and failure is None,
+        success_cns=success_cns(t0, t, r) and failure is None,
         steps_to_success=steps_to_success,
         failure=failure,
         stop_reason=stop_reason,
+        path_length=path_length(np.array(poses)[:, :3]),
+        velocity_smoothness=velocity_smoothness(np.array(twists), dt) if twists else 0.0,
         ms_per_step=1e3 * elapsed / max(steps, 1),
         policy_ms_per_step=1e3 * policy_time / max(steps, 1),
+        privileged=bool(getattr(policy, "privileged", False)),
+        trajectory=trajectory,
     )
+
+
+def _pose_row(pose: np.ndarray) -> list[float]:
+    """Camera position (m) and theta-u (rad) in the world, rounded to 1e-9."""
+    return [round(float(x), 9) for x in (*pose[:3, 3], *so3_log(pose[:3, :3]))]
 
 
 def format_errors(pose_error: list[float]) -> str:

@@ -59,7 +59,8 @@ class Scenario:
             EpisodeSpec(0, start_offset=o, label=f"exp {i + 1}") for i, o in enumerate(self.offsets)
         ]
         fixed += [
-            EpisodeSpec(0, start_pose=s, desired_pose=d, label=self.name) for s, d in self.absolute
+            EpisodeSpec(0, start_pose=s, desired_pose=d, label=f"{self.name} {i + 1}")
+            for i, (s, d) in enumerate(self.absolute)
         ]
         if not fixed:
             fixed = [
@@ -132,6 +133,49 @@ PAPER_TABLE2_FINAL = (
 )
 
 
+def look_at(position: np.ndarray, target: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Pose:
+    """Camera pose at ``position`` whose optical axis points at ``target``, image x as close to
+    world +x as possible (y down along world +y for a camera looking along +z)."""
+    z = np.asarray(target, dtype=np.float64) - position
+    z /= np.linalg.norm(z)
+    x = np.cross((0.0, 1.0, 0.0), z)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    pose[:3, 3] = position
+    return pose
+
+
+def _lookat_poses(count: int = 500, seed: int = 2024) -> tuple[tuple[Pose, Pose], ...]:
+    """Inria protocol: desired camera 0.6 m in front of the plane centre; starts uniform in
+    +-0.6 / +-0.6 / +-0.15 m around it, each looking at the scene origin."""
+    rng = np.random.default_rng(seed)
+    desired = make_pose((0.0, 0.0, -0.6))
+    offsets = rng.uniform((-0.6, -0.6, -0.15), (0.6, 0.6, 0.15), (count, 3))
+    return tuple((look_at(desired[:3, 3] + o), desired) for o in offsets)
+
+
+def _shell_offsets(per_shell: int = 8, seed: int = 7) -> tuple[Pose, ...]:
+    """Planar offsets of graded size: for each radius (m) a seeded random direction in the image
+    plane and a roll of +- (radius / 0.4) * 20 deg; usable by planar and 6-DOF envs."""
+    rng = np.random.default_rng(seed)
+    offsets = []
+    for radius in SHELL_RADII:
+        for _ in range(per_shell):
+            angle = rng.uniform(0, 2 * math.pi)
+            roll = math.radians(radius / 0.4 * 20.0) * rng.choice((-1.0, 1.0))
+            offsets.append(
+                make_pose(
+                    (radius * math.cos(angle), radius * math.sin(angle), 0.0), (0.0, 0.0, roll)
+                )
+            )
+    return tuple(offsets)
+
+
+#: Translation radii (m) of the ``shells`` scenario, one shell each.
+SHELL_RADII = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5)
+
+
 def _visp_poses() -> tuple[Pose, Pose]:
     """ViSP's photometric example: cMo start (t = (0, 0, 1.2) m, theta-u = (15, -5, 20) deg),
     desired (t = (0, 0, 1) m, identity); the world is the object frame, so wTc = inv(cMo)."""
@@ -172,6 +216,23 @@ SCENARIOS: dict[str, Scenario] = {
             "the 10 6-DOF starts of the SMM paper's Table 2 (0.5 m farther, R = Rx Ry Rz)",
             families=("FreeCamera6DoF",),
             offsets=tuple(make_pose_euler(r[:3], r[3:]) for r in PAPER_TABLE2),
+        ),
+        Scenario(
+            "lookat",
+            1,
+            "Inria protocol: 500 starts uniform in +-0.6/+-0.6/+-0.15 m around a desired camera "
+            "0.6 m from the plane, each looking at the scene origin",
+            families=("FreeCamera6DoF",),
+            absolute=_lookat_poses(),
+            env_kwargs={"desired_depth": 0.6},
+        ),
+        Scenario(
+            "shells",
+            1,
+            f"planar starts of graded size: 8 per radius in {SHELL_RADII} m, roll up to "
+            "25 deg, for success-rate-versus-displacement curves",
+            families=("Planar3DoF", "FreeCamera6DoF"),
+            offsets=_shell_offsets(),
         ),
         Scenario(
             "random",

@@ -1,0 +1,49 @@
+import math
+
+import numpy as np
+import pytest
+
+from smm_gym.metrics import (
+    mean_ci,
+    path_length,
+    success_cns,
+    success_inria,
+    success_precise,
+    velocity_smoothness,
+    wilson_interval,
+)
+
+
+def test_success_definitions_by_hand():
+    # 0.3 m / 20 deg start, 2 cm / 1.5 deg end: ratios 0.067 and 0.075 -> Inria yes
+    assert success_inria(0.3, 20.0, 0.02, 1.5)
+    assert not success_inria(0.3, 20.0, 0.04, 1.5)  # 0.133 > 0.1 and 4 cm > 1 cm
+    assert success_inria(0.05, 0.0, 0.009, 0.5)  # absolute branch, zero initial rotation
+    assert not success_inria(0.05, 0.0, 0.009, 1.5)
+    assert success_cns(0.3, 0.029, 9.9) and not success_cns(0.3, 0.031, 1.0)
+    assert not success_cns(0.3, 0.01, 10.0)
+    assert success_precise(0.0009, 0.09) and not success_precise(0.001, 0.05)
+
+
+def test_path_length_and_smoothness():
+    assert path_length([[0, 0, 0], [3, 4, 0], [3, 4, 12]]) == pytest.approx(17.0)
+    assert path_length([[1, 2, 3]]) == 0.0
+    assert velocity_smoothness(np.ones((5, 6)), 0.04) == 0.0
+    # steps of 0.1 on one axis every 0.04 s: 2.5 per second
+    v = np.zeros((3, 6))
+    v[:, 0] = [0.0, 0.1, 0.2]
+    assert velocity_smoothness(v, 0.04) == pytest.approx(2.5)
+
+
+def test_wilson_interval_by_hand():
+    low, high = wilson_interval(8, 10)
+    assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
+    assert wilson_interval(0, 5)[0] == 0.0 and wilson_interval(5, 5)[1] == 1.0
+    assert all(math.isnan(x) for x in wilson_interval(0, 0))
+
+
+def test_mean_ci_by_hand():
+    mean, half = mean_ci([1.0, 2.0, 3.0])
+    # t(0.975, 2) = 4.3027, s = 1, n = 3
+    assert mean == 2.0 and half == pytest.approx(4.302653 / math.sqrt(3), rel=1e-5)
+    assert math.isnan(mean_ci([5.0])[1]) and math.isnan(mean_ci([])[0])
