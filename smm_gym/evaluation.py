@@ -1,0 +1,240 @@
+"""Evaluate any policy on any registered env over a scenario set, serially or in processes.
+
+``evaluate`` expands a scenario into episode tasks, skips those already in the output file,
+runs the rest (in ``workers`` processes, each building its own env and renderer) and streams
+one record per finished episode to the append-only JSONL store. Records carry the suite and
+library versions, the git commit and the machine. Serial and parallel runs of the same seeds
+give identical records (apart from timings).
+"""
+
+from __future__ import annotations
+
+import functools
+import multiprocessing
+import platform
+import subprocess
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import gymnasium
+import numpy as np
+import scipy
+
+import smm_gym
+from smm_gym.controllers.registry import make_controller
+from smm_gym.harness import StopRule, full_env_id, make_env, run_episode
+from smm_gym.policy import Policy
+from smm_gym.results import ResultStore, config_digest, record_key
+from smm_gym.scenarios import EpisodeSpec, get_scenario
+
+#: Fields of a record that depend on the machine's speed, not on the episode.
+TIMING_FIELDS = ("ms_per_step", "policy_ms_per_step")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run: everything a worker process needs, picklable."""
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    controller: str | Callable[[], Policy]
+    controller_kwargs: dict[str, Any]
+    scenario: str
+    episode: int
+    spec: EpisodeSpec
+    max_steps: int
+    config: str
+    trajectories: bool = True
+    stop_rule: StopRule = field(default_factory=StopRule)
+
+    def key(self, controller_name: str) -> tuple:
+        return (
+            self.env_id,
+            controller_name,
+            self.scenario,
+            self.episode,
+            self.spec.seed,
+            self.config,
+        )
+
+
+@functools.cache
+def metadata() -> dict[str, Any]:
+    """Versions, git commit and machine, stored with every record."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=5,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return {
+        "suite": smm_gym.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "opencv": cv2.__version__,
+        "python": platform.python_version(),
+        "git_commit": commit or None,
+        "machine": f"{platform.node()} {platform.machine()} {platform.processor()}".strip(),
+    }
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_env(env_id: str, kwargs_items: tuple, max_steps: int) -> gymnasium.Env:
+    return make_env(env_id, max_steps, **dict(kwargs_items))
+
+
+def _freeze(value: Any) -> Any:
+    if isinstance(value, dict):
+        return tuple(sorted((k, _freeze(v)) for k, v in value.items()))
+    if isinstance(value, list | tuple):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _make_policy(task: Task) -> Policy:
+    if isinstance(task.controller, str):
+        return make_controller(task.controller, **task.controller_kwargs)
+    return task.controller(**task.controller_kwargs)
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Run one task (in this process) and return its record."""
+    env = _cached_env(task.env_id, _freeze(task.env_kwargs), task.max_steps)
+    policy = _make_policy(task)
+    result = run_episode(
+        env,
+        policy,
+        task.spec,
+        scenario=task.scenario,
+        episode=task.episode,
+        stop_rule=task.stop_rule,
+        record_trajectory=task.trajectories,
+    )
+    record = result.to_dict()
+    record.update(
+        env=task.env_id,
+        config=task.config,
+        env_kwargs=task.env_kwargs,
+        controller_kwargs=task.controller_kwargs,
+        max_steps=task.max_steps,
+        meta=metadata(),
+    )
+    return record
+
+
+def tasks_for(
+    controller: str | Callable[[], Policy],
+    env_id: str,
+    scenario: str,
+    *,
+    episodes: int | None = None,
+    seed: int = 0,
+    max_steps: int = 800,
+    env_kwargs: dict[str, Any] | None = None,
+    controller_kwargs: dict[str, Any] | None = None,
+    trajectories: bool = True,
+) -> list[Task]:
+    """The episode tasks of one (controller, env, scenario) cell."""
+    env_id = full_env_id(env_id)
+    spec = get_scenario(scenario)
+    spec.check_env(env_id)
+    env_kwargs = {**spec.env_kwargs, **(env_kwargs or {})}
+    controller_kwargs = dict(controller_kwargs or {})
+    config = config_digest(
+        env_kwargs=env_kwargs,
+        controller_kwargs=controller_kwargs,
+        max_steps=max_steps,
+        scenario_version=spec.version,
+        suite=smm_gym.__version__,
+    )
+    return [
+        Task(
+            env_id,
+            env_kwargs,
+            controller,
+            controller_kwargs,
+            scenario,
+            index,
+            episode,
+            max_steps,
+            config,
+            trajectories,
+        )
+        for index, episode in enumerate(spec.episodes(seed, episodes))
+    ]
+
+
+def run_tasks(
+    tasks: list[Task],
+    *,
+    output: str | Path | None = None,
+    workers: int = 1,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run tasks not already stored in ``output``; return every task's record in task order."""
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    store = ResultStore(output) if output is not None else None
+    built: dict[tuple, str] = {}  # the name records carry (an alias resolves to its policy)
+    names = {}
+    for t in tasks:
+        ident = (
+            t.controller if isinstance(t.controller, str) else id(t.controller),
+            _freeze(t.controller_kwargs),
+        )
+        if ident not in built:
+            built[ident] = _make_policy(t).name
+        names[id(t)] = built[ident]
+    stored = {record_key(r): r for r in store.records} if store else {}
+    todo = [t for t in tasks if t.key(names[id(t)]) not in stored]
+    fresh: dict[tuple, dict[str, Any]] = {}
+    for record in _execute(todo, workers):
+        fresh[record_key(record)] = record
+        if store is not None:
+            store.append(record)
+        if progress is not None:
+            progress(record)
+    merged = {**stored, **fresh}
+    return [merged[t.key(names[id(t)])] for t in tasks]
+
+
+def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
+    if workers == 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield run_task(task)
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = [pool.submit(run_task, task) for task in tasks]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def evaluate(
+    controller: str | Callable[[], Policy],
+    env_id: str,
+    scenario: str,
+    *,
+    output: str | Path | None = None,
+    workers: int = 1,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """Evaluate a controller (registry name, or a picklable factory of a Policy) on an env over
+    a scenario set; ``options`` go to ``tasks_for`` (episodes, seed, max_steps, env_kwargs,
+    controller_kwargs, trajectories)."""
+    return run_tasks(
+        tasks_for(controller, env_id, scenario, **options),
+        output=output,
+        workers=workers,
+        progress=progress,
+    )
