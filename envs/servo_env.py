@@ -207,6 +207,10 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         return cv2.cvtColor(panel, cv2.COLOR_GRAY2RGB) if self.channels == 1 else panel
 
     # ------------------------------------------------------------------------------ helpers
+    def render_view(self, wTc: Pose) -> np.ndarray:
+        """The clean (unperturbed) observation image (H, W, C) at any camera pose."""
+        return self._as_observation(self._render_view(check_pose(wTc, "wTc")))
+
     @property
     def camera_pose(self) -> Pose:
         """Current camera pose ``wTc`` (a copy)."""

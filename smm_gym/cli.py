@@ -1,4 +1,4 @@
-"""The ``smm-gym`` command: list envs and scenarios, run a controller on an env."""
+"""The ``smm-gym`` command: list envs and scenarios, run controllers, build the leaderboard."""
 
 from __future__ import annotations
 
@@ -6,12 +6,18 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from smm_gym.controllers.registry import CONTROLLERS, make_controller
+from smm_gym.controllers.registry import CONTROLLERS
 from smm_gym.envs.registration import DESCRIPTIONS
-from smm_gym.harness import full_env_id, make_env, run_episode
-from smm_gym.scenarios import SCENARIOS, get_scenario
+from smm_gym.evaluation import evaluate
+from smm_gym.figures import episode_animation
+from smm_gym.harness import full_env_id
+from smm_gym.leaderboard import SUITES, build, run_suite
+from smm_gym.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
+from smm_gym.results import read_records
+from smm_gym.scenarios import SCENARIOS
 
 
 def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
@@ -53,37 +59,70 @@ def _cmd_run(args: argparse.Namespace) -> int:
     env_id = full_env_id(args.env)
     if env_id not in DESCRIPTIONS:
         raise ValueError(f"unknown env {args.env!r}: `smm-gym list` shows the registered ids")
-    scenario = get_scenario(args.scenario)
-    scenario.check_env(env_id)
-    env_kwargs = {**scenario.env_kwargs, **_key_values(args.env_arg, "--env-arg")}
-    controller_kwargs = _key_values(args.controller_arg, "--controller-arg")
-    env = make_env(env_id, args.max_steps, **env_kwargs)
-    try:
-        for index, spec in enumerate(scenario.episodes(args.seed, args.episodes)):
-            policy = make_controller(args.controller, **controller_kwargs)
-            result = run_episode(env, policy, spec, scenario=scenario.name, episode=index)
-            if args.json:
-                print(json.dumps(result.to_dict()), flush=True)
-            else:
-                _print_result(result)
-    finally:
-        env.close()
+    if args.record is not None:
+        Path(args.record).mkdir(parents=True, exist_ok=True)
+    printer = _print_json if args.json else _print_result
+    records = evaluate(
+        args.controller,
+        env_id,
+        args.scenario,
+        episodes=args.episodes,
+        seed=args.seed,
+        max_steps=args.max_steps,
+        env_kwargs=_key_values(args.env_arg, "--env-arg"),
+        controller_kwargs=_key_values(args.controller_arg, "--controller-arg"),
+        output=args.output,
+        workers=args.workers,
+        progress=printer,
+    )
+    if args.record is not None:
+        for r in records:
+            name = f"{r['controller']}_{r['env'].split('/')[-1]}_{r['scenario']}_{r['episode']}"
+            print(f"recorded {episode_animation(r, Path(args.record) / f'{name}.gif')}")
     return 0
 
 
-def _print_result(r) -> None:
-    status = "success" if r.success else f"FAIL ({r.failure or r.stop_reason})"
-    print(f"[{r.env} | {r.controller} | {r.scenario} #{r.episode} {r.label} seed={r.seed}]")
+def _print_json(record: dict[str, Any]) -> None:
+    print(json.dumps({k: v for k, v in record.items() if k != "trajectory"}), flush=True)
+
+
+def _print_result(r: dict[str, Any]) -> None:
+    status = "success" if r["success"] else f"FAIL ({r['failure'] or r['stop_reason']})"
     print(
-        f"  initial: {1e3 * r.initial_translation_error:9.2f} mm {r.initial_rotation_error:8.3f}"
-        f" deg   final: {1e3 * r.final_translation_error:8.4f} mm "
-        f"{r.final_rotation_error:8.5f} deg"
+        f"[{r['env']} | {r['controller']} | {r['scenario']} #{r['episode']} {r['label']} "
+        f"seed={r['seed']}]"
     )
     print(
-        f"  iterations: {r.iterations} ({r.stop_reason}), success step: {r.steps_to_success}, "
-        f"{r.ms_per_step:.3f} ms/step ({r.policy_ms_per_step:.3f} ms in the policy)  {status}",
+        f"  initial: {1e3 * r['initial_translation_error']:9.2f} mm "
+        f"{r['initial_rotation_error']:8.3f} deg   final: "
+        f"{1e3 * r['final_translation_error']:8.4f} mm {r['final_rotation_error']:8.5f} deg"
+    )
+    print(
+        f"  iterations: {r['iterations']} ({r['stop_reason']}), success step: "
+        f"{r['steps_to_success']}, {r['ms_per_step']:.3f} ms/step "
+        f"({r['policy_ms_per_step']:.3f} ms in the policy)  {status}",
         flush=True,
     )
+
+
+def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    if args.from_path is not None:
+        records = read_records(args.from_path)
+    else:
+        controllers = tuple(args.controllers.split(",")) if args.controllers else None
+        records = run_suite(args.suite, args.output, args.workers, controllers)
+    written = build(records, args.dir)
+    for kind, path in written.items():
+        print(f"{kind:<13} {path}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    results = reproduce(
+        args.table, tuple(args.controllers.split(",")), args.max_steps, args.workers
+    )
+    print(markdown(args.table, results))
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -118,7 +157,31 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="controller parameter (JSON value), repeatable",
     )
+    run.add_argument("--output", help="append one JSON line per episode here (resumes)")
+    run.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    run.add_argument("--record", metavar="DIR", help="write an animated GIF per episode")
     run.set_defaults(func=_cmd_run)
+    board = sub.add_parser("leaderboard", help="run a suite and write the comparison table")
+    board.add_argument("--suite", default="quick", choices=sorted(SUITES))
+    board.add_argument(
+        "--output", default="results/results.jsonl", help="episode records (resumed if present)"
+    )
+    board.add_argument(
+        "--from",
+        dest="from_path",
+        metavar="JSONL",
+        help="rebuild from stored records without running anything",
+    )
+    board.add_argument("--dir", default="results", help="where the table and figures go")
+    board.add_argument("--workers", type=int, default=2)
+    board.add_argument("--controllers", help="comma-separated, instead of the suite's")
+    board.set_defaults(func=_cmd_leaderboard)
+    rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")
+    rep.add_argument("table", choices=sorted(TABLES))
+    rep.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))
+    rep.add_argument("--max-steps", type=int, default=800)
+    rep.add_argument("--workers", type=int, default=1)
+    rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -157,6 +157,7 @@ def run_episode(
             "camera": poses,
             "twist": twists,
             "feature_error_norm": feature_errors,
+            "desired_camera": _pose_row(initial["desired_camera_pose"]),
             "twist_axes": list(initial["twist_axes"]),
             "dt": dt,
         }

@@ -160,8 +160,8 @@ def _shell_offsets(per_shell: int = 8, seed: int = 7) -> tuple[Pose, ...]:
     plane and a roll of +- (radius / 0.4) * 20 deg; usable by planar and 6-DOF envs."""
     rng = np.random.default_rng(seed)
     offsets = []
-    for radius in SHELL_RADII:
-        for _ in range(per_shell):
+    for _ in range(per_shell):  # radii interleaved: the first k x 6 episodes cover every shell
+        for radius in SHELL_RADII:
             angle = rng.uniform(0, 2 * math.pi)
             roll = math.radians(radius / 0.4 * 20.0) * rng.choice((-1.0, 1.0))
             offsets.append(

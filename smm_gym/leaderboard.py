@@ -1,0 +1,321 @@
+"""The comparison table: controllers x envs x scenario sets, from stored episode records.
+
+``run_suite`` evaluates a named suite (``quick``: a few minutes on 2 cores; ``full``) into one
+JSONL file; ``build`` turns any set of records into ``leaderboard.md``, ``leaderboard.csv`` and
+PNG figures, so ``smm-gym leaderboard --from results.jsonl`` rebuilds everything without
+rerunning.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from smm_gym.evaluation import run_tasks, tasks_for
+from smm_gym.figures import DISPLACEMENT_BINS, OVERLAP_BINS, episode_panel, success_curve
+from smm_gym.metrics import mean_ci, wilson_interval
+
+CLASSICAL = ("smm", "pgm", "photometric", "ibvs", "pbvs")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (env, scenario set) of a suite, with an optional episode count."""
+
+    env: str
+    scenario: str
+    episodes: int | None = None
+
+
+SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
+    "quick": (
+        CLASSICAL,
+        (
+            Cell("Planar3DoF-v0", "paper-table1"),
+            Cell("FreeCamera6DoF-v0", "paper-table2"),
+            Cell("FreeCamera6DoF-Occluded-v0", "paper-table2"),
+            Cell("FreeCamera6DoF-v0", "shells", 24),
+        ),
+    ),
+    "full": (
+        (*CLASSICAL, "smm-paper"),
+        (
+            Cell("Planar3DoF-v0", "paper-table1"),
+            Cell("Planar3DoF-v0", "shells"),
+            Cell("Planar3DoF-Occluded-v0", "shells"),
+            Cell("FreeCamera6DoF-v0", "paper-table2"),
+            Cell("FreeCamera6DoF-v0", "shells"),
+            Cell("FreeCamera6DoF-v0", "visp"),
+            *(
+                Cell(f"FreeCamera6DoF-{v}-v0", "paper-table2")
+                for v in ("Occluded", "Lighting", "Noisy")
+            ),
+            Cell("FreeCamera6DoF-v0", "lookat", 100),
+        ),
+    ),
+}
+
+
+def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps: int = 800):
+    """Every episode task of a suite (optionally for other controllers)."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}: expected one of {', '.join(SUITES)}")
+    default_controllers, cells = SUITES[name]
+    tasks = []
+    for cell in cells:
+        for controller in controllers or default_controllers:
+            tasks += tasks_for(
+                controller, cell.env, cell.scenario, episodes=cell.episodes, max_steps=max_steps
+            )
+    return tasks
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:
+        self.total, self.done, self.stream = total, 0, stream
+
+    def __call__(self, record: dict[str, Any]) -> None:
+        self.done += 1
+        filled = int(30 * self.done / max(self.total, 1))
+        self.stream.write(
+            f"\r[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} "
+            f"{record['controller']:<12} {record['env'].split('/')[-1]:<28}"
+        )
+        if self.done == self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def run_suite(
+    name: str,
+    output: str | Path,
+    workers: int = 1,
+    controllers: tuple[str, ...] | None = None,
+    progress: bool = True,
+):
+    """Evaluate a suite into ``output`` (resuming what is there); return its records."""
+    tasks = suite_tasks(name, controllers)
+    return run_tasks(
+        tasks, output=output, workers=workers, progress=Progress(len(tasks)) if progress else None
+    )
+
+
+def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (env, scenario, controller): success rates with Wilson 95 % intervals, final
+    errors of the successful runs (mean +- 95 % CI), iterations, time per step."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for r in records:
+        groups[(r["env"], r["scenario"], r["controller"])].append(r)
+    rows = []
+    for (env, scenario, controller), rs in sorted(groups.items()):
+        n = len(rs)
+        ok = [r for r in rs if r["success"]]
+        row = {
+            "env": env,
+            "scenario": scenario,
+            "controller": controller,
+            "episodes": n,
+            "privileged": any(r.get("privileged") for r in rs),
+        }
+        for key in ("success", "success_inria", "success_cns"):
+            k = sum(bool(r[key]) for r in rs)
+            low, high = wilson_interval(k, n)
+            row[key] = k / n
+            row[f"{key}_ci"] = (low, high)
+        row["final_t_mm"] = mean_ci([1e3 * r["final_translation_error"] for r in ok])
+        row["final_r_deg"] = mean_ci([r["final_rotation_error"] for r in ok])
+        row["iterations"] = statistics.median(r["iterations"] for r in ok) if ok else math.nan
+        row["ms_per_step"] = statistics.fmean(r["ms_per_step"] for r in rs)
+        rows.append(row)
+    return rows
+
+
+def _pm(value: tuple[float, float], digits: int) -> str:
+    mean, half = value
+    if math.isnan(mean):
+        return "-"
+    return f"{mean:.{digits}f}" + ("" if math.isnan(half) else f" +- {half:.{digits}f}")
+
+
+def _rate(row: dict[str, Any], key: str) -> str:
+    low, high = row[f"{key}_ci"]
+    return f"{100 * row[key]:.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The leaderboard as Markdown tables, one per (env, scenario set)."""
+    out = [
+        "# smm-gym leaderboard",
+        "",
+        "Success: final error below 1 mm and 0.1 deg (Wilson 95 % interval in brackets); "
+        "Inria: below 10 % of the initial errors or 1 cm / 1 deg; CNS: translation below "
+        "10 % of the initial one and rotation below 10 deg. Final errors and iterations are "
+        "over the successful runs (mean +- 95 % CI). (oracle) marks policies that read the "
+        "true state.",
+        "",
+    ]
+    cells: dict[tuple, list] = defaultdict(list)
+    for row in rows:
+        cells[(row["env"], row["scenario"])].append(row)
+    for (env, scenario), group in cells.items():
+        out += [
+            f"## {env.split('/')[-1]}, {scenario} ({group[0]['episodes']} episodes)",
+            "",
+            "| controller | success | Inria | CNS | final t (mm) | final r (deg) "
+            "| iterations | ms/step |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for row in sorted(group, key=lambda r: (-r["success"], r["controller"])):
+            name = row["controller"] + (" (oracle)" if row["privileged"] else "")
+            out.append(
+                f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_inria')} | "
+                f"{_rate(row, 'success_cns')} | {_pm(row['final_t_mm'], 3)} | "
+                f"{_pm(row['final_r_deg'], 4)} | {row['iterations']} | "
+                f"{row['ms_per_step']:.2f} |"
+            )
+        out.append("")
+    return "\n".join(out)
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
+    fields = [
+        "env",
+        "scenario",
+        "controller",
+        "privileged",
+        "episodes",
+        "success",
+        "success_low",
+        "success_high",
+        "success_inria",
+        "success_cns",
+        "final_t_mm",
+        "final_t_mm_ci",
+        "final_r_deg",
+        "final_r_deg_ci",
+        "iterations",
+        "ms_per_step",
+    ]
+    with _atomic(path) as handle:
+        writer = csv.DictWriter(handle, fieldnames=fields)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(
+                {
+                    **{
+                        k: row[k]
+                        for k in (
+                            "env",
+                            "scenario",
+                            "controller",
+                            "privileged",
+                            "episodes",
+                            "success",
+                            "success_inria",
+                            "success_cns",
+                            "iterations",
+                            "ms_per_step",
+                        )
+                    },
+                    "success_low": row["success_ci"][0],
+                    "success_high": row["success_ci"][1],
+                    "final_t_mm": row["final_t_mm"][0],
+                    "final_t_mm_ci": row["final_t_mm"][1],
+                    "final_r_deg": row["final_r_deg"][0],
+                    "final_r_deg_ci": row["final_r_deg"][1],
+                }
+            )
+    return path
+
+
+class _atomic:
+    """Write a text file through a temporary sibling, renamed into place at the end."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.tmp = Path(path), Path(path).with_suffix(Path(path).suffix + ".tmp")
+
+    def __enter__(self):
+        self.handle = self.tmp.open("w", newline="", encoding="utf-8")
+        return self.handle
+
+    def __exit__(self, kind, value, traceback) -> None:
+        self.handle.close()
+        if kind is None:
+            self.tmp.replace(self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+def build(
+    records: list[dict[str, Any]],
+    directory: str | Path,
+    panel: tuple[str, str, str, int] | None = None,
+) -> dict[str, Path]:
+    """Write leaderboard.md, leaderboard.csv and the figures into ``directory``.
+
+    ``panel`` = (env, scenario, controller, episode) picks the episode of the paper-style panel
+    (default: the first successful SMM episode of the 6-DOF Table 2, if any)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    if not records:
+        raise ValueError("no records to build a leaderboard from")
+    rows = summarize(records)
+    written = {}
+    with _atomic(directory / "leaderboard.md") as handle:
+        handle.write(markdown(rows) + "\n")
+    written["markdown"] = directory / "leaderboard.md"
+    written["csv"] = write_csv(rows, directory / "leaderboard.csv")
+    written["displacement"] = success_curve(
+        records,
+        "initial_translation_error",
+        DISPLACEMENT_BINS,
+        directory / "success_vs_displacement.png",
+        "initial translation error (m)",
+        "success rate against initial displacement",
+    )
+    written["overlap"] = success_curve(
+        records,
+        "initial_visible_fraction",
+        OVERLAP_BINS,
+        directory / "success_vs_overlap.png",
+        "initial overlap (visible fraction of the desired view)",
+        "success rate against initial overlap",
+    )
+    chosen = _panel_record(records, panel)
+    if chosen is not None:
+        written["panel"] = episode_panel(chosen, directory / "episode_panel.png")
+    return written
+
+
+def _panel_record(records, panel):
+    if panel is not None:
+        env, scenario, controller, episode = panel
+        matches = [
+            r
+            for r in records
+            if r["env"].endswith(env)
+            and r["scenario"] == scenario
+            and r["controller"] == controller
+            and r["episode"] == episode
+        ]
+        if not matches:
+            raise ValueError(f"no stored episode {panel!r} for the panel")
+        return matches[0]
+    candidates = [
+        r
+        for r in records
+        if r["controller"] == "smm"
+        and r["success"]
+        and r["scenario"] == "paper-table2"
+        and r.get("trajectory")
+    ]
+    candidates = candidates or [r for r in records if r.get("trajectory")]
+    return candidates[0] if candidates else None
