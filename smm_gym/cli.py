@@ -111,7 +111,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     else:
         controllers = tuple(args.controllers.split(",")) if args.controllers else None
         records = run_suite(args.suite, args.output, args.workers, controllers)
-    written = build(records, args.dir)
+    written = build(records, args.dir, readme=args.readme)
     for kind, path in written.items():
         print(f"{kind:<13} {path}")
     return 0
@@ -175,6 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
     board.add_argument("--dir", default="results", help="where the table and figures go")
     board.add_argument("--workers", type=int, default=2)
     board.add_argument("--controllers", help="comma-separated, instead of the suite's")
+    board.add_argument(
+        "--readme", metavar="PATH", help="also replace the leaderboard section of this README"
+    )
     board.set_defaults(func=_cmd_leaderboard)
     rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")
     rep.add_argument("table", choices=sorted(TABLES))

@@ -36,7 +36,8 @@ def success_curve(
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
     edges = np.asarray(bins)
     centres = 0.5 * (edges[1:] + edges[:-1])
-    for name, rows in sorted(by_controller.items()):
+    dodge = 0.15 * np.min(np.diff(edges)) / max(len(by_controller), 1)
+    for rank, (name, rows) in enumerate(sorted(by_controller.items())):
         values = np.array([r[key] for r in rows])
         success = np.array([r["success"] for r in rows])
         index = np.digitize(values, edges[1:-1])
@@ -47,7 +48,7 @@ def success_curve(
                 continue
             k = int(np.sum(success[index == b]))
             low, high = wilson_interval(k, n)
-            xs.append(centres[b])
+            xs.append(centres[b] + (rank - len(by_controller) / 2) * dodge)
             ys.append(k / n)
             lo.append(k / n - low)
             hi.append(high - k / n)

@@ -145,6 +145,10 @@ def _pm(value: tuple[float, float], digits: int) -> str:
     return f"{mean:.{digits}f}" + ("" if math.isnan(half) else f" +- {half:.{digits}f}")
 
 
+def _number(value: float) -> str:
+    return "-" if math.isnan(value) else f"{value:g}"
+
+
 def _rate(row: dict[str, Any], key: str) -> str:
     low, high = row[f"{key}_ci"]
     return f"{100 * row[key]:.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
@@ -178,7 +182,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             out.append(
                 f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_inria')} | "
                 f"{_rate(row, 'success_cns')} | {_pm(row['final_t_mm'], 3)} | "
-                f"{_pm(row['final_r_deg'], 4)} | {row['iterations']} | "
+                f"{_pm(row['final_r_deg'], 4)} | {_number(row['iterations'])} | "
                 f"{row['ms_per_step']:.2f} |"
             )
         out.append("")
@@ -254,10 +258,28 @@ class _atomic:
             self.tmp.unlink(missing_ok=True)
 
 
+README_START, README_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
+
+
+def update_readme(readme: str | Path, rows: list[dict[str, Any]]) -> Path:
+    """Replace the text between the README's leaderboard markers with the generated tables."""
+    path = Path(readme)
+    text = path.read_text(encoding="utf-8")
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{path} has no {README_START} ... {README_END} markers")
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    body = markdown(rows).split("\n", 2)[2].replace("\n## ", "\n#### ")  # drop the title
+    with _atomic(path) as handle:
+        handle.write(f"{head}{README_START}\n{body.strip()}\n{README_END}{tail}")
+    return path
+
+
 def build(
     records: list[dict[str, Any]],
     directory: str | Path,
     panel: tuple[str, str, str, int] | None = None,
+    readme: str | Path | None = None,
 ) -> dict[str, Path]:
     """Write leaderboard.md, leaderboard.csv and the figures into ``directory``.
 
@@ -292,6 +314,8 @@ def build(
     chosen = _panel_record(records, panel)
     if chosen is not None:
         written["panel"] = episode_panel(chosen, directory / "episode_panel.png")
+    if readme is not None:
+        written["readme"] = update_readme(readme, rows)
     return written
 
 

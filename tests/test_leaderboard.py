@@ -1,0 +1,157 @@
+"""Leaderboard summary on hand-made records, the files it writes, README update, CLI."""
+
+import csv
+import math
+
+import pytest
+
+from smm_gym.cli import main
+from smm_gym.evaluation import evaluate
+from smm_gym.leaderboard import README_END, README_START, SUITES, build, suite_tasks, summarize
+from smm_gym.reproduce import markdown, reproduce
+from smm_gym.results import read_records
+
+
+def record(controller, success, t_mm, r_deg, iterations, episode=0, privileged=False):
+    return {
+        "env": "smm_gym/Planar3DoF-v0",
+        "scenario": "paper-table1",
+        "controller": controller,
+        "episode": episode,
+        "seed": episode,
+        "config": "x",
+        "success": success,
+        "success_inria": success,
+        "success_cns": True,
+        "final_translation_error": t_mm / 1e3,
+        "final_rotation_error": r_deg,
+        "iterations": iterations,
+        "ms_per_step": 2.0,
+        "privileged": privileged,
+        "initial_translation_error": 0.3,
+        "initial_visible_fraction": 0.8,
+    }
+
+
+def test_summary_by_hand():
+    records = [
+        record("a", True, 1.0, 0.01, 10, 0),
+        record("a", True, 3.0, 0.03, 30, 1),
+        record("a", False, 900.0, 40.0, 800, 2),
+        record("b", False, 5.0, 1.0, 5, 0),
+    ]
+    rows = {r["controller"]: r for r in summarize(records)}
+    a = rows["a"]
+    assert a["episodes"] == 3 and a["success"] == pytest.approx(2 / 3)
+    assert a["success_cns"] == 1.0
+    mean, half = a["final_t_mm"]
+    # over the two successes: mean 2, s = sqrt(2), t(0.975, 1) = 12.706
+    assert mean == pytest.approx(2.0) and half == pytest.approx(12.706205)  # s/sqrt(n) = 1
+    assert a["iterations"] == 20
+    assert rows["b"]["success"] == 0.0 and math.isnan(rows["b"]["final_t_mm"][0])
+
+
+def test_build_writes_every_file_and_updates_the_readme(tmp_path):
+    records = evaluate(
+        "pbvs",
+        "Planar3DoF-v0",
+        "paper-table1",
+        episodes=2,
+        env_kwargs={"image_size": (32, 32)},
+        max_steps=200,
+    )
+    records += evaluate(
+        "ibvs",
+        "Planar3DoF-v0",
+        "paper-table1",
+        episodes=2,
+        env_kwargs={"image_size": (32, 32)},
+        max_steps=200,
+    )
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{README_START}\nold\n{README_END}\n\nafter\n")
+    written = build(records, tmp_path / "out", readme=readme)
+    for key in ("markdown", "csv", "displacement", "overlap", "panel", "readme"):
+        assert written[key].exists() and written[key].stat().st_size > 0
+    text = readme.read_text()
+    assert "old" not in text and "| pbvs (oracle) | 100 %" in text and text.endswith("after\n")
+    rows = list(csv.DictReader(written["csv"].open()))
+    assert {r["controller"] for r in rows} == {"pbvs", "ibvs"}
+    assert written["panel"].read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="no records"):
+        build([], tmp_path / "empty")
+
+
+def test_quick_suite_covers_the_required_matrix():
+    controllers, cells = SUITES["quick"]
+    assert {"smm", "pgm", "photometric", "ibvs", "pbvs"} <= set(controllers)
+    envs = {c.env for c in cells}
+    assert {"Planar3DoF-v0", "FreeCamera6DoF-v0"} <= envs
+    assert any("-Occluded" in e or "-Noisy" in e or "-Lighting" in e for e in envs)
+    assert len(suite_tasks("quick")) == 5 * (5 + 10 + 10 + 24)
+    with pytest.raises(ValueError, match="unknown suite"):
+        suite_tasks("huge")
+
+
+def test_cli_leaderboard_from_stored_records_and_run_output(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    assert (
+        main(
+            [
+                "run",
+                "--env",
+                "Planar3DoF-v0",
+                "--controller",
+                "pbvs",
+                "--scenario",
+                "paper-table1",
+                "--episodes",
+                "2",
+                "--env-arg",
+                "image_size=[32, 32]",
+                "--output",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert len(read_records(out)) == 2
+    assert main(["leaderboard", "--from", str(out), "--dir", str(tmp_path / "board")]) == 0
+    assert (tmp_path / "board" / "leaderboard.md").read_text().count("pbvs") >= 1
+    assert "leaderboard.csv" in capsys.readouterr().out
+
+
+def test_cli_records_an_animation(tmp_path):
+    assert (
+        main(
+            [
+                "run",
+                "--env",
+                "Planar3DoF-v0",
+                "--controller",
+                "pbvs",
+                "--scenario",
+                "paper-table1",
+                "--episodes",
+                "1",
+                "--env-arg",
+                "image_size=[32, 32]",
+                "--max-steps",
+                "20",
+                "--record",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    (gif,) = tmp_path.glob("*.gif")
+    assert gif.read_bytes()[:6] == b"GIF89a"
+
+
+def test_reproduce_table1_markdown():
+    results = reproduce("paper-table1", ("pbvs",), max_steps=300)
+    text = markdown("paper-table1", results)
+    assert "| 1 | 0.3000, 0.3000, 0.000 | 2.100, 8.300, 0.000 |" in text
+    assert "| pbvs | 5/5 |" in text
+    with pytest.raises(ValueError, match="unknown table"):
+        reproduce("table9")
