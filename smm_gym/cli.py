@@ -74,6 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         output=args.output,
         workers=args.workers,
         progress=printer,
+        ray_address=args.ray,
     )
     if args.record is not None:
         for r in records:
@@ -110,7 +111,9 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         records = read_records(args.from_path)
     else:
         controllers = tuple(args.controllers.split(",")) if args.controllers else None
-        records = run_suite(args.suite, args.output, args.workers, controllers)
+        records = run_suite(
+            args.suite, args.output, args.workers, controllers, ray_address=args.ray
+        )
     written = build(records, args.dir, readme=args.readme)
     for kind, path in written.items():
         print(f"{kind:<13} {path}")
@@ -160,6 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output", help="append one JSON line per episode here (resumes)")
     run.add_argument("--workers", type=int, default=1, help="parallel episode processes")
     run.add_argument("--record", metavar="DIR", help="write an animated GIF per episode")
+    run.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="run episodes on Ray (a local instance without ADDRESS)",
+    )
     run.set_defaults(func=_cmd_run)
     board = sub.add_parser("leaderboard", help="run a suite and write the comparison table")
     board.add_argument("--suite", default="quick", choices=sorted(SUITES))
@@ -177,6 +187,13 @@ def build_parser() -> argparse.ArgumentParser:
     board.add_argument("--controllers", help="comma-separated, instead of the suite's")
     board.add_argument(
         "--readme", metavar="PATH", help="also replace the leaderboard section of this README"
+    )
+    board.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="run episodes on Ray (a local instance without ADDRESS)",
     )
     board.set_defaults(func=_cmd_leaderboard)
     rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")

@@ -179,8 +179,12 @@ def run_tasks(
     output: str | Path | None = None,
     workers: int = 1,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run tasks not already stored in ``output``; return every task's record in task order."""
+    """Run tasks not already stored in ``output``; return every task's record in task order.
+
+    ``workers`` > 1 runs them in local processes; ``ray_address`` on a Ray cluster instead
+    (``"local"`` starts a local Ray instance; needs the ``ray`` extra)."""
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     store = ResultStore(output) if output is not None else None
@@ -197,7 +201,8 @@ def run_tasks(
     stored = {record_key(r): r for r in store.records} if store else {}
     todo = [t for t in tasks if t.key(names[id(t)]) not in stored]
     fresh: dict[tuple, dict[str, Any]] = {}
-    for record in _execute(todo, workers):
+    runner = _execute(todo, workers) if ray_address is None else _execute_ray(todo, ray_address)
+    for record in runner:
         fresh[record_key(record)] = record
         if store is not None:
             store.append(record)
@@ -219,6 +224,27 @@ def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
             yield future.result()
 
 
+def _execute_ray(tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError(
+            "running on Ray needs the ray extra: pip install 'smm-gym[ray]'"
+        ) from None
+    if not ray.is_initialized():
+        ray.init(
+            address=None if address == "local" else address,
+            include_dashboard=False,
+            log_to_driver=False,
+            ignore_reinit_error=True,
+        )
+    remote = ray.remote(run_task)
+    pending = [remote.remote(task) for task in tasks]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
 def evaluate(
     controller: str | Callable[[], Policy],
     env_id: str,
@@ -227,6 +253,7 @@ def evaluate(
     output: str | Path | None = None,
     workers: int = 1,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    ray_address: str | None = None,
     **options: Any,
 ) -> list[dict[str, Any]]:
     """Evaluate a controller (registry name, or a picklable factory of a Policy) on an env over
@@ -237,4 +264,5 @@ def evaluate(
         output=output,
         workers=workers,
         progress=progress,
+        ray_address=ray_address,
     )

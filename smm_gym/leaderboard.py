@@ -100,11 +100,16 @@ def run_suite(
     workers: int = 1,
     controllers: tuple[str, ...] | None = None,
     progress: bool = True,
+    ray_address: str | None = None,
 ):
     """Evaluate a suite into ``output`` (resuming what is there); return its records."""
     tasks = suite_tasks(name, controllers)
     return run_tasks(
-        tasks, output=output, workers=workers, progress=Progress(len(tasks)) if progress else None
+        tasks,
+        output=output,
+        workers=workers,
+        ray_address=ray_address,
+        progress=Progress(len(tasks)) if progress else None,
     )
 
 
