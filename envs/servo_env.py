@@ -90,6 +90,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             list(self.twist_axes)
         ]
         limits = limits.astype(np.float32)
+        self.action_names = tuple(TWIST_AXES[i] for i in self.twist_axes)
         self.action_space = spaces.Box(-limits, limits, dtype=np.float32)
         self._low = self.action_space.low.astype(np.float64)
         self._high = self.action_space.high.astype(np.float64)
@@ -123,6 +124,21 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         """World coordinates (N, 3) of target points seen in the desired view (for oracles)."""
         raise NotImplementedError
 
+    def _advance(self, action: np.ndarray) -> None:
+        """Move the camera by one control period under the (clipped) action: here the twist
+        of ``twist_axes`` through the SE(3) exponential."""
+        twist = np.zeros(6)
+        twist[list(self.twist_axes)] = action
+        self._pose = self._pose @ se3_exp(twist * self.dt)
+
+    def _render_desired(self, wTd: Pose) -> np.ndarray:
+        """The desired image (clean)."""
+        return self._render_view(wTd)
+
+    def _render_current(self) -> np.ndarray:
+        """The current clean image, before perturbations."""
+        return self._render_view(self._pose)
+
     def _set_desired(self, wTd: Pose) -> None:
         """Prepare anything that depends on the desired pose (called before sampling)."""
 
@@ -152,7 +168,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         wTc = self._sample_start(wTd) if start is None else check_pose(start, "start_pose")
         self._check_poses(wTc, wTd)
         self._desired_pose, self._pose, self._steps = wTd.copy(), wTc.copy(), 0
-        self._desired_image = self._as_observation(self._render_view(wTd))
+        self._desired_image = self._as_observation(self._render_desired(wTd))
         for perturbation in self.perturbations:
             perturbation.reset(self._perturbation_rng, self)
         observation = self._observe()
@@ -174,15 +190,12 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         if a.shape != self.action_space.shape:
             raise ValueError(
                 f"action must have shape {self.action_space.shape} "
-                f"({', '.join(TWIST_AXES[i] for i in self.twist_axes)}), "
-                f"got shape {a.shape}"
+                f"({', '.join(self.action_names)}), got shape {a.shape}"
             )
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         clipped = np.clip(a, self._low, self._high)
-        twist = np.zeros(6)
-        twist[list(self.twist_axes)] = clipped
-        self._pose = self._pose @ se3_exp(twist * self.dt)
+        self._advance(clipped)
         self._steps += 1
         observation = self._observe()
         info = self._info(action_clipped=bool(np.any(clipped != a)))
@@ -225,7 +238,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         return image.reshape(self.camera.height, self.camera.width, self.channels)
 
     def _observe(self) -> dict[str, np.ndarray]:
-        image = self._as_observation(self._render_view(self._pose))
+        image = self._as_observation(self._render_current())
         for perturbation in self.perturbations:
             image = self._as_observation(perturbation.apply(image, self._pose, self._steps))
         self._image = image

@@ -209,36 +209,17 @@ class PlaneRenderer:
         return lower + frac * (upper - lower)
 
 
-class ViewOverlap:
-    """Fraction of a reference (desired) view of a plane that another camera pose still sees.
+class PointsInView:
+    """Fraction of a set of world points (N, 3) that a camera pose sees: in front of it and
+    inside its image (geometric; occlusions are ignored)."""
 
-    The desired view is sampled on a ``grid x grid`` lattice of pixels; the lattice points whose
-    ray meets the rectangle define the target. The visible fraction of a pose is the share of
-    those target points in front of its camera and inside its image (geometric; occluders and
-    photometric perturbations are ignored).
-    """
-
-    def __init__(self, plane: TexturedPlane, camera: Camera, wTd: Pose, grid: int = 16) -> None:
+    def __init__(self, points: ArrayLike, camera: Camera) -> None:
+        self._points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if len(self._points) == 0:
+            raise ValueError("PointsInView needs at least one target point")
         self.camera = camera
-        u = np.linspace(0.0, camera.width - 1.0, grid)
-        v = np.linspace(0.0, camera.height - 1.0, grid)
-        uu, vv = np.meshgrid(u, v)
-        pixels = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)])
-        renderer = PlaneRenderer(plane, camera)
-        M = renderer.texture_from_image(wTd)
-        if M is None:
-            raise ValueError("the desired camera does not see the front of the target plane")
-        tex = M @ pixels
-        ahead = tex[2] > 0
-        uv = (tex[:2] / np.where(ahead, tex[2], 1.0)).T
-        th, tw = plane.texture.shape[:2]
-        on_plane = ahead & (uv[:, 0] >= 0) & (uv[:, 0] <= tw - 1) & (uv[:, 1] >= 0)
-        on_plane &= uv[:, 1] <= th - 1
-        if not on_plane.any():
-            raise ValueError("the desired camera does not see the target plane")
-        self._points = plane.plane_points(uv[on_plane])  # N x 3, world frame
         # a point is in view when its camera-frame (X, Y, Z) has Z > 0 and
-        # -0.5 <= fx X / Z + cx <= W - 0.5 (same for v): four half-spaces, tested as dot products
+        # -0.5 <= fx X / Z + cx <= W - 0.5 (same for v): five half-spaces, as dot products
         c = camera
         self._bounds = np.array(
             [
@@ -250,10 +231,41 @@ class ViewOverlap:
             ]
         )
 
+    @property
+    def points(self) -> NDArray[np.float64]:
+        return self._points
+
     def __call__(self, wTc: Pose) -> float:
         R, t = wTc[:3, :3], wTc[:3, 3]
-        # camera-frame coordinates R^T (P - t), folded into the bound normals
-        normals = self._bounds @ R.T  # 5 x 3
+        normals = self._bounds @ R.T  # 5 x 3: camera-frame R^T (P - t) folded into the bounds
         offsets = normals @ t
         margins = (self._points @ normals.T - offsets).min(axis=1)
         return np.count_nonzero(margins >= 0.0) / len(margins)
+
+
+class ViewOverlap(PointsInView):
+    """Fraction of a reference (desired) view of a plane that another camera pose still sees.
+
+    The desired view is sampled on a ``grid x grid`` lattice of pixels; the lattice points whose
+    ray meets the rectangle define the target. The visible fraction of a pose is the share of
+    those target points in front of its camera and inside its image (geometric; occluders and
+    photometric perturbations are ignored).
+    """
+
+    def __init__(self, plane: TexturedPlane, camera: Camera, wTd: Pose, grid: int = 16) -> None:
+        u = np.linspace(0.0, camera.width - 1.0, grid)
+        v = np.linspace(0.0, camera.height - 1.0, grid)
+        uu, vv = np.meshgrid(u, v)
+        pixels = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)])
+        M = PlaneRenderer(plane, camera).texture_from_image(wTd)
+        if M is None:
+            raise ValueError("the desired camera does not see the front of the target plane")
+        tex = M @ pixels
+        ahead = tex[2] > 0
+        uv = (tex[:2] / np.where(ahead, tex[2], 1.0)).T
+        th, tw = plane.texture.shape[:2]
+        on_plane = ahead & (uv[:, 0] >= 0) & (uv[:, 0] <= tw - 1) & (uv[:, 1] >= 0)
+        on_plane &= uv[:, 1] <= th - 1
+        if not on_plane.any():
+            raise ValueError("the desired camera does not see the target plane")
+        super().__init__(plane.plane_points(uv[on_plane]), camera)
