@@ -39,4 +39,30 @@ for _family, (_entry_point, _text) in _FAMILIES.items():
                 kwargs={"perturbations": _perturbations},
             )
 
+#: The MuJoCo UR5 envs: id -> (entry point, kwargs, description).
+_ARM_ENVS = {
+    "UR5Tabletop-v0": (
+        "smm_gym.envs.ur5_tabletop:UR5TabletopEnv",
+        {},
+        "UR5 eye-in-hand camera to a view of a group of objects (MuJoCo)",
+    ),
+    "UR5Tabletop-Occluded-v0": (
+        "smm_gym.envs.ur5_tabletop:UR5TabletopEnv",
+        {"occluded": True},
+        "UR5Tabletop; a cube slides into the view during the episode",
+    ),
+    "UR5Pursuit-v0": (
+        "smm_gym.envs.ur5_pursuit:UR5PursuitEnv",
+        {},
+        "UR5 from a view of the cluster to a close view of one object",
+    ),
+}
+for _name, (_entry_point, _kwargs, _text) in _ARM_ENVS.items():
+    _id = f"{NAMESPACE}/{_name}"
+    DESCRIPTIONS[_id] = _text
+    if _id not in gym.registry:
+        gym.register(
+            id=_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS, kwargs=_kwargs
+        )
+
 ENV_IDS: tuple[str, ...] = tuple(DESCRIPTIONS)

@@ -124,6 +124,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         """World coordinates (N, 3) of target points seen in the desired view (for oracles)."""
         raise NotImplementedError
 
+    def _reset_scene_perturbations(self, rng: np.random.Generator) -> None:
+        """Draw the episode's scene perturbations (objects entering the view) from ``rng``."""
+
     def _advance(self, action: np.ndarray) -> None:
         """Move the camera by one control period under the (clipped) action: here the twist
         of ``twist_axes`` through the SE(3) exponential."""
@@ -169,6 +172,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         self._check_poses(wTc, wTd)
         self._desired_pose, self._pose, self._steps = wTd.copy(), wTc.copy(), 0
         self._desired_image = self._as_observation(self._render_desired(wTd))
+        self._reset_scene_perturbations(self._perturbation_rng)
         for perturbation in self.perturbations:
             perturbation.reset(self._perturbation_rng, self)
         observation = self._observe()

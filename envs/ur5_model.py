@@ -107,8 +107,10 @@ def build_spec(
     shadows: bool = False,
     multisampling: bool = False,
     table_texture: str = "grass",
+    occluder: bool = False,
 ) -> mujoco.MjSpec:
-    """The scene's MjSpec. ``layout_jitter`` (len(objects), 2) shifts the objects (m)."""
+    """The scene's MjSpec. ``layout_jitter`` (len(objects), 2) shifts the objects (m);
+    ``occluder`` adds a textured cube on a mocap body (``occluder``), parked out of sight."""
     spec = mujoco.MjSpec()
     spec.modelname = "ur5_tabletop"
     spec.visual.quality.shadowsize = 4096 if shadows else 0
@@ -170,6 +172,14 @@ def build_spec(
                 pos=[x, y, tz],
                 material=material,
             )
+    if occluder:
+        cube = world.add_body(name="occluder", mocap=True, pos=[0.0, 0.0, -5.0])
+        cube.add_geom(
+            name="occluder_cube",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.035, 0.035, 0.035],
+            material=_add_texture(spec, "cube", "gravel"),
+        )
     parent = world.add_body(name="base", pos=list(BASE_POSITION))
     parent.add_geom(
         name="base_housing",

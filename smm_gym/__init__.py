@@ -3,7 +3,10 @@
 ``import smm_gym`` registers every environment id (listed in ``smm_gym.ENV_IDS``).
 """
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen MuJoCo rendering, before mujoco loads
 
 from smm_gym.envs.registration import ENV_IDS
 

@@ -1,0 +1,92 @@
+"""``smm_gym/UR5Tabletop-v0`` and ``-Occluded-v0``: a UR5 servoing its camera to a group view."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from smm_gym.envs.ur5_env import GROUP_CENTRE, UR5Env, look_down_at
+from smm_gym.geometry import Pose
+
+
+class UR5TabletopEnv(UR5Env):
+    """
+    ## Description
+    The seed paper's UR5 experiment (Section 6.2, Table 3), in MuJoCo: a UR5 on a stand before
+    a textured table with two cans, a bowl and two boxes (textures from the suite's set,
+    layout jittered by `layout_seed`); the eye-in-hand camera at the flange servos to a fixed
+    view of the whole group, 0.25 m behind and 0.45 m above it. With `occluded=True`
+    (`UR5Tabletop-Occluded-v0`) a textured cube slides into the view between steps 10 and 60
+    of the episode from a side drawn from the perturbation generator; it is absent from the
+    desired image.
+
+    ## Action Space
+    `camera_twist` (default): `Box(-limits, limits, (6,), float32)`, the camera twist in the
+    camera frame (m/s, rad/s; limits 1 m/s and pi/2 rad/s), mapped to joint velocities by
+    damped least squares on the camera Jacobian and scaled to the joint speed limit (pi
+    rad/s). `joint_velocity`: `Box(-pi, pi, (6,), float32)` joint velocities (rad/s).
+
+    ## Observation Space
+    `Dict(image, desired_image)`, uint8 (H, W, C), 100 x 100 grey by default.
+
+    ## Rewards
+    As the textured-plane envs: `-(translation_error / 0.1 m + rotation_error / 10 deg)`,
+    minus 100 on failure.
+
+    ## Starting State
+    `reset(options={"start_pose": wTc, "desired_pose": wTd})` reaches both camera poses by
+    inverse kinematics (ValueError naming the pose if the arm cannot). Without options the
+    start offset in the desired camera frame is drawn from `np_random`: translations
+    U(+-0.1 m), rotations Rx Ry Rz with U(+-5, +-5, +-10 deg), redrawn until reachable,
+    collision-free and keeping 60 % of the target in view.
+
+    ## Episode End
+    Success (1 mm, 0.1 deg) if `terminate_on_success`; failure `joint_limit` (|q| >= 2 pi),
+    `collision` (the arm touches the table or an object), `target_lost` (under 20 % of the
+    desired view's target points in view); truncation at 400 steps when registered.
+
+    ## Info
+    As the textured-plane envs, plus `joint_positions` and `joint_velocities` (rad, rad/s).
+
+    ## Arguments
+    `image_size=(H, W)`, `channels`, `fovy_deg` (60), `action_mode`, `shadows` and
+    `multisampling` (off, for speed), `layout_seed`, `layout_jitter` (0.02 m),
+    `dls_damping` (0.02), start ranges, `occluded`, and the ServoEnv arguments (dt, limits,
+    tolerances, reward scales, `render_mode`).
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(self, *, occluded: bool = False, **kwargs: Any) -> None:
+        self.occluded = bool(occluded)
+        super().__init__(**kwargs)
+
+    def _build_spec(self, *args, **kwargs):
+        return super()._build_spec(*args, occluder=self.occluded, **kwargs)
+
+    @property
+    def default_desired_pose(self) -> Pose:
+        return look_down_at(GROUP_CENTRE, (-0.25, 0.0, 0.45))
+
+    def _scene_hook(self, rendering_desired: bool) -> None:
+        if not self.occluded:
+            return
+        mocap = self.model.body("occluder").mocapid[0]
+        if rendering_desired or not hasattr(self, "_cube_path"):
+            self.data.mocap_pos[mocap] = (0.0, 0.0, -5.0)
+            return
+        start, end = self._cube_path
+        s = float(np.clip((self._steps - 10) / 50.0, 0.0, 1.0))
+        self.data.mocap_pos[mocap] = start + s * (end - start)
+
+    def _reset_scene_perturbations(self, rng: np.random.Generator) -> None:
+        if self.occluded:
+            side = rng.choice((-1.0, 1.0))
+            centre = np.add(GROUP_CENTRE, (0.0, 0.0, 0.17))
+            along = rng.uniform(-0.05, 0.05)
+            self._cube_path = (
+                np.add(centre, (along, side * 0.35, 0.0)),
+                np.add(centre, (along, side * 0.06, 0.0)),
+            )
