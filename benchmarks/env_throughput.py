@@ -21,6 +21,7 @@ import numpy as np
 from smm_gym.textures import load_texture
 
 ENVS = ("smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0")
+ARM_ENVS = ("smm_gym/UR5Tabletop-v0", "smm_gym/UR5Pursuit-v0")
 SIZES = ((100, 100), (240, 320))
 
 
@@ -52,6 +53,40 @@ def warp_calls_per_second(size: tuple[int, int], calls: int) -> float:
     return calls / (time.perf_counter() - start)
 
 
+def arm_time_split(env_id: str, size: tuple[int, int], calls: int) -> dict[str, float]:
+    """Milliseconds per call of the parts of a UR5 step: render, Jacobian, integration."""
+    env = gym.make(env_id, image_size=size)
+    env.reset(seed=0)
+    arm = env.unwrapped
+    q, twist = arm._q.copy(), np.full(6, 0.01)
+
+    def render():
+        arm._render_at(q)
+
+    def jacobian():
+        arm._kinematics(q)
+        arm.camera_jacobian()
+
+    def integrate():
+        arm._dls(arm.camera_jacobian(), twist)
+        arm._kinematics(q + 1e-4)
+
+    def checks():
+        arm._collision(q)
+        arm._visible_fraction(arm._pose)
+
+    split = {}
+    for name, fn in (
+        ("render", render),
+        ("jacobian", jacobian),
+        ("integration", integrate),
+        ("collision_and_visibility", checks),
+    ):
+        split[name] = round(_common.median_ms(fn, calls), 4)
+    env.close()
+    return split
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=3000)
@@ -73,6 +108,18 @@ def main() -> None:
                 }
             )
 
+    arm_rows = []
+    for size in SIZES:
+        for env_id in ARM_ENVS:
+            arm_rows.append(
+                {
+                    "env": env_id,
+                    "image_size": list(size),
+                    "steps_per_s": round(env_steps_per_second(env_id, size, args.steps // 5), 1),
+                    "split_ms": arm_time_split(env_id, size, 200),
+                }
+            )
+
     print(f"{'env':<28} {'size':>9} {'steps/s':>10} {'bare warp/s':>12} {'step / warp':>12}")
     for r in rows:
         h, w = r["image_size"]
@@ -81,9 +128,26 @@ def main() -> None:
             f"{r['warp_calls_per_s']:>12.0f} {r['env_step_over_warp']:>11.2f}x"
         )
     target = min(r["steps_per_s"] for r in rows if r["image_size"] == [100, 100])
-    print(f"slowest env at 100x100: {target:.0f} steps/s (target >= 5000 on one core)")
+    print(f"slowest textured-plane env at 100x100: {target:.0f} steps/s (target >= 5000)")
     print(
-        json.dumps({"benchmark": "env_throughput", "versions": _common.versions(), "results": rows})
+        f"\n{'UR5 env':<28} {'size':>9} {'steps/s':>10}   split (ms): render, Jacobian, "
+        "integration, collision + visibility"
+    )
+    for r in arm_rows:
+        h, w = r["image_size"]
+        parts = ", ".join(f"{v:.3f}" for v in r["split_ms"].values())
+        print(f"{r['env']:<28} {f'{h}x{w}':>9} {r['steps_per_s']:>10.0f}   {parts}")
+    arm_target = min(r["steps_per_s"] for r in arm_rows if r["image_size"] == [100, 100])
+    print(f"slowest UR5 env at 100x100: {arm_target:.0f} steps/s (target >= 300, software EGL)")
+    print(
+        json.dumps(
+            {
+                "benchmark": "env_throughput",
+                "versions": _common.versions(),
+                "results": rows,
+                "ur5": arm_rows,
+            }
+        )
     )
 
 

@@ -33,6 +33,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
 
+    #: Reset options beyond start_pose / desired_pose that a subclass accepts.
+    extra_reset_options: tuple[str, ...] = ()
+
     #: Indices into ``TWIST_AXES`` of the components the action controls.
     twist_axes: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
 
@@ -124,6 +127,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         """World coordinates (N, 3) of target points seen in the desired view (for oracles)."""
         raise NotImplementedError
 
+    def _start_from_joints(self, joints: Any) -> Pose:
+        raise NotImplementedError
+
     def _reset_scene_perturbations(self, rng: np.random.Generator) -> None:
         """Draw the episode's scene perturbations (objects entering the view) from ``rng``."""
 
@@ -158,17 +164,23 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         if seed is not None:
             self._perturbation_rng = np.random.default_rng([seed, _PERTURBATION_STREAM])
         options = dict(options or {})
-        unknown = set(options) - {"start_pose", "desired_pose"}
+        unknown = set(options) - {"start_pose", "desired_pose", *self.extra_reset_options}
         if unknown:
+            extra = "".join(f", '{o}'" for o in self.extra_reset_options)
             raise ValueError(
                 f"unknown reset options {sorted(unknown)}: expected 'start_pose' "
-                "and/or 'desired_pose' (4x4 camera poses wTc in the world)"
+                f"and/or 'desired_pose' (4x4 camera poses wTc in the world){extra}"
             )
         desired = options.get("desired_pose")
         wTd = self.default_desired_pose if desired is None else check_pose(desired, "desired_pose")
         self._set_desired(wTd)
         start = options.get("start_pose")
-        wTc = self._sample_start(wTd) if start is None else check_pose(start, "start_pose")
+        if options.get("start_joints") is not None:
+            wTc = self._start_from_joints(options["start_joints"])
+        elif start is None:
+            wTc = self._sample_start(wTd)
+        else:
+            wTc = check_pose(start, "start_pose")
         self._check_poses(wTc, wTd)
         self._desired_pose, self._pose, self._steps = wTd.copy(), wTc.copy(), 0
         self._desired_image = self._as_observation(self._render_desired(wTd))

@@ -17,14 +17,12 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before the first import of mujoco
-
 import cv2
-import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from smm_gym.camera import Camera
+from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.envs.servo_env import ServoEnv
 from smm_gym.envs.ur5_model import (
     DEFAULT_OBJECTS,
@@ -38,12 +36,17 @@ from smm_gym.envs.ur5_model import (
 from smm_gym.geometry import Pose, invert_pose, make_pose_euler, se3_log
 from smm_gym.rendering import PointsInView
 
-#: Seeds of the inverse kinematics (rad): elbow up, wrist down, towards +x.
+#: Seeds of the inverse kinematics (rad): elbow up, wrist down, towards +x, then a fixed
+#: seeded spread around them.
 IK_SEEDS = (
     (0.0, -2.0, 1.8, -1.4, -1.5708, 0.0),
     (0.0, -1.2, 1.5, -1.9, -1.5708, 0.0),
     (0.4, -1.6, 2.0, -2.0, -1.5708, 0.0),
     (-0.4, -1.6, 2.0, -2.0, -1.5708, 0.0),
+    *(
+        tuple(np.add((0.0, -1.6, 1.8, -1.7, -1.5708, 0.0), d))
+        for d in np.random.default_rng(5).uniform(-0.8, 0.8, (8, 6))
+    ),
 )
 ARM_GROUP, SCENE_GROUP = 1, 2  # contype / conaffinity bits: the arm collides with the scene
 
@@ -193,6 +196,8 @@ class UR5Env(ServoEnv):
         return "collision" if self.data.ncon > 0 else None
 
     # ------------------------------------------------------------------ ServoEnv hooks
+    extra_reset_options = ("start_joints",)
+
     def _reach(self, wTc: Pose, name: str) -> np.ndarray:
         q, residual = self.solve_ik(wTc)
         if residual > 1e-6:
@@ -222,8 +227,27 @@ class UR5Env(ServoEnv):
         """Median depth (m) of the target objects in the desired view."""
         return self._target_depth
 
+    def _start_from_joints(self, joints: Any) -> Pose:
+        """Validate a start joint configuration (rad) and return its camera pose."""
+        q = np.asarray(joints, dtype=np.float64)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"start_joints must be 6 finite joint angles (rad), got {joints!r}")
+        if np.any(np.abs(q) >= JOINT_LIMIT):
+            raise ValueError(
+                f"start_joints {q.round(4).tolist()} exceed the joint range +-{JOINT_LIMIT:.4f} rad"
+            )
+        if self._collision(q) is not None:
+            raise ValueError(
+                f"start_joints {q.round(4).tolist()} put the arm in collision with "
+                "the table or an object"
+            )
+        self._start_joints = q
+        return self._kinematics(q)
+
     def _check_poses(self, wTc: Pose, wTd: Pose) -> None:
-        self._q = self._reach(wTc, "start")
+        q = getattr(self, "_start_joints", None)
+        self._start_joints = None
+        self._q = q if q is not None else self._reach(wTc, "start")
         self._qdot = np.zeros(6)
         reason = self._workspace_failure(wTc)
         if reason is not None:

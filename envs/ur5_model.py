@@ -14,10 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.textures import load_texture
 
 #: Standard UR5 DH parameters (m, rad).
@@ -115,6 +115,7 @@ def build_spec(
     spec.modelname = "ur5_tabletop"
     spec.visual.quality.shadowsize = 4096 if shadows else 0
     spec.visual.quality.offsamples = 4 if multisampling else 0
+    spec.stat.extent, spec.stat.center = 2.0, [0.3, 0.0, 0.8]  # fixed clip planes for variants
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
     world = spec.worldbody

@@ -8,7 +8,7 @@ import numpy as np
 
 from smm_gym.envs.ur5_env import GROUP_CENTRE, UR5Env, look_down_at
 from smm_gym.envs.ur5_model import TABLE_CENTRE
-from smm_gym.geometry import Pose, invert_pose
+from smm_gym.geometry import Pose
 
 
 class UR5PursuitEnv(UR5Env):
@@ -53,6 +53,5 @@ class UR5PursuitEnv(UR5Env):
         return look_down_at(centre, (-0.06, 0.0, 0.2))
 
     def _sample_start(self, wTd: Pose) -> Pose:
-        cluster = look_down_at(GROUP_CENTRE, (-0.25, 0.0, 0.45))
-        # the parent samples offsets around wTd: hand it the cluster view instead
-        return super()._sample_start(cluster) if invert_pose(wTd) is not None else wTd
+        # offsets are drawn around the cluster view, not around the close desired view
+        return super()._sample_start(look_down_at(GROUP_CENTRE, (-0.25, 0.0, 0.45)))

@@ -38,6 +38,7 @@ def success_curve(
     centres = 0.5 * (edges[1:] + edges[:-1])
     dodge = 0.15 * np.min(np.diff(edges)) / max(len(by_controller), 1)
     for rank, (name, rows) in enumerate(sorted(by_controller.items())):
+        rows = [r for r in rows if np.isfinite(r[key])]  # invalid starts have no initial error
         values = np.array([r[key] for r in rows])
         success = np.array([r["success"] for r in rows])
         index = np.digitize(values, edges[1:-1])
@@ -50,8 +51,8 @@ def success_curve(
             low, high = wilson_interval(k, n)
             xs.append(centres[b] + (rank - len(by_controller) / 2) * dodge)
             ys.append(k / n)
-            lo.append(k / n - low)
-            hi.append(high - k / n)
+            lo.append(max(k / n - low, 0.0))  # Wilson bounds sit at p to rounding when p = 0 or 1
+            hi.append(max(high - k / n, 0.0))
         ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
     ax.set(xlabel=xlabel, ylabel="success rate (1 mm, 0.1 deg)", ylim=(-0.05, 1.05), title=title)
     ax.grid(alpha=0.3)

@@ -108,7 +108,10 @@ def run_episode(
     norms from the policy's diagnostics) is kept when ``record_trajectory``.
     """
     options = spec.reset_options(env.unwrapped.default_desired_pose)
-    observation, info = env.reset(seed=spec.seed, options=options)
+    try:
+        observation, info = env.reset(seed=spec.seed, options=options)
+    except ValueError as exc:  # e.g. a start the arm cannot reach: reported, not moved
+        return _invalid_start(env, policy, spec, scenario, episode, exc)
     initial = info
     dt = float(info.get("dt", 0.04))
     policy.reset(observation, info)
@@ -188,6 +191,38 @@ def run_episode(
         policy_ms_per_step=1e3 * policy_time / max(steps, 1),
         privileged=bool(getattr(policy, "privileged", False)),
         trajectory=trajectory,
+    )
+
+
+def _invalid_start(env, policy, spec, scenario, episode, exc) -> EpisodeResult:
+    nan6 = [math.nan] * 6
+    return EpisodeResult(
+        env=env.spec.id if env.spec else type(env.unwrapped).__name__,
+        controller=policy.name,
+        scenario=scenario,
+        episode=episode,
+        label=spec.label,
+        seed=spec.seed,
+        initial_pose_error=nan6,
+        final_pose_error=nan6,
+        initial_translation_error=math.nan,
+        initial_rotation_error=math.nan,
+        final_translation_error=math.nan,
+        final_rotation_error=math.nan,
+        initial_visible_fraction=math.nan,
+        iterations=0,
+        success=False,
+        success_inria=False,
+        success_cns=False,
+        steps_to_success=None,
+        failure=f"invalid_start: {exc}",
+        stop_reason="error",
+        path_length=0.0,
+        velocity_smoothness=0.0,
+        ms_per_step=0.0,
+        policy_ms_per_step=0.0,
+        privileged=bool(getattr(policy, "privileged", False)),
+        trajectory=None,
     )
 
 

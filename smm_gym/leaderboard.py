@@ -41,6 +41,7 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
             Cell("FreeCamera6DoF-v0", "paper-table2"),
             Cell("FreeCamera6DoF-Occluded-v0", "paper-table2"),
             Cell("FreeCamera6DoF-v0", "shells", 24),
+            Cell("UR5Tabletop-v0", "random", 6),
         ),
     ),
     "full": (
@@ -57,6 +58,10 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
                 for v in ("Occluded", "Lighting", "Noisy")
             ),
             Cell("FreeCamera6DoF-v0", "lookat", 100),
+            Cell("UR5Tabletop-v0", "paper-table3"),
+            Cell("UR5Tabletop-v0", "random", 20),
+            Cell("UR5Tabletop-Occluded-v0", "random", 20),
+            Cell("UR5Pursuit-v0", "random", 10),
         ),
     ),
 }

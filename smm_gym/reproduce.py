@@ -1,6 +1,7 @@
 """The seed paper's Tables 1 and 2 beside this suite's controllers on the same starts.
 
-Table 1 runs on Planar3DoF-v0, Table 2 on FreeCamera6DoF-v0 (default scenes). Final errors are
+Table 1 runs on Planar3DoF-v0, Table 2 on FreeCamera6DoF-v0, Table 3 on UR5Tabletop-v0
+(default scenes). Final errors are
 measured at convergence (the harness stop rule); rotations are theta-u components in degrees
 (the paper lists Euler angles: at these magnitudes the two agree to the digits shown).
 """
@@ -11,11 +12,12 @@ import math
 from typing import Any
 
 from smm_gym.evaluation import evaluate
-from smm_gym.scenarios import PAPER_TABLE1_FINAL, PAPER_TABLE2_FINAL
+from smm_gym.scenarios import PAPER_TABLE1_FINAL, PAPER_TABLE2_FINAL, PAPER_TABLE3_FINAL
 
 TABLES = {
     "paper-table1": ("Planar3DoF-v0", PAPER_TABLE1_FINAL, (0, 1, 5)),
     "paper-table2": ("FreeCamera6DoF-v0", PAPER_TABLE2_FINAL, (0, 1, 2, 3, 4, 5)),
+    "paper-table3": ("UR5Tabletop-v0", PAPER_TABLE3_FINAL, (0, 1, 2, 3, 4, 5)),
 }
 DEFAULT_CONTROLLERS = ("smm", "smm-paper", "pgm", "photometric", "ibvs", "pbvs")
 LABELS = ("tx", "ty", "tz", "rx", "ry", "rz")
@@ -65,7 +67,13 @@ def markdown(table: str, results: dict[str, list[dict[str, Any]]]) -> str:
         "|---|---|---|---|---|",
     ]
     for record, paper in zip(results[first], paper_final, strict=True):
-        mark = "" if record["success"] else " (not converged)"
+        if str(record["failure"]).startswith("invalid_start"):
+            lines.append(
+                f"| {record['episode'] + 1} | (unreachable start) | "
+                f"{_fmt(list(paper), axes, 1e3)} | - | - |"
+            )
+            continue
+        mark = "" if record["success"] else f" ({record['failure'] or 'not converged'})"
         lines.append(
             f"| {record['episode'] + 1} | {_fmt(_axes(record['initial_pose_error'], axes), axes)}"
             f" | {_fmt(list(paper), axes, 1e3)} | "
@@ -87,8 +95,7 @@ def markdown(table: str, results: dict[str, list[dict[str, Any]]]) -> str:
         worst_r = max((r["final_rotation_error"] for r in done), default=math.nan)
         its = sorted(r["iterations"] for r in done)
         miss = f" (not: {', '.join(failed)})" if failed else ""
-        lines.append(
-            f"| {c} | {len(done)}/{len(results[c])}{miss} | {worst_t:.3f}, "
-            f"{worst_r:.4f} | {its[len(its) // 2] if its else '-'} |"
-        )
+        worst = f"{worst_t:.3f}, {worst_r:.4f}" if done else "-"
+        median = its[len(its) // 2] if its else "-"
+        lines.append(f"| {c} | {len(done)}/{len(results[c])}{miss} | {worst} | {median} |")
     return "\n".join(lines)

@@ -176,6 +176,26 @@ def _shell_offsets(per_shell: int = 8, seed: int = 7) -> tuple[Pose, ...]:
 SHELL_RADII = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5)
 
 
+#: Seed paper, Table 3 (UR5 in Gazebo): initial (px, py, pz m, theta_x, theta_y, theta_z deg).
+PAPER_TABLE3 = (
+    (0.1, 0.07, 0.23, -5.73, 0.46, -11.46),
+    (-0.1, 0.12, 0.23, -5.73, 0.46, 11.46),
+    (0.0018, 0.082, 0.23, -5.73, 0.46, 0.0),
+    (-0.052, 0.36, 0.21, -6.87, 0.0, 8.59),
+    (0.17, -0.4, 0.24, -22.9, 0.02, -20.05),
+    (0.16, 0.28, 0.15, -5.73, 0.0, -14.32),
+)
+#: Seed paper, Table 3: final errors of SMM, same units.
+PAPER_TABLE3_FINAL = (
+    (0.0122, -0.0257, -0.0242, 1.19, -0.51, 0.54),
+    (-0.078, 0.033, 0.046, -1.66, 1.03, -2.29),
+    (-0.0105, 0.0048, 0.011, -0.04, 0.28, 0.49),
+    (-0.0037, -0.0094, 0.015, -1.54, 0.47, 3.78),
+    (-0.0014, -0.0011, 0.0016, -0.12, -0.034, -0.057),
+    (0.0012, -0.0012, -0.0011, -0.085, 0.47, 0.25),
+)
+
+
 def _visp_poses() -> tuple[Pose, Pose]:
     """ViSP's photometric example: cMo start (t = (0, 0, 1.2) m, theta-u = (15, -5, 20) deg),
     desired (t = (0, 0, 1) m, identity); the world is the object frame, so wTc = inv(cMo)."""
@@ -218,6 +238,14 @@ SCENARIOS: dict[str, Scenario] = {
             offsets=tuple(make_pose_euler(r[:3], r[3:]) for r in PAPER_TABLE2),
         ),
         Scenario(
+            "paper-table3",
+            1,
+            "the 6 UR5 starts of the SMM paper's Table 3 as camera offsets from the desired "
+            "view (pz read as farther from the scene, as Table 2's depth offset)",
+            families=("UR5Tabletop",),
+            offsets=tuple(make_pose_euler((r[0], r[1], -r[2]), r[3:]) for r in PAPER_TABLE3),
+        ),
+        Scenario(
             "lookat",
             1,
             "Inria protocol: 500 starts uniform in +-0.6/+-0.6/+-0.15 m around a desired camera "
@@ -238,7 +266,7 @@ SCENARIOS: dict[str, Scenario] = {
             "random",
             1,
             "starts sampled by the env's own seeded np_random (its documented range)",
-            families=("Planar3DoF", "FreeCamera6DoF"),
+            families=("Planar3DoF", "FreeCamera6DoF", "UR5Tabletop", "UR5Pursuit"),
         ),
     )
 }

@@ -40,7 +40,7 @@ def assert_same_rollout(a, b):
 
 
 def test_env_ids_are_registered():
-    assert len(smm_gym.ENV_IDS) == 8
+    assert len(smm_gym.ENV_IDS) == 11  # 8 textured-plane ids, 3 UR5 ids
     for env_id in smm_gym.ENV_IDS:
         assert env_id in gym.registry and env_id.startswith("smm_gym/")
 
@@ -102,7 +102,11 @@ def test_info_keys_and_render(env_id):
         "desired_depth",
     ):
         assert key in info
-    assert info["desired_depth"] == pytest.approx(2.0)
+    if env_id.startswith("smm_gym/UR5"):
+        assert 0.15 < info["desired_depth"] < 0.7  # median depth of the target objects
+        assert info["joint_positions"].shape == (6,) and info["landmarks"].shape[1] == 3
+    else:
+        assert info["desired_depth"] == pytest.approx(2.0)
     assert info["translation_error"] == pytest.approx(np.linalg.norm(info["pose_error"][:3]))
     assert info["rotation_error"] == pytest.approx(
         math.degrees(np.linalg.norm(info["pose_error"][3:]))
