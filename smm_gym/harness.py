@@ -165,12 +165,7 @@ def run_episode(
             "dt": dt,
         }
     return EpisodeResult(
-        env=env.spec.id if env.spec else type(env.unwrapped).__name__,
-        controller=policy.name,
-        scenario=scenario,
-        episode=episode,
-        label=spec.label,
-        seed=spec.seed,
+        **_identity(env, policy, spec, scenario, episode),
         initial_pose_error=[float(x) for x in initial["pose_error"]],
         final_pose_error=[float(x) for x in info["pose_error"]],
         initial_translation_error=t0,
@@ -194,15 +189,22 @@ def run_episode(
     )
 
 
+def _identity(env, policy, spec, scenario, episode) -> dict[str, Any]:
+    """The fields that name an episode."""
+    return {
+        "env": env.spec.id if env.spec else type(env.unwrapped).__name__,
+        "controller": policy.name,
+        "scenario": scenario,
+        "episode": episode,
+        "label": spec.label,
+        "seed": spec.seed,
+    }
+
+
 def _invalid_start(env, policy, spec, scenario, episode, exc) -> EpisodeResult:
     nan6 = [math.nan] * 6
     return EpisodeResult(
-        env=env.spec.id if env.spec else type(env.unwrapped).__name__,
-        controller=policy.name,
-        scenario=scenario,
-        episode=episode,
-        label=spec.label,
-        seed=spec.seed,
+        **_identity(env, policy, spec, scenario, episode),
         initial_pose_error=nan6,
         final_pose_error=nan6,
         initial_translation_error=math.nan,
