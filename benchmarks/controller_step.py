@@ -16,6 +16,7 @@ import time
 
 import _common
 
+from smm_gym.baselines.sb3_policy import SHIPPED
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
 from smm_gym.harness import make_env
 from smm_gym.scenarios import get_scenario
@@ -55,7 +56,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=50)
     args = parser.parse_args()
     _common.one_core()
-    names = [n for n in CONTROLLERS if n != "gmm"]  # gmm is an alias of pgm
+    # gmm is an alias of pgm; the shipped RL models act on their own envs only
+    names = [n for n in CONTROLLERS if n != "gmm" and n not in SHIPPED]
     rows = []
     for scene in SCENES:
         for name in names:

@@ -120,6 +120,29 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    try:
+        from smm_gym.baselines.train import train
+    except ImportError as exc:
+        raise ValueError(f"training needs the rl extra (pip install 'smm-gym[rl]'): {exc}") from exc
+    out = args.out or f"runs/{args.algo}_{full_env_id(args.env).split('/')[-1]}_{args.seed}"
+    path = train(
+        args.algo,
+        args.env,
+        args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out_dir=out,
+        progress_bar=not args.no_progress,
+        subprocess=args.subproc,
+    )
+    print(
+        f"saved {path}; evaluate it with: smm-gym run --env {args.env} "
+        f"--controller sb3:{path} --scenario paper-table1"
+    )
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     results = reproduce(
         args.table, tuple(args.controllers.split(",")), args.max_steps, args.workers
@@ -135,7 +158,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="named scenario sets").set_defaults(func=_cmd_scenarios)
     run = sub.add_parser("run", help="run a controller on an env over a scenario")
     run.add_argument("--env", required=True, help="env id, e.g. FreeCamera6DoF-v0")
-    run.add_argument("--controller", required=True, choices=sorted(CONTROLLERS))
+    run.add_argument(
+        "--controller",
+        required=True,
+        help=f"one of {', '.join(CONTROLLERS)}, or sb3:PATH (a saved model)",
+    )
     run.add_argument("--scenario", default="random", choices=sorted(SCENARIOS))
     run.add_argument(
         "--episodes",
@@ -196,6 +223,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="run episodes on Ray (a local instance without ADDRESS)",
     )
     board.set_defaults(func=_cmd_leaderboard)
+    tr = sub.add_parser("train", help="train a stable-baselines3 baseline (rl extra)")
+    tr.add_argument("--algo", required=True, choices=("ppo", "sac"))
+    tr.add_argument("--env", required=True)
+    tr.add_argument("--timesteps", type=int, default=200_000)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--n-envs", type=int, default=None, help="parallel envs")
+    tr.add_argument("--subproc", action="store_true", help="step them in SubprocVecEnv workers")
+    tr.add_argument("--out", help="run directory (default runs/ALGO_ENV_SEED)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_cmd_train)
     rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")
     rep.add_argument("table", choices=sorted(TABLES))
     rep.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))

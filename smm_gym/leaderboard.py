@@ -67,17 +67,31 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
 }
 
 
+#: The shipped RL models of each suite, on the envs they were trained for.
+LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
+    "quick": (
+        ("ppo", Cell("Planar3DoF-v0", "paper-table1")),
+        ("ppo", Cell("Planar3DoF-v0", "shells", 24)),
+        ("ppo-6dof", Cell("FreeCamera6DoF-v0", "paper-table2")),
+        ("ppo-6dof", Cell("FreeCamera6DoF-v0", "shells", 24)),
+    ),
+}
+LEARNED["full"] = LEARNED["quick"]
+
+
 def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps: int = 800):
     """Every episode task of a suite (optionally for other controllers)."""
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}: expected one of {', '.join(SUITES)}")
     default_controllers, cells = SUITES[name]
+    pairs = [(c, cell) for cell in cells for c in controllers or default_controllers]
+    if controllers is None:
+        pairs += list(LEARNED.get(name, ()))
     tasks = []
-    for cell in cells:
-        for controller in controllers or default_controllers:
-            tasks += tasks_for(
-                controller, cell.env, cell.scenario, episodes=cell.episodes, max_steps=max_steps
-            )
+    for controller, cell in pairs:
+        tasks += tasks_for(
+            controller, cell.env, cell.scenario, episodes=cell.episodes, max_steps=max_steps
+        )
     return tasks
 
 

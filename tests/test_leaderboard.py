@@ -88,7 +88,7 @@ def test_quick_suite_covers_the_required_matrix():
     envs = {c.env for c in cells}
     assert {"Planar3DoF-v0", "FreeCamera6DoF-v0"} <= envs
     assert any("-Occluded" in e or "-Noisy" in e or "-Lighting" in e for e in envs)
-    assert len(suite_tasks("quick")) == 5 * (5 + 10 + 10 + 24 + 6)
+    assert len(suite_tasks("quick")) == 5 * (5 + 10 + 10 + 24 + 6) + (5 + 24) + (10 + 24)
     assert any(c.env.startswith("UR5") for c in cells)
     with pytest.raises(ValueError, match="unknown suite"):
         suite_tasks("huge")
