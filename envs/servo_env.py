@@ -1,9 +1,11 @@
 """The shared base of every smm-gym environment: spaces, actions, integration, episode end, info.
 
-A subclass supplies the scene through five hooks: ``_render_view`` (clean image at a pose),
+A subclass supplies the scene through hooks: ``_render_view`` (clean image at a pose),
 ``_visible_fraction`` (share of the desired view still in sight), ``_sample_start`` (a start pose
-from ``self.np_random``), ``_check_poses`` (validate a scenario's poses) and
-``_workspace_failure`` (a reason string when the camera left its workspace).
+from ``self.np_random``), ``_check_poses`` (validate a scenario's poses),
+``_workspace_failure`` (a reason string when the camera left its workspace), ``_landmarks``,
+``default_desired_pose`` and ``desired_depth``. Arm envs also override ``_advance`` (how an
+action moves the camera) and ``_render_desired`` / ``_render_current``.
 """
 
 from __future__ import annotations

@@ -295,6 +295,15 @@ class UR5Env(ServoEnv):
         """Centres of the target objects (world, m)."""
         return np.array([self.data.geom(name).xpos for name in self.target_objects])
 
+    def _render_view(self, wTc: Pose) -> np.ndarray:
+        """The view at any camera pose the arm can reach (for figures and animations)."""
+        q, residual = self.solve_ik(wTc)
+        if residual > 1e-6:
+            raise ValueError(f"the arm cannot reach camera pose {np.round(wTc[:3, 3], 4).tolist()}")
+        image = self._render_at(q)[0]
+        self._kinematics(self._q)
+        return image
+
     def _render_desired(self, wTd: Pose) -> np.ndarray:
         return self._desired_render
 
