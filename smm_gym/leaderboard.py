@@ -9,6 +9,7 @@ rerunning.
 from __future__ import annotations
 
 import csv
+import importlib.util
 import math
 import statistics
 import sys
@@ -86,7 +87,13 @@ def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps
     default_controllers, cells = SUITES[name]
     pairs = [(c, cell) for cell in cells for c in controllers or default_controllers]
     if controllers is None:
-        pairs += list(LEARNED.get(name, ()))
+        if importlib.util.find_spec("stable_baselines3") is not None:
+            pairs += list(LEARNED.get(name, ()))
+        else:
+            print(
+                "note: the rl extra is not installed; the suite runs without its PPO rows",
+                file=sys.stderr,
+            )
     tasks = []
     for controller, cell in pairs:
         tasks += tasks_for(
