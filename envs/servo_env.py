@@ -285,6 +285,18 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         }
 
 
+def parse_image_size(image_size: Any) -> tuple[int, int]:
+    """``(height, width)`` as positive ints, or a ValueError naming the bad value."""
+    try:
+        height, width = image_size
+    except (TypeError, ValueError):
+        raise ValueError(f"image_size must be (height, width), got {image_size!r}") from None
+    for name, value in (("height", height), ("width", width)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+            raise ValueError(f"image_size {name} must be a positive integer, got {value!r}")
+    return int(height), int(width)
+
+
 def _positive(**values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

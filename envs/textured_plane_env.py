@@ -16,7 +16,7 @@ import numpy as np
 
 from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
-from smm_gym.envs.servo_env import ServoEnv
+from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.geometry import Pose, make_pose
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
 from smm_gym.textures import load_texture
@@ -181,13 +181,7 @@ class TexturedPlaneEnv(ServoEnv):
 
 
 def _make_camera(image_size, horizontal_fov_deg, intrinsics) -> Camera:
-    try:
-        height, width = image_size
-    except (TypeError, ValueError):
-        raise ValueError(f"image_size must be (height, width), got {image_size!r}") from None
-    for name, value in (("height", height), ("width", width)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-            raise ValueError(f"image_size {name} must be a positive integer, got {value!r}")
+    height, width = parse_image_size(image_size)
     if intrinsics is None:
         return Camera.from_fov(int(width), int(height), horizontal_fov_deg)
     fx, fy, cx, cy = intrinsics

@@ -23,7 +23,7 @@ from gymnasium import spaces
 
 from smm_gym.camera import Camera
 from smm_gym.envs.mujoco_backend import mujoco
-from smm_gym.envs.servo_env import ServoEnv
+from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.envs.ur5_model import (
     DEFAULT_OBJECTS,
     JOINT_LIMIT,
@@ -88,7 +88,7 @@ class UR5Env(ServoEnv):
         min_start_visible_fraction: float = 0.6,
         **kwargs: Any,
     ) -> None:
-        height, width = _image_size(image_size)
+        height, width = parse_image_size(image_size)
         if not 1.0 < fovy_deg < 170.0:
             raise ValueError(f"fovy_deg must be in (1, 170) degrees, got {fovy_deg!r}")
         if action_mode not in ("camera_twist", "joint_velocity"):
@@ -373,17 +373,6 @@ class UR5Env(ServoEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None  # each copy (subprocess worker) opens its own renderer
         return state
-
-
-def _image_size(image_size) -> tuple[int, int]:
-    try:
-        height, width = image_size
-    except (TypeError, ValueError):
-        raise ValueError(f"image_size must be (height, width), got {image_size!r}") from None
-    for name, value in (("height", height), ("width", width)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-            raise ValueError(f"image_size {name} must be a positive integer, got {value!r}")
-    return int(height), int(width)
 
 
 #: The group of objects' centre on the table, for the default views.

@@ -148,31 +148,15 @@ def build_spec(
     for obj, (jx, jy) in zip(objects, jitter, strict=True):
         material = _add_texture(spec, obj.name, obj.texture)
         x, y = tx + obj.xy[0] + jx, ty + obj.xy[1] + jy
-        if obj.kind == "box":
-            world.add_geom(
-                name=obj.name,
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=list(obj.size),
-                pos=[x, y, tz + obj.size[2]],
-                material=material,
-            )
-        elif obj.kind == "cylinder":
-            world.add_geom(
-                name=obj.name,
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=list(obj.size),
-                pos=[x, y, tz + obj.size[1]],
-                material=material,
-            )
-        else:  # a bowl: a flattened ellipsoid, half sunk into the table
+        if obj.kind == "bowl":  # a flattened ellipsoid, half sunk into the table
             r, h = obj.size
-            world.add_geom(
-                name=obj.name,
-                type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-                size=[r, r, h],
-                pos=[x, y, tz],
-                material=material,
-            )
+            kind, size, z = mujoco.mjtGeom.mjGEOM_ELLIPSOID, [r, r, h], tz
+        else:  # boxes and cylinders stand on the table; their last half-size is the height
+            kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}[
+                obj.kind
+            ]
+            size, z = list(obj.size), tz + obj.size[-1]
+        world.add_geom(name=obj.name, type=kind, size=size, pos=[x, y, z], material=material)
     if occluder:
         cube = world.add_body(name="occluder", mocap=True, pos=[0.0, 0.0, -5.0])
         cube.add_geom(

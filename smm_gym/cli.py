@@ -151,6 +151,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_execution(parser: argparse.ArgumentParser, output: str | None, workers: int) -> None:
+    """Where records go and where episodes run."""
+    parser.add_argument(
+        "--output",
+        default=output,
+        help="append one JSON line per episode here (resumed if present)",
+    )
+    parser.add_argument("--workers", type=int, default=workers, help="parallel episode processes")
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="run episodes on Ray (a local instance without ADDRESS)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smm-gym", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -187,22 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="controller parameter (JSON value), repeatable",
     )
-    run.add_argument("--output", help="append one JSON line per episode here (resumes)")
-    run.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    _add_execution(run, output=None, workers=1)
     run.add_argument("--record", metavar="DIR", help="write an animated GIF per episode")
-    run.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        metavar="ADDRESS",
-        help="run episodes on Ray (a local instance without ADDRESS)",
-    )
     run.set_defaults(func=_cmd_run)
     board = sub.add_parser("leaderboard", help="run a suite and write the comparison table")
     board.add_argument("--suite", default="quick", choices=sorted(SUITES))
-    board.add_argument(
-        "--output", default="results/results.jsonl", help="episode records (resumed if present)"
-    )
+    _add_execution(board, output="results/results.jsonl", workers=2)
     board.add_argument(
         "--from",
         dest="from_path",
@@ -210,17 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="rebuild from stored records without running anything",
     )
     board.add_argument("--dir", default="results", help="where the table and figures go")
-    board.add_argument("--workers", type=int, default=2)
     board.add_argument("--controllers", help="comma-separated, instead of the suite's")
     board.add_argument(
         "--readme", metavar="PATH", help="also replace the leaderboard section of this README"
-    )
-    board.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        metavar="ADDRESS",
-        help="run episodes on Ray (a local instance without ADDRESS)",
     )
     board.set_defaults(func=_cmd_leaderboard)
     tr = sub.add_parser("train", help="train a stable-baselines3 baseline (rl extra)")

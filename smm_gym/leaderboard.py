@@ -220,24 +220,31 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+#: Columns of leaderboard.csv copied from a summary row as they are.
+_PLAIN = (
+    "env",
+    "scenario",
+    "controller",
+    "privileged",
+    "episodes",
+    "success",
+    "success_inria",
+    "success_cns",
+    "iterations",
+    "ms_per_step",
+)
+
+
 def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
+    """The summary rows as CSV (intervals as low/high or mean/half-width columns)."""
     fields = [
-        "env",
-        "scenario",
-        "controller",
-        "privileged",
-        "episodes",
-        "success",
+        *_PLAIN,
         "success_low",
         "success_high",
-        "success_inria",
-        "success_cns",
         "final_t_mm",
         "final_t_mm_ci",
         "final_r_deg",
         "final_r_deg_ci",
-        "iterations",
-        "ms_per_step",
     ]
     with _atomic(path) as handle:
         writer = csv.DictWriter(handle, fieldnames=fields)
@@ -245,21 +252,7 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
         for row in rows:
             writer.writerow(
                 {
-                    **{
-                        k: row[k]
-                        for k in (
-                            "env",
-                            "scenario",
-                            "controller",
-                            "privileged",
-                            "episodes",
-                            "success",
-                            "success_inria",
-                            "success_cns",
-                            "iterations",
-                            "ms_per_step",
-                        )
-                    },
+                    **{k: row[k] for k in _PLAIN},
                     "success_low": row["success_ci"][0],
                     "success_high": row["success_ci"][1],
                     "final_t_mm": row["final_t_mm"][0],
