@@ -60,7 +60,7 @@ class SB3Policy:
         shape = self.model.observation_space.shape
         # SB3 stores image spaces channel-first once transposed
         self._size = (shape[1], shape[2]) if shape[0] in (2, 6) else (shape[0], shape[1])
-        self.name = name or f"sb3:{path.name}"
+        self.name = name or f"sb3:{path}"  # the path itself: two model.zip files stay apart
         self.deterministic = deterministic
         self.diagnostics: dict[str, Any] = {}
 

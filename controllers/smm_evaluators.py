@@ -72,6 +72,11 @@ class ComponentBank:
         return 1.0 / (self.dof * self.scale), (self.dof + 2) / 2
 
 
+def _spectrum(kernel: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """2-D real DFT of kernel(s), the layout ``_convolve`` uses (half spectrum along x)."""
+    return scipy.fft.rfft2(kernel)
+
+
 def direct_mixture(
     image: NDArray[np.uint8],
     bank: ComponentBank,
@@ -109,10 +114,11 @@ def direct_mixture(
 
 @dataclass(frozen=True)
 class _Factors:
-    """``bank ~= diag(m) ...``: grey-level factors ``a`` (256, r) and kernel spectra (r, ...)."""
+    """Grey-level factors ``a`` (r, 256) and the real (value) or imaginary (gradient) part of
+    the kernels' spectra (r, ...)."""
 
     levels: NDArray[np.float64]
-    spectra: NDArray[np.complex128]
+    spectra: NDArray[np.float64]
     residual: float
 
 
@@ -210,15 +216,18 @@ class LowRankMixture:
             kernel = np.zeros(self._fft_shape)
             kernel[self._inside] = b[self._rho_index]
             if kind is None:
-                spectra.append(scipy.fft.rfft2(kernel))
+                spectra.append(_spectrum(kernel))
             else:  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
-                spectra.append(
-                    scipy.fft.rfft2(np.stack([2 * self._dx * kernel, 2 * self._dy * kernel]))
-                )
-        complex_type = np.complex128 if self.dtype == np.float64 else np.complex64
+                spectra.append(_spectrum(np.stack([2 * self._dx * kernel, 2 * self._dy * kernel])))
+        # even kernels have real spectra, the odd gradient kernels imaginary ones: keep the one
+        # non-zero part, so each product is complex x real
+        spectra = np.array(spectra)
+        part, other = (spectra.real, spectra.imag) if kind is None else (spectra.imag, spectra.real)
+        if np.abs(other).max() > 1e-9 * np.abs(part).max():
+            raise AssertionError("kernel spectra lost their symmetry")
         return _Factors(
             np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
-            np.array(spectra).astype(complex_type),
+            np.ascontiguousarray(part, dtype=self.dtype),
             residual,
         )
 
@@ -230,10 +239,12 @@ class LowRankMixture:
         levels = np.stack([cv2.LUT(image, lut) for lut in factors.levels])  # a_k[I], (r, h, w)
         spectrum = scipy.fft.rfft(levels, n=nx, axis=-1, workers=1)
         spectrum = scipy.fft.fft(spectrum, n=ny, axis=-2, workers=1)
-        if factors.spectra.ndim == 4:  # gradient: (r, 2, ny, nx/2 + 1) spectra
-            total = np.einsum("kyx,kcyx->cyx", spectrum, factors.spectra)
-        else:
-            total = np.einsum("kyx,kyx->yx", spectrum, factors.spectra)
+        gradient = factors.spectra.ndim == 4  # i x (r, 2, ny, nx/2 + 1) real spectra
+        total = np.zeros(factors.spectra.shape[1:], spectrum.dtype)
+        for k in range(len(spectrum)):  # complex x real products, accumulated in place
+            total += (spectrum[k][None] if gradient else spectrum[k]) * factors.spectra[k]
+        if gradient:
+            total *= 1j
         rows = scipy.fft.ifft(total, axis=-2, workers=1)[..., :h, :]
         return scipy.fft.irfft(rows, n=nx, axis=-1, workers=1)[..., :w]
 

@@ -63,7 +63,7 @@ def test_saved_model_is_evaluated_like_any_controller(tiny_model):
     options = {"episodes": 2, "max_steps": 30}
     first = evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", **options)
     again = evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", **options)
-    assert len(first) == 2 and first[0]["controller"] == f"sb3:{tiny_model.name}"
+    assert len(first) == 2 and first[0]["controller"] == f"sb3:{tiny_model}"
     strip = [{k: v for k, v in r.items() if k not in (*TIMING_FIELDS, "meta")} for r in first]
     strip2 = [{k: v for k, v in r.items() if k not in (*TIMING_FIELDS, "meta")} for r in again]
     assert strip == strip2  # deterministic evaluation for a given seed
