@@ -94,6 +94,15 @@ def test_quick_suite_covers_the_required_matrix():
         suite_tasks("huge")
 
 
+def test_full_suite_builds_every_cell():
+    """Every (controller, env, scenario) cell of the full suite fits (tasks_for checks it)."""
+    tasks = suite_tasks("full")
+    cells = {(t.env_id, t.scenario) for t in tasks}
+    assert ("smm_gym/FreeCamera6DoF-v0", "lookat") in cells
+    assert ("smm_gym/UR5Tabletop-v0", "paper-table3") in cells
+    assert len(tasks) > 2000
+
+
 def test_cli_leaderboard_from_stored_records_and_run_output(tmp_path, capsys):
     out = tmp_path / "runs.jsonl"
     assert (
