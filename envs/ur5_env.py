@@ -292,8 +292,16 @@ class UR5Env(ServoEnv):
         return self._target(wTc)
 
     def _landmarks(self, wTd: Pose) -> np.ndarray:
-        """Centres of the target objects (world, m)."""
-        return np.array([self.data.geom(name).xpos for name in self.target_objects])
+        """The four top corners of each target object's bounding box (world, m)."""
+        points = []
+        for name in self.target_objects:
+            geom = self.data.geom(name)
+            aabb = self.model.geom_aabb[self.model.geom(name).id]  # centre (3), half-size (3)
+            rotation = geom.xmat.reshape(3, 3)
+            for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+                local = aabb[:3] + aabb[3:] * (sx, sy, 1.0)
+                points.append(geom.xpos + rotation @ local)
+        return np.array(points)
 
     def _render_view(self, wTc: Pose) -> np.ndarray:
         """The view at any camera pose the arm can reach (for figures and animations)."""

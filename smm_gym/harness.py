@@ -114,7 +114,10 @@ def run_episode(
         return _invalid_start(env, policy, spec, scenario, episode, exc)
     initial = info
     dt = float(info.get("dt", 0.04))
-    policy.reset(observation, info)
+    try:
+        policy.reset(observation, info)
+    except Exception as exc:  # a controller that cannot start fails its episode, not the run
+        return _invalid_start(env, policy, spec, scenario, episode, exc, prefix="controller_error")
     linear = np.array([TWIST_AXES.index(a) < 3 for a in info["twist_axes"]])
     thresholds = np.where(linear, stop_rule.linear, stop_rule.angular)
     poses, twists, feature_errors = [_pose_row(info["camera_pose"])], [], []
@@ -201,7 +204,9 @@ def _identity(env, policy, spec, scenario, episode) -> dict[str, Any]:
     }
 
 
-def _invalid_start(env, policy, spec, scenario, episode, exc) -> EpisodeResult:
+def _invalid_start(
+    env, policy, spec, scenario, episode, exc, prefix: str = "invalid_start"
+) -> EpisodeResult:
     nan6 = [math.nan] * 6
     return EpisodeResult(
         **_identity(env, policy, spec, scenario, episode),
@@ -217,7 +222,9 @@ def _invalid_start(env, policy, spec, scenario, episode, exc) -> EpisodeResult:
         success_inria=False,
         success_cns=False,
         steps_to_success=None,
-        failure=f"invalid_start: {exc}",
+        failure=f"{prefix}: {type(exc).__name__}: {exc}"
+        if prefix != "invalid_start"
+        else f"invalid_start: {exc}",
         stop_reason="error",
         path_length=0.0,
         velocity_smoothness=0.0,

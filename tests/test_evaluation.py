@@ -110,6 +110,19 @@ def test_a_failing_controller_fails_only_its_episode(nan, failure):
         assert r["failure"].startswith(failure) and not r["success"] and r["iterations"] == 3
 
 
+class CannotStart(Exploding):
+    name = "cannot-start"
+
+    def reset(self, observation, info):
+        raise ValueError("needs landmarks")
+
+
+def test_a_controller_failing_at_reset_fails_only_its_episode():
+    records = evaluate(CannotStart, "Planar3DoF-v0", "paper-table1", episodes=2, **FAST)
+    assert [r["failure"] for r in records] == ["controller_error: ValueError: needs landmarks"] * 2
+    assert all(r["iterations"] == 0 and not r["success"] for r in records)
+
+
 def test_serial_and_parallel_runs_are_identical():
     serial = evaluate("photometric", "FreeCamera6DoF-Noisy-v0", "random", episodes=3, **FAST)
     parallel = evaluate(

@@ -40,6 +40,7 @@ def test_no_bare_top_level_modules_in_the_wheel(tmp_path):
     assert not [n for n in names if n.split("/")[0] in {"envs", "controllers", "baselines"}]
     assert "smm_gym/envs/planar_3dof.py" in names
     assert "smm_gym/baselines/hyperparams/ppo.toml" in names  # package data ships too
+    assert "smm_gym/baselines/models/ppo_planar3dof.zip" in names
 
 
 def test_core_imports_without_torch():
