@@ -12,3 +12,22 @@ def smooth_texture() -> np.ndarray:
     smooth = cv2.GaussianBlur(noise, (0, 0), 12)
     smooth = (smooth - smooth.min()) / (smooth.max() - smooth.min())
     return np.round(20 + 215 * smooth).astype(np.uint8)
+
+
+@pytest.fixture
+def run_pbvs():
+    """``smm-gym run`` of the PBVS oracle on small Planar3DoF Table 1 episodes, plus extras."""
+    from smm_gym.cli import main
+
+    base = [
+        "run",
+        "--env",
+        "Planar3DoF-v0",
+        "--controller",
+        "pbvs",
+        "--scenario",
+        "paper-table1",
+        "--env-arg",
+        "image_size=[32, 32]",
+    ]
+    return lambda *extra: main([*base, *extra])

@@ -41,27 +41,8 @@ def test_scenarios(capsys):
         assert name in out
 
 
-def test_run_json(capsys):
-    code = main(
-        [
-            "run",
-            "--env",
-            "Planar3DoF-v0",
-            "--controller",
-            "pbvs",
-            "--scenario",
-            "paper-table1",
-            "--episodes",
-            "2",
-            "--seed",
-            "7",
-            "--max-steps",
-            "300",
-            "--json",
-            "--env-arg",
-            "image_size=[32, 32]",
-        ]
-    )
+def test_run_json(capsys, run_pbvs):
+    code = run_pbvs("--episodes", "2", "--seed", "7", "--max-steps", "300", "--json")
     assert code == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 2

@@ -1,7 +1,6 @@
 """The evaluation harness: JSONL store, resume, malformed lines, failing controllers, workers."""
 
 import json
-import math
 import subprocess
 import sys
 import time
@@ -169,4 +168,3 @@ def test_bad_arguments():
         evaluate("pbvs", "Planar3DoF-v0", "paper-table1", workers=0, **FAST)
     with pytest.raises(ValueError, match="is for FreeCamera6DoF"):
         evaluate("pbvs", "Planar3DoF-v0", "visp", **FAST)
-    assert math.isfinite(json.loads(json.dumps({"x": 1.0}))["x"])

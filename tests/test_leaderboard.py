@@ -103,57 +103,17 @@ def test_full_suite_builds_every_cell():
     assert len(tasks) > 2000
 
 
-def test_cli_leaderboard_from_stored_records_and_run_output(tmp_path, capsys):
+def test_cli_leaderboard_from_stored_records_and_run_output(tmp_path, capsys, run_pbvs):
     out = tmp_path / "runs.jsonl"
-    assert (
-        main(
-            [
-                "run",
-                "--env",
-                "Planar3DoF-v0",
-                "--controller",
-                "pbvs",
-                "--scenario",
-                "paper-table1",
-                "--episodes",
-                "2",
-                "--env-arg",
-                "image_size=[32, 32]",
-                "--output",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert run_pbvs("--episodes", "2", "--output", str(out)) == 0
     assert len(read_records(out)) == 2
     assert main(["leaderboard", "--from", str(out), "--dir", str(tmp_path / "board")]) == 0
     assert (tmp_path / "board" / "leaderboard.md").read_text().count("pbvs") >= 1
     assert "leaderboard.csv" in capsys.readouterr().out
 
 
-def test_cli_records_an_animation(tmp_path):
-    assert (
-        main(
-            [
-                "run",
-                "--env",
-                "Planar3DoF-v0",
-                "--controller",
-                "pbvs",
-                "--scenario",
-                "paper-table1",
-                "--episodes",
-                "1",
-                "--env-arg",
-                "image_size=[32, 32]",
-                "--max-steps",
-                "20",
-                "--record",
-                str(tmp_path),
-            ]
-        )
-        == 0
-    )
+def test_cli_records_an_animation(tmp_path, run_pbvs):
+    assert run_pbvs("--episodes", "1", "--max-steps", "20", "--record", str(tmp_path)) == 0
     (gif,) = tmp_path.glob("*.gif")
     assert gif.read_bytes()[:6] == b"GIF89a"
 
