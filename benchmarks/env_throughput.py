@@ -3,7 +3,8 @@
 Usage: python benchmarks/env_throughput.py [--steps N]
 
 Each env is built with gym.make (so Gymnasium's wrappers are included) and stepped with small
-seeded random twists; episodes restart at the time limit. The bare warp renders the same
+seeded random twists; episodes restart at the time limit. The textured-plane envs run in every
+pixel model (``smm_gym.pixel_models``; ``area`` is the default). The bare warp renders the same
 texture once per call with a fixed homography: the floor any textured-plane renderer pays.
 """
 
@@ -18,6 +19,7 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
+from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL, PIXEL_MODELS
 from smm_gym.textures import load_texture
 
 ENVS = ("smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0")
@@ -25,8 +27,10 @@ ARM_ENVS = ("smm_gym/UR5Tabletop-v0", "smm_gym/UR5Pursuit-v0")
 SIZES = ((100, 100), (240, 320))
 
 
-def env_steps_per_second(env_id: str, size: tuple[int, int], steps: int) -> float:
-    env = gym.make(env_id, image_size=size, terminate_on_success=False, max_episode_steps=200)
+def env_steps_per_second(env_id: str, size: tuple[int, int], steps: int, **kwargs) -> float:
+    env = gym.make(
+        env_id, image_size=size, terminate_on_success=False, max_episode_steps=200, **kwargs
+    )
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     actions = (
@@ -97,16 +101,18 @@ def main() -> None:
     for size in SIZES:
         warp = warp_calls_per_second(size, args.steps)
         for env_id in ENVS:
-            sps = env_steps_per_second(env_id, size, args.steps)
-            rows.append(
-                {
-                    "env": env_id,
-                    "image_size": list(size),
-                    "steps_per_s": round(sps, 1),
-                    "warp_calls_per_s": round(warp, 1),
-                    "env_step_over_warp": round(warp / sps, 2),
-                }
-            )
+            for model in PIXEL_MODELS:
+                sps = env_steps_per_second(env_id, size, args.steps, pixel_model=model)
+                rows.append(
+                    {
+                        "env": env_id,
+                        "pixel_model": model,
+                        "image_size": list(size),
+                        "steps_per_s": round(sps, 1),
+                        "warp_calls_per_s": round(warp, 1),
+                        "env_step_over_warp": round(warp / sps, 2),
+                    }
+                )
 
     arm_rows = []
     for size in SIZES:
@@ -120,15 +126,27 @@ def main() -> None:
                 }
             )
 
-    print(f"{'env':<28} {'size':>9} {'steps/s':>10} {'bare warp/s':>12} {'step / warp':>12}")
+    print(
+        f"{'env':<28} {'pixel model':<12} {'size':>9} {'steps/s':>10} {'bare warp/s':>12} "
+        f"{'step / warp':>12}"
+    )
     for r in rows:
         h, w = r["image_size"]
         print(
-            f"{r['env']:<28} {f'{h}x{w}':>9} {r['steps_per_s']:>10.0f} "
+            f"{r['env']:<28} {r['pixel_model']:<12} {f'{h}x{w}':>9} {r['steps_per_s']:>10.0f} "
             f"{r['warp_calls_per_s']:>12.0f} {r['env_step_over_warp']:>11.2f}x"
         )
-    target = min(r["steps_per_s"] for r in rows if r["image_size"] == [100, 100])
-    print(f"slowest textured-plane env at 100x100: {target:.0f} steps/s (target >= 5000)")
+    planar = next(
+        r["steps_per_s"]
+        for r in rows
+        if r["env"] == ENVS[0]
+        and r["image_size"] == [100, 100]
+        and r["pixel_model"] == DEFAULT_PIXEL_MODEL
+    )
+    print(
+        f"{ENVS[0]} at 100x100, default pixel model ({DEFAULT_PIXEL_MODEL}): {planar:.0f} "
+        "steps/s (target >= 5000)"
+    )
     print(
         f"\n{'UR5 env':<28} {'size':>9} {'steps/s':>10}   split (ms): render, Jacobian, "
         "integration, collision + visibility"

@@ -26,6 +26,8 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     ## Observation Space
     `Dict(image=Box(0, 255, (H, W, C), uint8), desired_image=Box(0, 255, (H, W, C), uint8))`,
     `C = 1` (grey, default) or 3 (`channels=3`). Perturbations change `image` only.
+    Pixel model as `Planar3DoF-v0` (`pixel_model`, default `"area"`: each pixel averages the
+    texture over its own footprint, per pixel on tilted views).
 
     ## Rewards
     As `Planar3DoF-v0`: `r = -(translation_error / 0.1 m + rotation_error / 10 deg)`, minus
@@ -57,7 +59,10 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     `FreeCamera6DoF-Noisy-v0` (as for `Planar3DoF-v0`).
 
     ## Version History
-    - v0: initial release.
+    - v0 (smm-gym 0.2): images rendered with the `"area"` pixel model by default. smm-gym 0.1
+      used trilinear mip-mapping with a 0.5-level bias (now `pixel_model="mipmap"`), whose
+      images averaged each pixel over about twice its footprint; results differ from 0.1's.
+    - v0 (smm-gym 0.1): initial release.
     """
 
     def _sample_offset(self) -> Pose:

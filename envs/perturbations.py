@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from smm_gym.geometry import make_pose
+from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 from smm_gym.textures import load_texture
 
@@ -33,7 +34,8 @@ class PlanarOccluder:
     """A textured square patch fixed in the scene, ``standoff`` metres in front of the plane.
 
     At reset it is placed, at a random spot and in-plane angle, inside the desired view, its area
-    ``coverage`` of that view's footprint on the plane; it is absent from the desired image.
+    ``coverage`` of that view's footprint on the plane; it is absent from the desired image. It is
+    rendered with the env's pixel model (``env.renderer.pixel_model``, ``"area"`` by default).
     """
 
     def __init__(self, coverage: float = 0.25, texture: str = "brick", standoff: float = 0.02):
@@ -57,9 +59,10 @@ class PlanarOccluder:
         pose = make_pose(centre, (0.0, 0.0, rng.uniform(-math.pi, math.pi)))
         texture = load_texture(self.texture, env.channels)
         alpha = np.full(texture.shape[:2], 255, np.uint8)
+        model = getattr(getattr(env, "renderer", None), "pixel_model", DEFAULT_PIXEL_MODEL)
         self._renderers = (
-            PlaneRenderer(TexturedPlane(texture, (side, side), pose), cam),
-            PlaneRenderer(TexturedPlane(alpha, (side, side), pose), cam, background=0.0),
+            PlaneRenderer(TexturedPlane(texture, (side, side), pose), cam, pixel_model=model),
+            PlaneRenderer(TexturedPlane(alpha, (side, side), pose), cam, 0.0, model),
         )
 
     def apply(self, image: np.ndarray, wTc: np.ndarray, step: int) -> np.ndarray:

@@ -30,6 +30,11 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     ## Observation Space
     `Dict(image=Box(0, 255, (H, W, C), uint8), desired_image=Box(0, 255, (H, W, C), uint8))`,
     `C = 1` (grey, default) or 3 (`channels=3`). Perturbations change `image` only.
+    Pixel model (`pixel_model`, `smm_gym.pixel_models`): `"area"` (default) averages the texture
+    over each pixel's footprint, as a sensor pixel integrates light: free of aliasing under
+    minification and equal to bilinear interpolation at 1:1 and closer; `"bilinear"` samples the
+    texture at the pixel centre (ViSP's `vpImageSimulator`); `"mipmap"` is smm-gym 0.1's softer
+    rendering. At the default scene a pixel covers 2.7 texels of the photograph.
 
     ## Rewards
     Dense and pose-based: `r = -(translation_error / 0.1 m + rotation_error / 10 deg)` (scales
@@ -65,6 +70,7 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     `smm_gym.textures.TEXTURE_NAMES`, an image path or an array); `plane_size` (m, default 3.2 m
     on the shorter side, texture aspect kept); `horizontal_fov_deg` (46) or
     `intrinsics=(fx, fy, cx, cy)` in pixels; `desired_depth` (2.0 m); `background` (0);
+    `pixel_model` (`"area"`, `"bilinear"` or `"mipmap"`);
     `dt` (0.04 s); velocity limits; success tolerances; `terminate_on_success`;
     `min_visible_fraction`; start ranges; `workspace_depth`; `perturbations` (names from
     `"occluded"`, `"lighting"`, `"noisy"`, or Perturbation objects) with strengths
@@ -77,7 +83,10 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     moving light spots), `Planar3DoF-Noisy-v0` (Gaussian noise, std 4 grey levels).
 
     ## Version History
-    - v0: initial release.
+    - v0 (smm-gym 0.2): images rendered with the `"area"` pixel model by default. smm-gym 0.1
+      used trilinear mip-mapping with a 0.5-level bias (now `pixel_model="mipmap"`), whose
+      images averaged each pixel over about twice its footprint; results differ from 0.1's.
+    - v0 (smm-gym 0.1): initial release.
     """
 
     twist_axes = (0, 1, 5)

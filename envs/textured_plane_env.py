@@ -18,6 +18,7 @@ from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.geometry import Pose, make_pose
+from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
 from smm_gym.textures import load_texture
 
@@ -42,6 +43,7 @@ class TexturedPlaneEnv(ServoEnv):
         intrinsics: tuple[float, float, float, float] | None = None,
         desired_depth: float = 2.0,
         background: int = 0,
+        pixel_model: str = DEFAULT_PIXEL_MODEL,
         start_translation_range: Sequence[float] = (0.3, 0.3, 0.3),
         start_rotation_range_deg: Sequence[float] = (10.0, 10.0, 20.0),
         min_start_visible_fraction: float = 0.5,
@@ -72,7 +74,7 @@ class TexturedPlaneEnv(ServoEnv):
                 DEFAULT_PLANE_SIDE * max(th / tw, 1.0),
             )
         self.plane = TexturedPlane(tex, tuple(float(s) for s in plane_size))
-        self.renderer = PlaneRenderer(self.plane, camera, background)
+        self.renderer = PlaneRenderer(self.plane, camera, background, pixel_model)
         self.desired_depth_default = float(desired_depth)
         self.start_translation_range = _ranges(start_translation_range, "start_translation_range")
         self.start_rotation_range = np.radians(

@@ -6,18 +6,16 @@ Texture pixel centres span the rectangle corner to corner: pixel ``(0, 0)`` sits
 ``(-width/2, -height/2)`` and pixel ``(W-1, H-1)`` at ``(+width/2, +height/2)``, texture columns
 along ``+x`` and rows along ``+y`` (ViSP's ``vpImageSimulator`` convention, REFERENCES.md s. 4).
 
-``PlaneRenderer`` maps every image pixel through the plane-to-image homography
-(``cv2.warpPerspective``, bilinear) and anti-aliases minification with trilinear mip-mapping:
-the level of detail of each pixel is the log2 of texels per pixel (plus ``LOD_BIAS``), computed
-in closed form from the homography (``|det J| = |det M| / w^3``), and the two nearest levels of
-a Gaussian pyramid (``cv2.pyrDown``) are blended. The image is therefore a continuous function
-of the pose.
+``PlaneRenderer`` maps every image pixel through the plane-to-image homography and samples the
+texture with a pixel model of ``smm_gym.pixel_models``: ``"area"`` (default: each pixel averages
+the texture over its own footprint, as a sensor pixel does), ``"bilinear"`` (point sampling,
+identical to ViSP's ``vpImageSimulator``) or ``"mipmap"`` (smm-gym 0.1's softer rendering).
+The image is a continuous function of the pose.
 Pixels whose ray misses the front of the rectangle show the ``background`` value.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -26,11 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from smm_gym.camera import Camera
 from smm_gym.geometry import Pose, check_pose, invert_pose
-
-_FRONTO_PARALLEL_LOD_SPREAD = 1e-3  # below this spread of LOD over the image, one LOD is used
-#: Level-of-detail bias: each pixel averages the texture over about 1.4 times its footprint, which
-#: removes the aliasing that plain trilinear filtering (bias 0) leaves near 1-2 texels per pixel.
-LOD_BIAS = 0.5
+from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL, check_pixel_model, make_pixel_model
 
 
 @dataclass(frozen=True)
@@ -67,22 +61,27 @@ class TexturedPlane:
         return (local @ self.pose.T)[:, :3]
 
 
-def _pyramid(texture: np.ndarray) -> list[np.ndarray]:
-    levels = [texture.astype(np.float32)]
-    while min(levels[-1].shape[:2]) >= 4:
-        levels.append(cv2.pyrDown(levels[-1]))
-    return levels
-
-
 class PlaneRenderer:
-    """Renders one ``TexturedPlane`` for one ``Camera`` at any camera pose ``wTc``."""
+    """Renders one ``TexturedPlane`` for one ``Camera`` at any camera pose ``wTc``.
 
-    def __init__(self, plane: TexturedPlane, camera: Camera, background: float = 0.0) -> None:
+    ``pixel_model`` is one of ``smm_gym.pixel_models.PIXEL_MODELS`` (default ``"area"``).
+    """
+
+    def __init__(
+        self,
+        plane: TexturedPlane,
+        camera: Camera,
+        background: float = 0.0,
+        pixel_model: str = DEFAULT_PIXEL_MODEL,
+    ) -> None:
         self.plane = plane
         self.camera = camera
         self.background = float(background)
+        self.pixel_model = check_pixel_model(pixel_model)
         self.channels = 1 if plane.texture.ndim == 2 else plane.texture.shape[2]
-        self._pyramid: list[np.ndarray] | None = None
+        self._sampler = make_pixel_model(
+            pixel_model, plane.texture, (camera.width, camera.height), self.background
+        )
         self._K_inv = np.linalg.inv(camera.K)
         self._texture_from_plane = plane.texture_from_plane
         w, h = camera.width, camera.height
@@ -91,12 +90,6 @@ class PlaneRenderer:
         self._corners = np.array(
             [[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]], dtype=np.float64
         ).T
-
-    def pyramid(self) -> list[np.ndarray]:
-        """float32 Gaussian pyramid of the texture (level L is 2^L times coarser)."""
-        if self._pyramid is None:
-            self._pyramid = _pyramid(self.plane.texture)
-        return self._pyramid
 
     def texture_from_image(self, wTc: Pose) -> NDArray[np.float64] | None:
         """Homography from image pixels to level-0 texture pixels, or None if the camera is
@@ -138,75 +131,12 @@ class PlaneRenderer:
         if not (w_corners > 0).any():
             # every pixel's ray meets the plane behind the camera
             return np.full(shape, self.background, dtype=np.float32)
-        pyramid = self.pyramid()
-        log_det = 0.5 * math.log2(abs(np.linalg.det(M))) + LOD_BIAS
+        image = self._sampler.sample(M)
         if (w_corners > 0).all():
-            lods = log_det - 1.5 * np.log2(w_corners)
-            if lods.max() - lods.min() < _FRONTO_PARALLEL_LOD_SPREAD:
-                return self._blend_uniform(M, float(lods.mean()), pyramid)
-            return self._blend_per_pixel(M, log_det, lods, pyramid)
-        image = self._blend_per_pixel(M, log_det, None, pyramid)
+            return image
         u, v = self._grid32
         image[(M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0] = self.background
         return image
-
-    def _warp(self, level: np.ndarray, M: np.ndarray, level_index: int) -> np.ndarray:
-        scale = np.array([[0.5**level_index], [0.5**level_index], [1.0]])
-        return cv2.warpPerspective(
-            level,
-            scale * M,
-            (self.camera.width, self.camera.height),
-            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=(self.background,) * 4,
-        )
-
-    def _blend_uniform(self, M: np.ndarray, lod: float, pyramid: list[np.ndarray]) -> np.ndarray:
-        top = len(pyramid) - 1
-        lod = min(max(lod, 0.0), float(top))
-        low = min(int(lod), max(top - 1, 0))
-        frac = lod - low
-        first = self._warp(pyramid[low], M, low)
-        if frac <= 0.0:
-            return first
-        second = self._warp(pyramid[low + 1], M, low + 1)
-        return cv2.addWeighted(first, 1.0 - frac, second, frac, 0.0)
-
-    def _blend_per_pixel(
-        self,
-        M: np.ndarray,
-        log_det: float,
-        corner_lods: np.ndarray | None,
-        pyramid: list[np.ndarray],
-    ) -> np.ndarray:
-        """Per-pixel trilinear filtering: each pixel blends levels floor(lod) and floor(lod)+1."""
-        top = len(pyramid) - 1
-        if top == 0:
-            return self._warp(pyramid[0], M, 0)
-        u, v = self._grid32
-        a, b, c = (float(x) for x in M[2])
-        lod = cv2.log(cv2.max(cv2.addWeighted(u, a, v, b, c), 1e-12))
-        np.multiply(lod, np.float32(-1.5 / math.log(2.0)), out=lod)
-        np.add(lod, np.float32(log_det), out=lod)
-        np.clip(lod, 0.0, np.float32(top) - np.float32(1e-6), out=lod)
-        lower_level = np.floor(lod)
-        frac = np.subtract(lod, lower_level, out=lod)
-        if corner_lods is None:
-            first, last = 0, top
-        else:
-            clipped = np.clip(corner_lods, 0.0, top - 1e-6)
-            first, last = int(clipped.min()), int(clipped.max()) + 1
-        levels = [self._warp(pyramid[i], M, i) for i in range(first, last + 1)]
-        lower, upper = levels[0], levels[1]
-        for offset in range(1, len(levels) - 1):  # views crossing more than one level
-            above = lower_level >= first + offset
-            if self.channels > 1:
-                above = above[..., None]
-            lower = np.where(above, levels[offset], lower)
-            upper = np.where(above, levels[offset + 1], upper)
-        if self.channels > 1:
-            frac = frac[..., None]
-        return lower + frac * (upper - lower)
 
 
 class PointsInView:

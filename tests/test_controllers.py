@@ -16,6 +16,7 @@ from smm_gym.geometry import make_pose, se3_exp
 from smm_gym.harness import make_env, run_episode
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 from smm_gym.scenarios import get_scenario
+from smm_gym.textures import load_texture
 
 
 def test_derivative_kernel_is_exact_on_ramps():
@@ -34,7 +35,7 @@ FD_CASES = {
         Camera(870.0, 870.0, 160.0, 120.0, 320, 240),
         np.float32,
         0.5,
-        0.12,
+        (0.12, 0.12, 0.13, 0.12, 0.12, 0.12),  # vz: the footprint's blur, see the docstring
     ),
     "pgm-lambda1": (
         lambda: PGMFeature(1.0),
@@ -64,6 +65,9 @@ def test_interaction_matrices_match_finite_differences(case, smooth_texture):
     the grey level), whose quantization widens the finite differences' error to ~20 %. PGM's
     ``-grad G^T L_x`` ignores the divergence of the image motion, which a lambda-wide Gaussian
     turns into an error growing with lambda^2 (17 % on the vz column at lambda = 4 px).
+    Images use the default ``"area"`` pixels, whose footprint (1.37 texels along y in the ViSP
+    scene) changes with depth, and with it the blur: a term no interaction matrix models, hence
+    13 % on that scene's vz column.
     """
     factory, camera, dtype, motion, tolerance = FD_CASES[case]
     tolerances = np.broadcast_to(tolerance, 6)
@@ -130,14 +134,47 @@ def test_converges_on_paper_table1(controller):
         assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
 
 
-@pytest.mark.parametrize("controller", ["photometric", "smm", "pgm", "ibvs"])
-def test_converges_on_paper_table2_starts_3_and_4(controller):
+@pytest.mark.parametrize(
+    "controller, kwargs",
+    [("photometric", {"gain": 20.0}), ("smm", {}), ("pgm", {}), ("ibvs", {})],
+)
+def test_converges_on_paper_table2_starts_3_and_4(controller, kwargs):
+    """Photometric at a gain of 20/s: ViSP's 30/s is past its stability limit on these images
+    (see test_photometric_loop_gain_at_the_desired_pose)."""
     scenario = get_scenario("paper-table2")
     env = make_env("FreeCamera6DoF-v0", 800)
     for spec in scenario.episodes()[2:4]:
-        r = run_episode(env, make_controller(controller), spec)
+        r = run_episode(env, make_controller(controller, **kwargs), spec)
         assert r.success and r.stop_reason == "converged", r
         assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
+
+
+@pytest.mark.parametrize("model, stable_at_visp_gain", [("area", False), ("mipmap", True)])
+def test_photometric_loop_gain_at_the_desired_pose(model, stable_at_visp_gain):
+    """Near the goal the LM servo maps a pose error d to ``(1 - g dt A) d`` with
+    ``A = (L^T L + mu D)^-1 L^T J``, ``L`` the 7-tap-gradient interaction matrix and ``J`` the
+    images' true Jacobian (central differences): stable when ``g dt max eig(A) < 2``. On the
+    default scene's sharp ``area`` images the filter underestimates the derivative and ViSP's
+    gain (30/s, dt 0.04 s) is past the limit; on the blurred ``mipmap`` images it was not."""
+    camera = Camera.from_fov(100, 100, 46.0)
+    plane = TexturedPlane(load_texture("camera"), (3.2, 3.2))
+    renderer = PlaneRenderer(plane, camera, pixel_model=model)
+    wTc = make_pose((0.0, 0.0, -2.0))
+    feature = PhotometricFeature()
+    feature.setup(camera)
+    L = feature.interaction(renderer.render(wTc, np.float32), depth=2.0)
+    J = np.empty_like(L)
+    for k in range(6):
+        twist = np.zeros(6)
+        twist[k] = 2e-3 if k < 3 else 1e-3
+        plus = feature.compute(renderer.render(wTc @ se3_exp(twist), np.float32))
+        minus = feature.compute(renderer.render(wTc @ se3_exp(-twist), np.float32))
+        J[:, k] = (plus - minus) / (2 * twist[k])
+    H = L.T @ L
+    A = np.linalg.solve(H + 1e-4 * np.diag(np.diag(H)), L.T @ J)
+    loop_gain = 30.0 * 0.04 * np.linalg.eigvals(A).real.max()
+    assert (loop_gain < 2.0) == stable_at_visp_gain, loop_gain
+    assert 20.0 * 0.04 * np.linalg.eigvals(A).real.max() < 2.0  # the gain the test above uses
 
 
 def test_pgm_schedule_is_coarse_to_fine_and_restarts():

@@ -153,6 +153,27 @@ def test_occluder_is_attached_to_the_scene():
     assert not np.array_equal(obs2["image"] != obs2["desired_image"], changed)
 
 
+@pytest.mark.parametrize("model", ["area", "bilinear", "mipmap"])
+def test_pixel_model_reaches_the_scene_and_the_occluder(model):
+    env = make("smm_gym/Planar3DoF-Occluded-v0", pixel_model=model)
+    obs, _ = env.reset(seed=1)
+    assert env.unwrapped.renderer.pixel_model == model
+    patch, mask = env.unwrapped.perturbations[0]._renderers
+    assert patch.pixel_model == mask.pixel_model == model
+    direct = env.unwrapped.renderer.render(env.unwrapped.desired_pose)
+    np.testing.assert_array_equal(obs["desired_image"][..., 0], direct)
+
+
+def test_pixel_models_differ_where_the_texture_is_minified():
+    images = {}
+    for model in ("area", "bilinear", "mipmap"):
+        env = gym.make("smm_gym/Planar3DoF-v0", pixel_model=model)
+        images[model] = env.reset(seed=0)[0]["desired_image"].astype(float)
+    # 2.7 texels per pixel: point sampling is sharper and the old mip-mapping softer than area
+    detail = {m: np.abs(np.diff(im, axis=1)).mean() for m, im in images.items()}
+    assert detail["bilinear"] > detail["area"] > detail["mipmap"]
+
+
 def test_reset_options_reproduce_a_scenario():
     env = make("smm_gym/FreeCamera6DoF-v0")
     desired = make_pose((0.1, 0.0, -1.2))
@@ -253,6 +274,7 @@ def test_out_of_range_actions_are_clipped_and_flagged():
         ({"perturbations": ("fog",)}, "unknown perturbation"),
         ({"intrinsics": (0.0, 100.0, 5.0, 5.0)}, "fx"),
         ({"plane_size": (1.0, 0.0)}, "plane size"),
+        ({"pixel_model": "nearest"}, "unknown pixel_model 'nearest': expected one of 'area'"),
     ],
 )
 def test_bad_constructor_arguments(kwargs, message):

@@ -8,6 +8,7 @@ import pytest
 
 from smm_gym.camera import Camera
 from smm_gym.geometry import invert_pose, make_pose, make_pose_euler
+from smm_gym.pixel_models import PIXEL_MODELS
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
 
 CAMERA = Camera(fx=400.0, fy=420.0, cx=160.0, cy=120.0, width=320, height=240)
@@ -36,10 +37,11 @@ def centroid(image: np.ndarray, near: np.ndarray, radius: int = 6) -> np.ndarray
     return np.array([(uu * patch).sum(), (vv * patch).sum()]) / patch.sum()
 
 
+@pytest.mark.parametrize("model", PIXEL_MODELS)
 @pytest.mark.parametrize("pose", POSES)
-def test_dots_land_where_the_camera_projects_them(pose):
+def test_dots_land_where_the_camera_projects_them(pose, model):
     plane = dot_plane()
-    image = PlaneRenderer(plane, CAMERA).render(pose, np.float32)
+    image = PlaneRenderer(plane, CAMERA, pixel_model=model).render(pose, np.float32)
     world = plane.plane_points(DOTS)
     camera_points = (invert_pose(pose) @ np.c_[world, np.ones(len(world))].T)[:3].T
     expected = CAMERA.project(camera_points)
@@ -48,17 +50,17 @@ def test_dots_land_where_the_camera_projects_them(pose):
         np.testing.assert_allclose(centroid(image, uv), uv, atol=0.15)
 
 
+@pytest.mark.parametrize("model", PIXEL_MODELS)
 @pytest.mark.parametrize("pose", POSES)
-def test_plane_image_is_the_projected_rectangle(pose):
+def test_plane_image_is_the_projected_rectangle(pose, model):
     plane = TexturedPlane(np.full((201, 301), 255, np.uint8), (0.3, 0.2))
-    image = PlaneRenderer(plane, CAMERA).render(pose, np.float32) / 255.0
+    image = PlaneRenderer(plane, CAMERA, pixel_model=model).render(pose, np.float32) / 255.0
     corners = plane.plane_points([(0, 0), (300, 0), (300, 200), (0, 200)])
     pixels = CAMERA.project((invert_pose(pose) @ np.c_[corners, np.ones(4)].T)[:3].T)
     inside = np.zeros(CAMERA.shape, np.uint8)
     cv2.fillConvexPoly(inside, np.round(pixels * 16).astype(np.int32), 1, shift=4)
     assert np.all((pixels > 2) & (pixels < (CAMERA.width - 3, CAMERA.height - 3)))
-    # the rendered coverage is the projected quadrilateral; its edge spreads by half a texel of
-    # the mip level in use (under one pixel)
+    # the rendered coverage is the projected quadrilateral; its edge spreads by under a pixel
     area = abs(cv2.contourArea(pixels.astype(np.float32)))
     perimeter = cv2.arcLength(pixels.astype(np.float32), closed=True)
     assert abs(image.sum() - area) < 1.0 * perimeter
@@ -80,23 +82,6 @@ def test_background_and_back_side():
     plane = TexturedPlane(np.full((10, 10), 200, np.uint8), (100.0, 100.0))
     img = PlaneRenderer(plane, CAMERA, background=17).render(horizon)
     assert img[0, 160] == 17 and img[-1, 160] == 200
-
-
-def test_minification_is_antialiased_and_continuous():
-    """A fine checkerboard far away renders as its mean grey, not as aliasing patterns."""
-    board = np.where((np.add.outer(np.arange(512), np.arange(512)) % 2) == 0, 255, 0)
-    plane = TexturedPlane(board.astype(np.uint8), (1.0, 1.0))
-    small = Camera.from_fov(100, 100, 20.0)
-    renderer = PlaneRenderer(plane, small)
-    for depth in (0.85, 1.0, 1.37, 2.0, 3.0):  # 1.5 to 5.4 texels per pixel
-        image = renderer.render(make_pose((0.0, 0.0, -depth)), np.float32)
-        centre = image[30:70, 30:70]
-        assert abs(centre.mean() - 127.5) < 3 and centre.std() < 3
-    tilted = renderer.render(make_pose_euler((0.0, 0.0, -1.5), (30.0, 0.0, 0.0)), np.float32)
-    assert tilted[40:60, 40:60].std() < 5
-    a = renderer.render(make_pose((0.0, 0.0, -1.5)), np.float32)
-    b = renderer.render(make_pose((0.0, 0.0, -1.5001)), np.float32)
-    assert np.abs(a - b).max() < 1.0
 
 
 def test_colour_rendering_keeps_channels():

@@ -1,0 +1,371 @@
+"""Pixel models: how one camera pixel samples a texture through the plane-to-image homography.
+
+Every model receives ``M``, the 3x3 homography from image pixels ``(u, v, 1)`` (centres at
+integer coordinates) to level-0 texture pixels ``(x, y)`` (texel centres at integers), and
+returns the float32 image. ``PlaneRenderer`` handles the camera-behind-plane cases.
+
+``"bilinear"``
+    Point sampling: the texture is interpolated bilinearly at the point where the pixel centre's
+    ray meets the plane; a centre whose ray misses the rectangle ``[0, W-1] x [0, H-1]`` shows
+    the background. This is ViSP's ``vpImageSimulator`` with ``BILINEAR_INTERPOLATION``. Under
+    minification it aliases (a pixel reads one point of a footprint of many texels).
+``"area"`` (default)
+    Each pixel averages the texture over its own footprint, as a sensor pixel integrates the
+    light that falls on it. The footprint of pixel ``p`` is the texture-aligned rectangle with
+    the pixel's extent along each texture axis, ``w_x = |d x / d(u, v)|`` and
+    ``w_y = |d y / d(u, v)|`` texels (the rows of the homography's Jacobian; the same second
+    moments as the true parallelogram footprint, and the same area when the view is fronto-
+    parallel at any roll), each at least one texel. The model: the mean of the texels over a
+    ``w_x x w_y`` box centred on each texel (texels as unit squares, boundary texels counted by
+    the fraction the box covers; background beyond the rectangle), interpolated bilinearly to
+    the pixel's point. At 1:1 scale and under magnification (``w <= 1``) it is exactly
+    ``"bilinear"`` inside the plane; under ``k``-fold minification it is a ``k x k`` box.
+    Computed exactly: the unnormalised box sum is linear in the width between odd integers, so
+    the image is ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)`` with ``B_gh`` the
+    ``g x h`` box sums of the texture (odd ``g, h``; ``cv2.boxFilter``, cached) and ``l`` the
+    hat functions of half-width 2 on the odd integers: each pixel reads the four box sums around
+    its widths. Views with one footprint for every pixel (fronto-parallel: an affine homography)
+    need one warp of one cached prefiltered texture. Footprints are capped at ``MAX_FOOTPRINT``
+    (15) texels: pixels that minify more (near the plane's horizon) alias there.
+``"mipmap"``
+    The rendering of smm-gym 0.1 (kept to reproduce its results): trilinear mip-mapping of a
+    Gaussian pyramid, level ``log2(sqrt(|det J|)) + 0.5``. It averages each pixel over about
+    twice its footprint even at 1:1 scale (the 0.5 bias and the pyramid's Gaussian), so its
+    images are softer than a camera's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+#: Accepted values of ``pixel_model``, the default first.
+PIXEL_MODELS: tuple[str, ...] = ("area", "bilinear", "mipmap")
+DEFAULT_PIXEL_MODEL = "area"
+
+#: Widest footprint (texels, odd): pixels that minify the texture more average a box of this
+#: width (views beyond 15:1, near the plane's horizon, alias there).
+MAX_FOOTPRINT = 15
+#: Memory (bytes) the box-sum images of one renderer may keep.
+_BOX_SUM_CACHE_BYTES = 256 * 2**20
+#: Footprints whose widths vary less than this (texels) over the image use one prefilter.
+_UNIFORM_FOOTPRINT_TOLERANCE = 1e-6
+#: Level-of-detail bias of the ``"mipmap"`` model (smm-gym 0.1).
+MIPMAP_LOD_BIAS = 0.5
+_MIPMAP_FRONTO_PARALLEL_LOD_SPREAD = 1e-3
+
+
+def check_pixel_model(name: object) -> str:
+    """``name`` if it is a known pixel model, else a ValueError naming the accepted ones."""
+    if not isinstance(name, str) or name not in PIXEL_MODELS:
+        raise ValueError(
+            f"unknown pixel_model {name!r}: expected one of {', '.join(map(repr, PIXEL_MODELS))}"
+        )
+    return name
+
+
+class PixelModel(Protocol):
+    """Samples a texture for every pixel of an image through a homography."""
+
+    def sample(self, M: np.ndarray) -> np.ndarray:
+        """float32 image (H, W) or (H, W, C) of the texture seen through ``M``."""
+        ...
+
+
+def make_pixel_model(
+    name: str, texture: np.ndarray, size: tuple[int, int], background: float
+) -> PixelModel:
+    """The pixel model ``name`` for a uint8 texture, an image ``size = (width, height)``."""
+    models = {"area": AreaModel, "bilinear": BilinearModel, "mipmap": MipmapModel}
+    return models[check_pixel_model(name)](texture, size, background)
+
+
+class _Sampler:
+    """Shared state: the float32 texture, the image grid and the background."""
+
+    def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
+        self.texture = texture.astype(np.float32)
+        self.size = size
+        self.background = float(background)
+        self.channels = 1 if texture.ndim == 2 else texture.shape[2]
+        w, h = size
+        u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        self._u, self._v = u, v
+        self._corners = np.array([[0, w - 1, 0, w - 1], [0, 0, h - 1, h - 1], [1, 1, 1, 1.0]])
+
+    def _warp(
+        self,
+        image: np.ndarray,
+        M: np.ndarray,
+        border_value: float | tuple[float, ...],
+        border: int = cv2.BORDER_CONSTANT,
+        size: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        """Bilinear inverse warp to ``size`` (default: the image); ``border_value`` is one
+        value or one per channel."""
+        if not isinstance(border_value, tuple):
+            border_value = (border_value,) * 4
+        return cv2.warpPerspective(
+            image,
+            M,
+            self.size if size is None else size,
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=border,
+            borderValue=border_value + (0.0,) * (4 - len(border_value)),
+        )
+
+    def _texture_points(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-pixel homogeneous denominator ``w`` and texture coordinates ``x, y``."""
+        m = M.astype(np.float32)
+        w = m[2, 0] * self._u + m[2, 1] * self._v + m[2, 2]
+        inv = np.float32(1.0) / np.where(w > 0, w, np.float32(1.0))
+        x = (m[0, 0] * self._u + m[0, 1] * self._v + m[0, 2]) * inv
+        y = (m[1, 0] * self._u + m[1, 1] * self._v + m[1, 2]) * inv
+        return w, x, y
+
+
+class BilinearModel(_Sampler):
+    """Point sampling with bilinear interpolation (ViSP's ``vpImageSimulator``)."""
+
+    def sample(self, M: np.ndarray) -> np.ndarray:
+        image = self._warp(self.texture, M, 0.0, cv2.BORDER_REPLICATE)
+        th, tw = self.texture.shape[:2]
+        corners = M @ self._corners
+        if (corners[2] > 0).all():
+            x, y = corners[0] / corners[2], corners[1] / corners[2]
+            if (x >= 0).all() and (x <= tw - 1).all() and (y >= 0).all() and (y <= th - 1).all():
+                return image  # the image is convex: all of it lies inside the rectangle
+        _, x, y = self._texture_points(M)
+        outside = (x < 0) | (x > tw - 1) | (y < 0) | (y > th - 1)
+        image[outside] = self.background
+        return image
+
+
+class AreaModel(_Sampler):
+    """Box average over each pixel's footprint (see the module docstring for the model)."""
+
+    def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
+        super().__init__(texture, size, background)
+        self._box_sums: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]]
+        self._box_sums = OrderedDict()
+        self._prefiltered: OrderedDict[tuple[float, float], tuple[np.ndarray, np.ndarray]]
+        self._prefiltered = OrderedDict()
+        self._last_uniform: tuple[float, float] | None = None
+
+    # ------------------------------------------------------------------ footprint widths
+    def _corner_widths(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Footprint widths (texels) at the image corners, or None if a corner looks away."""
+        c = M @ self._corners
+        if not (c[2] > 0).all():
+            return None
+        return footprint_widths(M, self._corners[0], self._corners[1])
+
+    # ------------------------------------------------------------------ box sums
+    def _box_sum(self, gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
+        """``gx x gy`` box sums (odd widths) of the background-padded texture (cached) and the
+        homography shift of its pad."""
+        key = (gx, gy)
+        if key not in self._box_sums:
+            px, py = gx // 2 + 1, gy // 2 + 1
+            padded = cv2.copyMakeBorder(
+                self.texture, py, py, px, px, cv2.BORDER_CONSTANT, value=(self.background,) * 4
+            )
+            sums = cv2.boxFilter(
+                padded, cv2.CV_32F, key, normalize=False, borderType=cv2.BORDER_REPLICATE
+            )
+            shift = np.array([[1.0, 0.0, px], [0.0, 1.0, py], [0.0, 0.0, 1.0]])
+            self._box_sums[key] = (sums, shift)
+            while len(self._box_sums) > max(4, _BOX_SUM_CACHE_BYTES // sums.nbytes):
+                self._box_sums.popitem(last=False)
+        self._box_sums.move_to_end(key)
+        return self._box_sums[key]
+
+    def _warp_box_sum(self, gx: int, gy: int, M: np.ndarray) -> np.ndarray:
+        sums, shift = self._box_sum(gx, gy)
+        return self._warp(sums, shift @ M, self.background * gx * gy)
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, M: np.ndarray) -> np.ndarray:
+        corner = self._corner_widths(M)
+        if corner is not None:
+            wx, wy = (np.clip(w, 1.0, MAX_FOOTPRINT) for w in corner)
+            if max(np.ptp(wx), np.ptp(wy)) < _UNIFORM_FOOTPRINT_TOLERANCE:
+                return self._sample_uniform(float(wx.mean()), float(wy.mean()), M)
+        return self._sample_varying(M)
+
+    def _sample_uniform(self, wx: float, wy: float, M: np.ndarray) -> np.ndarray:
+        """One footprint for every pixel: one warp of the prefiltered texture once the
+        footprint repeats (a planar camera at fixed depth), else the box sums' warps."""
+        weights = {
+            (gx, gy): lx * ly / (wx * wy)
+            for gx, lx in _odd_neighbours(wx).items()
+            for gy, ly in _odd_neighbours(wy).items()
+        }
+        key = (round(wx, 9), round(wy, 9))
+        if key not in self._prefiltered and key != self._last_uniform:
+            self._last_uniform = key
+            total = None
+            for (gx, gy), weight in weights.items():
+                term = self._warp_box_sum(gx, gy, M)
+                term *= np.float32(weight)
+                total = term if total is None else np.add(total, term, out=total)
+            return total
+        if key not in self._prefiltered:
+            self._prefiltered[key] = self._combine(weights)
+            if len(self._prefiltered) > 4:
+                self._prefiltered.popitem(last=False)
+        self._prefiltered.move_to_end(key)
+        image, shift = self._prefiltered[key]
+        return self._warp(image, shift @ M, self.background)
+
+    def _combine(self, weights: dict[tuple[int, int], float]) -> tuple[np.ndarray, np.ndarray]:
+        """The texture box-averaged over one footprint at every texel centre (padded with the
+        background as the widest box sum) and the homography shift of its pad."""
+        px = max(gx for gx, _ in weights) // 2 + 1
+        py = max(gy for _, gy in weights) // 2 + 1
+        total = None
+        for (gx, gy), weight in weights.items():
+            sums, shift = self._box_sum(gx, gy)
+            dx, dy = px - int(shift[0, 2]), py - int(shift[1, 2])  # widen to the largest pad
+            term = cv2.copyMakeBorder(
+                sums, dy, dy, dx, dx, cv2.BORDER_CONSTANT, value=(self.background * gx * gy,) * 4
+            )
+            term *= np.float32(weight)
+            total = term if total is None else np.add(total, term, out=total)
+        return total, np.array([[1.0, 0.0, px], [0.0, 1.0, py], [0.0, 0.0, 1.0]])
+
+    def _sample_varying(self, M: np.ndarray) -> np.ndarray:
+        """Per-pixel footprints: ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)`` over the
+        odd widths whose hats meet the image's widths."""
+        m = M.astype(np.float32)
+        wx, wy = footprint_widths(m, self._u[:1], self._v[:, :1])
+        for width in (wx, wy):
+            np.clip(width, np.float32(1.0), np.float32(MAX_FOOTPRINT), out=width)
+        lx, ly = _hats(wx), _hats(wy)
+        total = None
+        for gx, hx in lx.items():
+            for gy, hy in ly.items():
+                weight = hx * hy
+                sums, shift = self._box_sum(gx, gy)
+                term = self._warp(sums, shift @ M, self.background * gx * gy)
+                term *= weight if self.channels == 1 else weight[..., None]
+                total = term if total is None else np.add(total, term, out=total)
+        norm = np.multiply(wx, wy, out=wx)
+        np.divide(np.float32(1.0), norm, out=norm)
+        total *= norm if self.channels == 1 else norm[..., None]
+        return total
+
+
+def footprint_widths(M: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Footprint widths ``(|dx/d(u, v)|, |dy/d(u, v)|)`` in texels of the pixels at ``(u, v)``
+    (broadcast, in the dtype of ``M``; pixels looking away from the plane get meaningless
+    widths). For ``x = m0.p / w``,
+    ``w^2 dx/du = (m00 m21 - m01 m20) v + m00 m22 - m02 m20`` depends on ``v`` only and
+    ``w^2 dx/dv`` on ``u`` only (likewise for ``y``)."""
+    (a, b, c), (d, e, f), (g, h, i) = M.tolist()
+    w2 = np.maximum(g * u + h * v + i, np.asarray(1e-12, M.dtype)) ** 2
+    k = a * h - b * g
+    xu, xv = k * v + (a * i - c * g), -k * u + (b * i - c * h)
+    k = d * h - e * g
+    yu, yv = k * v + (d * i - f * g), -k * u + (e * i - f * h)
+    return np.sqrt(xu * xu + xv * xv) / w2, np.sqrt(yu * yu + yv * yv) / w2
+
+
+def _hats(widths: np.ndarray) -> dict[int, np.ndarray]:
+    """Piecewise-linear interpolation weights ``l_g(w) = max(0, 1 - |w - g| / 2)`` of the odd
+    widths ``g`` whose hats meet ``widths`` (all in [1, MAX_FOOTPRINT]); they sum to one."""
+    first = 2 * math.floor((float(widths.min()) - 1.0) / 2.0) + 1
+    last = min(2 * math.ceil((float(widths.max()) - 1.0) / 2.0) + 1, MAX_FOOTPRINT)
+    gs = list(range(first, max(last, first) + 1, 2))
+    if len(gs) == 1:
+        return {first: np.ones_like(widths)}
+    hats: dict[int, np.ndarray] = {}
+    rest = np.ones_like(widths)
+    for g in gs[:-1]:
+        hat = np.abs(widths - np.float32(g))
+        np.multiply(hat, np.float32(-0.5), out=hat)
+        hat += np.float32(1.0)
+        np.maximum(hat, np.float32(0.0), out=hat)
+        hats[g] = hat
+        rest -= hat
+    hats[gs[-1]] = rest
+    return hats
+
+
+def _odd_neighbours(w: float) -> dict[int, float]:
+    """The odd widths bracketing ``w >= 1`` and their interpolation weights."""
+    low = 2 * math.floor((w - 1.0) / 2.0) + 1
+    frac = (w - low) / 2.0
+    if frac <= 0.0:
+        return {low: 1.0}
+    return {low: 1.0 - frac, low + 2: frac}
+
+
+class MipmapModel(_Sampler):
+    """smm-gym 0.1's trilinear mip-mapping of a Gaussian pyramid (bias 0.5 levels)."""
+
+    def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
+        super().__init__(texture, size, background)
+        levels = [self.texture]
+        while min(levels[-1].shape[:2]) >= 4:
+            levels.append(cv2.pyrDown(levels[-1]))
+        self.pyramid = levels
+
+    def _warp_level(self, M: np.ndarray, level: int) -> np.ndarray:
+        scale = np.array([[0.5**level], [0.5**level], [1.0]])
+        return self._warp(self.pyramid[level], scale * M, self.background)
+
+    def sample(self, M: np.ndarray) -> np.ndarray:
+        log_det = 0.5 * math.log2(abs(np.linalg.det(M))) + MIPMAP_LOD_BIAS
+        w_corners = M[2] @ self._corners
+        if (w_corners > 0).all():
+            lods = log_det - 1.5 * np.log2(w_corners)
+            if lods.max() - lods.min() < _MIPMAP_FRONTO_PARALLEL_LOD_SPREAD:
+                return self._blend_uniform(float(lods.mean()), M)
+            return self._blend_per_pixel(M, log_det, lods)
+        return self._blend_per_pixel(M, log_det, None)
+
+    def _blend_uniform(self, lod: float, M: np.ndarray) -> np.ndarray:
+        top = len(self.pyramid) - 1
+        lod = min(max(lod, 0.0), float(top))
+        low = min(int(lod), max(top - 1, 0))
+        frac = lod - low
+        first = self._warp_level(M, low)
+        if frac <= 0.0:
+            return first
+        return cv2.addWeighted(first, 1.0 - frac, self._warp_level(M, low + 1), frac, 0.0)
+
+    def _blend_per_pixel(
+        self, M: np.ndarray, log_det: float, corner_lods: np.ndarray | None
+    ) -> np.ndarray:
+        """Each pixel blends levels floor(lod) and floor(lod) + 1."""
+        top = len(self.pyramid) - 1
+        if top == 0:
+            return self._warp_level(M, 0)
+        a, b, c = (float(x) for x in M[2])
+        lod = cv2.log(cv2.max(cv2.addWeighted(self._u, a, self._v, b, c), 1e-12))
+        np.multiply(lod, np.float32(-1.5 / math.log(2.0)), out=lod)
+        np.add(lod, np.float32(log_det), out=lod)
+        np.clip(lod, 0.0, np.float32(top) - np.float32(1e-6), out=lod)
+        lower_level = np.floor(lod)
+        frac = np.subtract(lod, lower_level, out=lod)
+        if corner_lods is None:
+            first, last = 0, top
+        else:
+            clipped = np.clip(corner_lods, 0.0, top - 1e-6)
+            first, last = int(clipped.min()), int(clipped.max()) + 1
+        levels = [self._warp_level(M, i) for i in range(first, last + 1)]
+        lower, upper = levels[0], levels[1]
+        for offset in range(1, len(levels) - 1):  # views crossing more than one level
+            above = lower_level >= first + offset
+            if self.channels > 1:
+                above = above[..., None]
+            lower = np.where(above, levels[offset], lower)
+            upper = np.where(above, levels[offset + 1], upper)
+        if self.channels > 1:
+            frac = frac[..., None]
+        return lower + frac * (upper - lower)
