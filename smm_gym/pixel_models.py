@@ -52,8 +52,9 @@ DEFAULT_PIXEL_MODEL = "area"
 MAX_FOOTPRINT = 15
 #: Memory (bytes) the box-sum images of one renderer may keep.
 _BOX_SUM_CACHE_BYTES = 256 * 2**20
-#: Footprints whose widths vary less than this (texels) over the image use one prefilter.
-_UNIFORM_FOOTPRINT_TOLERANCE = 1e-6
+#: Homographies whose projective row changes the homogeneous coordinate by less than this
+#: fraction over the image are affine: one footprint (and one prefilter) for every pixel.
+_AFFINE_TOLERANCE = 1e-9
 #: Level-of-detail bias of the ``"mipmap"`` model (smm-gym 0.1).
 MIPMAP_LOD_BIAS = 0.5
 _MIPMAP_FRONTO_PARALLEL_LOD_SPREAD = 1e-3
@@ -156,14 +157,6 @@ class AreaModel(_Sampler):
         self._prefiltered = OrderedDict()
         self._last_uniform: tuple[float, float] | None = None
 
-    # ------------------------------------------------------------------ footprint widths
-    def _corner_widths(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Footprint widths (texels) at the image corners, or None if a corner looks away."""
-        c = M @ self._corners
-        if not (c[2] > 0).all():
-            return None
-        return footprint_widths(M, self._corners[0], self._corners[1])
-
     # ------------------------------------------------------------------ box sums
     def _box_sum(self, gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
         """``gx x gy`` box sums (odd widths) of the background-padded texture (cached) and the
@@ -184,43 +177,43 @@ class AreaModel(_Sampler):
         self._box_sums.move_to_end(key)
         return self._box_sums[key]
 
-    def _warp_box_sum(self, gx: int, gy: int, M: np.ndarray) -> np.ndarray:
-        sums, shift = self._box_sum(gx, gy)
-        return self._warp(sums, shift @ M, self.background * gx * gy)
-
     # ------------------------------------------------------------------ sampling
     def sample(self, M: np.ndarray) -> np.ndarray:
-        corner = self._corner_widths(M)
-        if corner is not None:
-            wx, wy = (np.clip(w, 1.0, MAX_FOOTPRINT) for w in corner)
-            if max(np.ptp(wx), np.ptp(wy)) < _UNIFORM_FOOTPRINT_TOLERANCE:
-                return self._sample_uniform(float(wx.mean()), float(wy.mean()), M)
+        (a, b, _), (d, e, _), (g, h, i) = M.tolist()
+        w, hgt = self.size
+        if abs(g) * (w - 1) + abs(h) * (hgt - 1) <= _AFFINE_TOLERANCE * abs(i):
+            # an affine view (fronto-parallel): one footprint for every pixel
+            wx = min(max(math.hypot(a, b) / abs(i), 1.0), MAX_FOOTPRINT)
+            wy = min(max(math.hypot(d, e) / abs(i), 1.0), MAX_FOOTPRINT)
+            return self._sample_uniform(wx, wy, M)
         return self._sample_varying(M)
 
     def _sample_uniform(self, wx: float, wy: float, M: np.ndarray) -> np.ndarray:
         """One footprint for every pixel: one warp of the prefiltered texture once the
         footprint repeats (a planar camera at fixed depth), else the box sums' warps."""
+        key = (round(wx, 9), round(wy, 9))
+        if key in self._prefiltered:
+            self._prefiltered.move_to_end(key)
+            image, shift = self._prefiltered[key]
+            return self._warp(image, shift @ M, self.background)
         weights = {
             (gx, gy): lx * ly / (wx * wy)
             for gx, lx in _odd_neighbours(wx).items()
             for gy, ly in _odd_neighbours(wy).items()
         }
-        key = (round(wx, 9), round(wy, 9))
-        if key not in self._prefiltered and key != self._last_uniform:
-            self._last_uniform = key
-            total = None
-            for (gx, gy), weight in weights.items():
-                term = self._warp_box_sum(gx, gy, M)
-                term *= np.float32(weight)
-                total = term if total is None else np.add(total, term, out=total)
-            return total
-        if key not in self._prefiltered:
+        if key == self._last_uniform:  # seen twice: worth a prefiltered texture
             self._prefiltered[key] = self._combine(weights)
             if len(self._prefiltered) > 4:
                 self._prefiltered.popitem(last=False)
-        self._prefiltered.move_to_end(key)
-        image, shift = self._prefiltered[key]
-        return self._warp(image, shift @ M, self.background)
+            return self._sample_uniform(wx, wy, M)
+        self._last_uniform = key
+        total = None
+        for (gx, gy), weight in weights.items():
+            sums, shift = self._box_sum(gx, gy)
+            term = self._warp(sums, shift @ M, self.background * gx * gy)
+            term *= np.float32(weight)
+            total = term if total is None else np.add(total, term, out=total)
+        return total
 
     def _combine(self, weights: dict[tuple[int, int], float]) -> tuple[np.ndarray, np.ndarray]:
         """The texture box-averaged over one footprint at every texel centre (padded with the
@@ -240,24 +233,54 @@ class AreaModel(_Sampler):
 
     def _sample_varying(self, M: np.ndarray) -> np.ndarray:
         """Per-pixel footprints: ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)`` over the
-        odd widths whose hats meet the image's widths."""
+        odd widths whose hats meet the image's widths; each box sum is warped over the bounding
+        box of the pixels its weight reaches only."""
         m = M.astype(np.float32)
         wx, wy = footprint_widths(m, self._u[:1], self._v[:, :1])
         for width in (wx, wy):
             np.clip(width, np.float32(1.0), np.float32(MAX_FOOTPRINT), out=width)
         lx, ly = _hats(wx), _hats(wy)
-        total = None
+        full = len(lx) <= 2 and len(ly) <= 2  # one cell: every weight reaches every pixel
+        spans = None if full else (_spans(wx), _spans(wy))
+        shape = wx.shape if self.channels == 1 else (*wx.shape, self.channels)
+        total = np.zeros(shape, np.float32)
         for gx, hx in lx.items():
             for gy, hy in ly.items():
-                weight = hx * hy
+                box = np.s_[:, :] if spans is None else _support(gx, gy, *spans)
+                if box is None:
+                    continue
+                weight = hx[box] * hy[box]
+                rows, cols = box
+                r0, c0 = rows.start or 0, cols.start or 0
+                size = (weight.shape[1], weight.shape[0])
+                origin = np.array([[1.0, 0.0, c0], [0.0, 1.0, r0], [0.0, 0.0, 1.0]])
                 sums, shift = self._box_sum(gx, gy)
-                term = self._warp(sums, shift @ M, self.background * gx * gy)
+                term = self._warp(sums, shift @ M @ origin, self.background * gx * gy, size=size)
                 term *= weight if self.channels == 1 else weight[..., None]
-                total = term if total is None else np.add(total, term, out=total)
+                total[box] += term
         norm = np.multiply(wx, wy, out=wx)
         np.divide(np.float32(1.0), norm, out=norm)
         total *= norm if self.channels == 1 else norm[..., None]
         return total
+
+
+def _spans(widths: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per-row and per-column ranges of the widths: (row min, row max, column min, max)."""
+    return widths.min(axis=1), widths.max(axis=1), widths.min(axis=0), widths.max(axis=0)
+
+
+def _support(gx: int, gy: int, x_spans, y_spans) -> tuple[slice, slice] | None:
+    """Rows and columns whose widths come within 2 texels of both ``gx`` and ``gy`` (where
+    the hats of both can be nonzero): a box holding every pixel both weights reach, or None."""
+    keep_rows = np.ones(len(x_spans[0]), bool)
+    keep_cols = np.ones(len(x_spans[2]), bool)
+    for g, (rmin, rmax, cmin, cmax) in ((gx, x_spans), (gy, y_spans)):
+        keep_rows &= (rmin < g + 2) & (rmax > g - 2)
+        keep_cols &= (cmin < g + 2) & (cmax > g - 2)
+    rows, cols = np.nonzero(keep_rows)[0], np.nonzero(keep_cols)[0]
+    if len(rows) == 0 or len(cols) == 0:
+        return None
+    return np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
 
 
 def footprint_widths(M: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
