@@ -13,12 +13,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
-from smm_gym.baselines.wrappers import stack
+from smm_gym.baselines.wrappers import servo_images
 
 MODELS = Path(__file__).resolve().parent / "models"
+#: Channel counts of servo image policies: (current, desired) of 0.1 or (current, desired,
+#: difference), grey or RGB.
+_CHANNELS = (2, 3, 6, 9)
 #: Shipped models: controller name -> (file in baselines/models, one-line description).
 SHIPPED = {
     "ppo": ("ppo_planar3dof.zip", "PPO trained by smm-gym on Planar3DoF-v0 (48x48 images)"),
@@ -29,8 +31,10 @@ SHIPPED = {
 class SB3Policy:
     """Acts with a saved PPO or SAC model on the suite's observations.
 
-    The observation is resized to the model's training image size (its ``model.json``) and
-    stacked as in training; the action in [-1, 1] is scaled back to the env's velocity limits.
+    The observation is resized to the model's training image size and arranged as in training
+    (``ServoImages``: current, desired and difference; models of smm-gym 0.1, trained on the
+    current and desired images alone, are recognised by their channel count); the action in
+    [-1, 1] is scaled back to the env's velocity limits.
     """
 
     privileged = False
@@ -58,8 +62,13 @@ class SB3Policy:
         else:
             raise ValueError(f"{str(path)!r} is not a PPO or SAC model ({'; '.join(errors)})")
         shape = self.model.observation_space.shape
-        # SB3 stores image spaces channel-first once transposed
-        self._size = (shape[1], shape[2]) if shape[0] in (2, 6) else (shape[0], shape[1])
+        # SB3 stores image spaces channel-first once transposed; 2 or 6 channels: 0.1's layout
+        first = shape[0] in _CHANNELS
+        channels = shape[0] if first else shape[2]
+        if channels not in _CHANNELS:
+            raise ValueError(f"{str(path)!r} takes {shape} images, not a servo image policy")
+        self._size = (shape[1], shape[2]) if first else (shape[0], shape[1])
+        self._legacy = channels in (2, 6)
         self.name = name or f"sb3:{path}"  # the path itself: two model.zip files stay apart
         self.deterministic = deterministic
         self.diagnostics: dict[str, Any] = {}
@@ -75,17 +84,10 @@ class SB3Policy:
         self.diagnostics = {}
 
     def _prepare(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        h, w = self._size
-        resized = {}
-        for key in ("image", "desired_image"):
-            image = observation[key]
-            if image.shape[:2] != (h, w):
-                channels = image.shape[2]
-                image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA).reshape(
-                    h, w, channels
-                )
-            resized[key] = image
-        return stack(resized)
+        images = servo_images(observation, self._size)
+        if self._legacy:  # smm-gym 0.1: current and desired images only
+            return images[..., : 2 * observation["image"].shape[2]]
+        return images
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         start = time.perf_counter()

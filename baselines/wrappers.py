@@ -4,37 +4,49 @@ from __future__ import annotations
 
 from typing import Any
 
+import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import RescaleAction
 
 
-class StackImages(gym.ObservationWrapper):
-    """``Dict(image, desired_image)`` -> one uint8 (H, W, 2C) image, current channels first,
-    for SB3's ``CnnPolicy`` (channel-last images are transposed by SB3 itself)."""
+class ServoImages(gym.ObservationWrapper):
+    """``Dict(image, desired_image)`` -> one uint8 (H, W, 3C) image for SB3's ``CnnPolicy``:
+    the current image, the desired image and their difference ``(I - I*) / 2 + 128`` (the error
+    a direct servo minimises, given to the network rather than left for it to learn).
+    Channel-last; SB3 transposes image spaces itself."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        image = env.observation_space["image"]
-        h, w, c = image.shape
-        self.observation_space = spaces.Box(0, 255, (h, w, 2 * c), np.uint8)
+        h, w, c = env.observation_space["image"].shape
+        self.observation_space = spaces.Box(0, 255, (h, w, 3 * c), np.uint8)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return stack(observation)
+        return servo_images(observation)
 
 
-def stack(observation: dict[str, np.ndarray]) -> np.ndarray:
-    """The stacked image of a servo observation."""
-    return np.concatenate([observation["image"], observation["desired_image"]], axis=-1)
+def servo_images(observation: dict[str, np.ndarray], size: tuple[int, int] | None = None):
+    """The learning image of a servo observation, resized to ``size = (H, W)`` if given (area
+    interpolation, as the env's own pixels)."""
+    current, desired = observation["image"], observation["desired_image"]
+    if size is not None and current.shape[:2] != tuple(size):
+        h, w = size
+        channels = current.shape[2]
+        current, desired = (
+            cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA).reshape(h, w, channels)
+            for im in (current, desired)
+        )
+    difference = (current.astype(np.int16) - desired) // 2 + 128
+    return np.concatenate([current, desired, difference.astype(np.uint8)], axis=-1)
 
 
 def make_training_env(env_id: str, seed: int | None = None, **env_kwargs: Any) -> gym.Env:
-    """The env as the RL baselines see it: actions in [-1, 1], images stacked."""
+    """The env as the RL baselines see it: actions in [-1, 1], ``ServoImages`` observations."""
     env = gym.make(env_id, **env_kwargs)
     ones = np.ones(env.action_space.shape, np.float32)
     env = RescaleAction(env, min_action=-ones, max_action=ones)
-    env = StackImages(env)
+    env = ServoImages(env)
     if seed is not None:
         env.reset(seed=seed)
     return env

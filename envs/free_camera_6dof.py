@@ -30,8 +30,9 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     texture over its own footprint, per pixel on tilted views).
 
     ## Rewards
-    As `Planar3DoF-v0`: `r = -(translation_error / 0.1 m + rotation_error / 10 deg)`, minus
-    `failure_penalty` (100) on the step that fails.
+    As `Planar3DoF-v0`: `reward="progress"` by default (potential-based progress on the pose
+    error, +1 per step within 1 cm and 1 deg, success and failure terms that make ending an
+    episode early never pay), `reward="pose_error"` for smm-gym 0.1's reward.
 
     ## Starting State
     `reset(options={"start_pose": wTc, "desired_pose": wTd})` sets both poses exactly. Without
@@ -59,6 +60,9 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     `FreeCamera6DoF-Noisy-v0` (as for `Planar3DoF-v0`).
 
     ## Version History
+    - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
+      failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
+      returns differ from 0.1's, observations and dynamics do not.
     - v0 (smm-gym 0.2): images rendered with the `"area"` pixel model by default. smm-gym 0.1
       used trilinear mip-mapping with a 0.5-level bias (now `pixel_model="mipmap"`), whose
       images averaged each pixel over about twice its footprint; results differ from 0.1's.
@@ -66,6 +70,8 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     """
 
     def _sample_offset(self) -> Pose:
-        t = self.np_random.uniform(-self.start_translation_range, self.start_translation_range)
-        angles = self.np_random.uniform(-self.start_rotation_range, self.start_rotation_range)
+        t_range = self.start_scale * self.start_translation_range
+        r_range = self.start_scale * self.start_rotation_range
+        t = self.np_random.uniform(-t_range, t_range)
+        angles = self.np_random.uniform(-r_range, r_range)
         return make_pose_euler(t, angles * 180.0 / 3.141592653589793)

@@ -37,9 +37,17 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     rendering. At the default scene a pixel covers 2.7 texels of the photograph.
 
     ## Rewards
-    Dense and pose-based: `r = -(translation_error / 0.1 m + rotation_error / 10 deg)` (scales
-    `reward_translation_scale`, `reward_rotation_scale_deg`), minus `failure_penalty` (100) on
-    the step that fails.
+    `reward="progress"` (default, `smm_gym.envs.rewards`): potential-based progress
+    `10 (Phi_prev - Phi)` with `Phi = translation_error / 0.1 m + rotation_error / 10 deg`
+    (`reward_translation_scale`, `reward_rotation_scale_deg`), +1 per step within 1 cm and
+    1 deg; on success (with `terminate_on_success`) +1 for every step left to the horizon
+    (`reward_horizon`, default the time limit, 400) and +10; on failure, instead of the step's
+    progress, minus what the episode could still have collected (`10 Phi_prev` + 1 per step left
+    + 10). So no policy gains by ending an episode early: losing the target scores below
+    standing still. `reward="pose_error"` is smm-gym 0.1's reward,
+    `-(translation_error / 0.1 m + rotation_error / 10 deg)` minus `failure_penalty` (100) on
+    the failing step, under which failing within ~10 steps beats servoing a whole episode.
+    A `Reward` object is accepted too.
 
     ## Starting State
     `reset(options={"start_pose": wTc, "desired_pose": wTd})` sets both poses exactly (both must
@@ -71,7 +79,8 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     on the shorter side, texture aspect kept); `horizontal_fov_deg` (46) or
     `intrinsics=(fx, fy, cx, cy)` in pixels; `desired_depth` (2.0 m); `background` (0);
     `pixel_model` (`"area"`, `"bilinear"` or `"mipmap"`);
-    `dt` (0.04 s); velocity limits; success tolerances; `terminate_on_success`;
+    `dt` (0.04 s); velocity limits; success tolerances; `terminate_on_success`; `reward`
+    (`"progress"` or `"pose_error"`), its scales, `failure_penalty` and `reward_horizon`;
     `min_visible_fraction`; start ranges; `workspace_depth`; `perturbations` (names from
     `"occluded"`, `"lighting"`, `"noisy"`, or Perturbation objects) with strengths
     `occluder_coverage` (0.25 of the desired view), `lighting_gain` (0.2), `lighting_bias`
@@ -83,6 +92,9 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     moving light spots), `Planar3DoF-Noisy-v0` (Gaussian noise, std 4 grey levels).
 
     ## Version History
+    - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
+      failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
+      returns differ from 0.1's, observations and dynamics do not.
     - v0 (smm-gym 0.2): images rendered with the `"area"` pixel model by default. smm-gym 0.1
       used trilinear mip-mapping with a 0.5-level bias (now `pixel_model="mipmap"`), whose
       images averaged each pixel over about twice its footprint; results differ from 0.1's.
@@ -105,10 +117,10 @@ class Planar3DoFEnv(TexturedPlaneEnv):
         )
 
     def _sample_offset(self) -> Pose:
-        tx, ty, _ = self.np_random.uniform(
-            -self.start_translation_range, self.start_translation_range
-        )
-        wz = self.np_random.uniform(-self.start_rotation_range[2], self.start_rotation_range[2])
+        t_range = self.start_scale * self.start_translation_range
+        r_range = self.start_scale * self.start_rotation_range
+        tx, ty, _ = self.np_random.uniform(-t_range, t_range)
+        wz = self.np_random.uniform(-r_range[2], r_range[2])
         return make_pose((tx, ty, 0.0), (0.0, 0.0, wz))
 
     def _check_poses(self, wTc: Pose, wTd: Pose) -> None:

@@ -21,6 +21,8 @@ from gymnasium import spaces
 
 from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import Perturbation
+from smm_gym.envs.registration import MAX_EPISODE_STEPS
+from smm_gym.envs.rewards import Reward, make_reward
 from smm_gym.geometry import Pose, check_pose, pose_error, se3_exp
 
 #: Names of the 6 twist components, in order (camera frame, m/s and rad/s).
@@ -53,9 +55,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         success_rotation_deg: float = 0.1,
         terminate_on_success: bool = True,
         min_visible_fraction: float = 0.2,
+        reward: str | Reward = "progress",
         reward_translation_scale: float = 0.1,
         reward_rotation_scale_deg: float = 10.0,
         failure_penalty: float = 100.0,
+        reward_horizon: int | None = None,
         perturbations: Sequence[Perturbation] = (),
         render_mode: str | None = None,
     ) -> None:
@@ -76,6 +80,12 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             )
         if failure_penalty < 0:
             raise ValueError(f"failure_penalty must be >= 0, got {failure_penalty!r}")
+        if reward_horizon is not None and not (
+            isinstance(reward_horizon, int) and reward_horizon > 0
+        ):
+            raise ValueError(
+                f"reward_horizon must be a positive step count, got {reward_horizon!r}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.camera = camera
@@ -85,9 +95,16 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         self.success_rotation_deg = float(success_rotation_deg)
         self.terminate_on_success = bool(terminate_on_success)
         self.min_visible_fraction = float(min_visible_fraction)
-        self.reward_translation_scale = float(reward_translation_scale)
-        self.reward_rotation_scale_deg = float(reward_rotation_scale_deg)
-        self.failure_penalty = float(failure_penalty)
+        scales = {
+            "translation_scale": float(reward_translation_scale),
+            "rotation_scale_deg": float(reward_rotation_scale_deg),
+        }
+        if isinstance(reward, str):
+            if reward == "pose_error":
+                scales["failure_penalty"] = float(failure_penalty)
+            reward = make_reward(reward, self.terminate_on_success, **scales)
+        self.reward = reward
+        self.reward_horizon = reward_horizon
         self.perturbations = tuple(perturbations)
         self.render_mode = render_mode
 
@@ -108,6 +125,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         self._image: np.ndarray | None = None
         self._perturbation_rng = np.random.default_rng()
         self._steps = 0
+        self.start_scale = 1.0
+
+    def set_start_scale(self, scale: float) -> None:
+        """Shrink the sampled start offsets to ``scale`` (0, 1] of the env's start ranges (a
+        curriculum calls it through a vector env's ``env_method``); scenario starts ignore it."""
+        if not (isinstance(scale, int | float) and 0.0 < scale <= 1.0):
+            raise ValueError(f"start scale must be in (0, 1], got {scale!r}")
+        self.start_scale = float(scale)
 
     # ----------------------------------------------------------------- hooks for subclasses
     def _render_view(self, wTc: Pose) -> np.ndarray:
@@ -191,6 +216,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             perturbation.reset(self._perturbation_rng, self)
         observation = self._observe()
         info = self._info(action_clipped=False)
+        self.reward.reset(info)
         info.update(
             camera=self.camera,
             desired_depth=self.desired_depth(wTd),
@@ -219,13 +245,15 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         info = self._info(action_clipped=bool(np.any(clipped != a)))
         failed = info["failure"] is not None
         terminated = failed or (self.terminate_on_success and info["is_success"])
-        reward = -(
-            info["translation_error"] / self.reward_translation_scale
-            + info["rotation_error"] / self.reward_rotation_scale_deg
-        )
-        if failed:
-            reward -= self.failure_penalty
+        reward = self.reward(info, self._steps, self._horizon())
         return observation, float(reward), terminated, False, info
+
+    def _horizon(self) -> int:
+        """Steps an episode may last: ``reward_horizon``, else the registered time limit."""
+        if self.reward_horizon is not None:
+            return self.reward_horizon
+        limit = self.spec.max_episode_steps if self.spec is not None else None
+        return limit or MAX_EPISODE_STEPS
 
     def render(self) -> np.ndarray | None:
         """RGB image: current view | desired view | (I - I*) / 2 + 128."""

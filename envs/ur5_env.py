@@ -255,10 +255,10 @@ class UR5Env(ServoEnv):
 
     def _sample_start(self, wTd: Pose) -> Pose:
         for _ in range(200):
-            t = self.np_random.uniform(-self.start_translation_range, self.start_translation_range)
-            angles = self.np_random.uniform(
-                -self.start_rotation_range_deg, self.start_rotation_range_deg
-            )
+            t_range = self.start_scale * self.start_translation_range
+            r_range = self.start_scale * self.start_rotation_range_deg
+            t = self.np_random.uniform(-t_range, t_range)
+            angles = self.np_random.uniform(-r_range, r_range)
             wTc = wTd @ make_pose_euler(t, angles)
             if self._target(wTc) < self.min_start_visible_fraction:
                 continue

@@ -30,7 +30,10 @@ class UR5PursuitEnv(UR5Env):
     As `UR5Tabletop-v0`, plus `target` (an object name: can_a, can_b, bowl, box_a, box_b).
 
     ## Version History
-    - v0: initial release.
+    - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
+      failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
+      returns differ from 0.1's, observations and dynamics do not.
+    - v0 (smm-gym 0.1): initial release.
     """
 
     def __init__(self, *, target: str = "bowl", **kwargs: Any) -> None:

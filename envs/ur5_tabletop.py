@@ -31,8 +31,10 @@ class UR5TabletopEnv(UR5Env):
     `Dict(image, desired_image)`, uint8 (H, W, C), 100 x 100 grey by default.
 
     ## Rewards
-    As the textured-plane envs: `-(translation_error / 0.1 m + rotation_error / 10 deg)`,
-    minus 100 on failure.
+    As the textured-plane envs: `reward="progress"` by default (potential-based progress on the
+    pose error, +1 per step within 1 cm and 1 deg, success and failure terms that make ending
+    an episode early, by a collision included, never pay); `reward="pose_error"` for
+    smm-gym 0.1's `-(translation_error / 0.1 m + rotation_error / 10 deg)`, minus 100 on failure.
 
     ## Starting State
     `reset(options={"start_pose": wTc, "desired_pose": wTd})` reaches both camera poses by
@@ -56,7 +58,10 @@ class UR5TabletopEnv(UR5Env):
     tolerances, reward scales, `render_mode`).
 
     ## Version History
-    - v0: initial release.
+    - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
+      failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
+      returns differ from 0.1's, observations and dynamics do not.
+    - v0 (smm-gym 0.1): initial release.
     """
 
     def __init__(self, *, occluded: bool = False, **kwargs: Any) -> None:

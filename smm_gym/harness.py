@@ -22,6 +22,7 @@ from smm_gym.envs.servo_env import TWIST_AXES
 from smm_gym.geometry import so3_log
 from smm_gym.metrics import (
     path_length,
+    success_1cm,
     success_cns,
     success_inria,
     success_precise,
@@ -64,6 +65,7 @@ class EpisodeResult:
     success: bool
     success_inria: bool
     success_cns: bool
+    success_1cm: bool
     steps_to_success: int | None
     failure: str | None
     stop_reason: str
@@ -84,11 +86,19 @@ def full_env_id(env_id: str) -> str:
 
 
 def make_env(env_id: str, max_steps: int, **env_kwargs: Any) -> gym.Env:
-    """The env as the harness runs it: no termination on success, ``max_steps`` time limit."""
+    """The env as the harness runs it: no termination on success, ``max_steps`` time limit.
+
+    Gymnasium's passive checker is off: the test suite runs the full checkers on every id, and
+    the passive one (Gymnasium 1.4) fails the first step of an env whose first reset raised, as
+    a start the arm cannot reach does (recorded as ``invalid_start``)."""
     if not (isinstance(max_steps, int) and max_steps > 0):
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
     return gym.make(
-        full_env_id(env_id), max_episode_steps=max_steps, terminate_on_success=False, **env_kwargs
+        full_env_id(env_id),
+        max_episode_steps=max_steps,
+        terminate_on_success=False,
+        disable_env_checker=True,
+        **env_kwargs,
     )
 
 
@@ -180,6 +190,7 @@ def run_episode(
         success=success_precise(t, r) and failure is None,
         success_inria=success_inria(t0, r0, t, r) and failure is None,
         success_cns=success_cns(t0, t, r) and failure is None,
+        success_1cm=success_1cm(t, r) and failure is None,
         steps_to_success=steps_to_success,
         failure=failure,
         stop_reason=stop_reason,
@@ -221,6 +232,7 @@ def _invalid_start(
         success=False,
         success_inria=False,
         success_cns=False,
+        success_1cm=False,
         steps_to_success=None,
         failure=f"{prefix}: {type(exc).__name__}: {exc}"
         if prefix != "invalid_start"

@@ -18,9 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from smm_gym.evaluation import run_tasks, tasks_for
 from smm_gym.figures import DISPLACEMENT_BINS, OVERLAP_BINS, episode_panel, success_curve
-from smm_gym.metrics import mean_ci, wilson_interval
+from smm_gym.metrics import mean_ci, success_1cm, wilson_interval
 
 CLASSICAL = ("smm", "pgm", "photometric", "ibvs", "pbvs")
 
@@ -103,21 +105,16 @@ def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps
 
 
 class Progress:
-    """A one-line progress bar on stderr."""
+    """A tqdm progress bar on stderr, advanced once per finished episode."""
 
-    def __init__(self, total: int, stream=sys.stderr) -> None:
-        self.total, self.done, self.stream = total, 0, stream
+    def __init__(self, total: int) -> None:
+        self.bar = tqdm(total=total, unit="episode", file=sys.stderr, dynamic_ncols=True)
 
     def __call__(self, record: dict[str, Any]) -> None:
-        self.done += 1
-        filled = int(30 * self.done / max(self.total, 1))
-        self.stream.write(
-            f"\r[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} "
-            f"{record['controller']:<12} {record['env'].split('/')[-1]:<28}"
-        )
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
+        self.bar.set_postfix_str(f"{record['controller']} {record['env'].split('/')[-1]}")
+        self.bar.update()
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
 
 def run_suite(
@@ -156,8 +153,8 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "episodes": n,
             "privileged": any(r.get("privileged") for r in rs),
         }
-        for key in ("success", "success_inria", "success_cns"):
-            k = sum(bool(r[key]) for r in rs)
+        for key in SUCCESS_KEYS:
+            k = sum(_succeeded(r, key) for r in rs)
             low, high = wilson_interval(k, n)
             row[key] = k / n
             row[f"{key}_ci"] = (low, high)
@@ -167,6 +164,19 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row["ms_per_step"] = statistics.fmean(r["ms_per_step"] for r in rs)
         rows.append(row)
     return rows
+
+
+#: Success definitions of the summary, in column order (smm_gym.metrics).
+SUCCESS_KEYS = ("success", "success_1cm", "success_inria", "success_cns")
+
+
+def _succeeded(record: dict[str, Any], key: str) -> bool:
+    """The record's success under ``key``; records written before ``success_1cm`` existed get
+    it from their final errors."""
+    if key == "success_1cm" and key not in record:
+        t, r = record["final_translation_error"], record["final_rotation_error"]
+        return record.get("failure") is None and success_1cm(t, r)
+    return bool(record[key])
 
 
 def _pm(value: tuple[float, float], digits: int) -> str:
@@ -191,6 +201,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         "# smm-gym leaderboard",
         "",
         "Success: final error below 1 mm and 0.1 deg (Wilson 95 % interval in brackets); "
+        "1 cm: below 1 cm and 1 deg; "
         "Inria: below 10 % of the initial errors or 1 cm / 1 deg; CNS: translation below "
         "10 % of the initial one and rotation below 10 deg. Final errors and iterations are "
         "over the successful runs (mean +- 95 % CI). (oracle) marks policies that read the "
@@ -204,14 +215,15 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         out += [
             f"## {env.split('/')[-1]}, {scenario} ({group[0]['episodes']} episodes)",
             "",
-            "| controller | success | Inria | CNS | final t (mm) | final r (deg) "
+            "| controller | success | 1 cm | Inria | CNS | final t (mm) | final r (deg) "
             "| iterations | ms/step |",
-            "|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for row in sorted(group, key=lambda r: (-r["success"], r["controller"])):
             name = row["controller"] + (" (oracle)" if row["privileged"] else "")
             out.append(
-                f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_inria')} | "
+                f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_1cm')} | "
+                f"{_rate(row, 'success_inria')} | "
                 f"{_rate(row, 'success_cns')} | {_pm(row['final_t_mm'], 3)} | "
                 f"{_pm(row['final_r_deg'], 4)} | {_number(row['iterations'])} | "
                 f"{row['ms_per_step']:.2f} |"
@@ -228,6 +240,7 @@ _PLAIN = (
     "privileged",
     "episodes",
     "success",
+    "success_1cm",
     "success_inria",
     "success_cns",
     "iterations",

@@ -5,6 +5,7 @@
   1 cm and 1 deg.
 - CNS benchmark: final translation below 10 % of the initial one and rotation below 10 deg.
 - Precise (this suite): below 1 mm and 0.1 deg.
+- Within 1 cm and 1 deg (this suite): the natural precision of a learned image policy.
 """
 
 from __future__ import annotations
@@ -35,6 +36,11 @@ def success_cns(t0: float, t: float, r: float) -> bool:
 def success_precise(t: float, r: float) -> bool:
     """Below 1 mm and 0.1 deg."""
     return t < 1e-3 and r < 0.1
+
+
+def success_1cm(t: float, r: float) -> bool:
+    """Below 1 cm and 1 deg."""
+    return t < 0.01 and r < 1.0
 
 
 def path_length(positions: np.ndarray) -> float:

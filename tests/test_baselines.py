@@ -30,7 +30,7 @@ TINY = {
 def test_training_wrapper_passes_sb3_check_env(env_id):
     env = make_training_env(env_id, image_size=(36, 36))
     check_env(env, warn=True)
-    assert env.observation_space.shape == (36, 36, 2)
+    assert env.observation_space.shape == (36, 36, 3)  # current, desired, difference
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
 
 

@@ -302,3 +302,44 @@ def test_colour_and_image_size_arguments():
     obs, _ = env.reset(seed=0)
     assert obs["image"].shape == (50, 50, 3)
     assert np.abs(obs["image"][..., 0].astype(int) - obs["image"][..., 2]).mean() > 5
+
+
+def episode_return(env, action, seed=0):
+    env.reset(seed=seed)
+    total, info = 0.0, {}
+    while True:
+        _, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        if terminated or truncated:
+            return total, info
+
+
+@pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
+def test_losing_the_target_at_once_earns_less_than_standing_still(env_id):
+    """The default (progress) reward has no die-early incentive; 0.1's pose-error reward had it:
+    there, failing within a few steps beat servoing for the whole episode."""
+    for reward, failing_wins in (("progress", False), ("pose_error", True)):
+        env = make(env_id, reward=reward)
+        runaway = np.zeros(env.action_space.shape)
+        runaway[0] = env.action_space.high[0]  # full speed sideways: the target leaves the view
+        lost, info = episode_return(env, runaway)
+        assert info["failure"] is not None and env.unwrapped._steps < 100, info["failure"]
+        still, info = episode_return(env, np.zeros(env.action_space.shape))
+        assert info["failure"] is None and env.unwrapped._steps == 400
+        assert (lost > still) == failing_wins, (reward, lost, still)
+
+
+@pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
+def test_start_scale_shrinks_the_sampled_offsets(env_id):
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync", **SMALL)
+
+    def start_spread():
+        starts = [envs.reset(seed=seed)[1]["camera_pose"][0][:3, 3] for seed in range(5)]
+        return np.std(starts, axis=0).sum()
+
+    full = start_spread()
+    envs.call("set_start_scale", 0.1)  # what a curriculum does through a vector env
+    assert envs.envs[0].unwrapped.start_scale == 0.1
+    assert start_spread() < 0.2 * full
+    with pytest.raises(ValueError, match=r"start scale must be in \(0, 1\], got 0"):
+        envs.envs[0].unwrapped.set_start_scale(0)

@@ -6,6 +6,7 @@ import pytest
 from smm_gym.metrics import (
     mean_ci,
     path_length,
+    success_1cm,
     success_cns,
     success_inria,
     success_precise,
@@ -23,6 +24,8 @@ def test_success_definitions_by_hand():
     assert success_cns(0.3, 0.029, 9.9) and not success_cns(0.3, 0.031, 1.0)
     assert not success_cns(0.3, 0.01, 10.0)
     assert success_precise(0.0009, 0.09) and not success_precise(0.001, 0.05)
+    assert success_1cm(0.0099, 0.99) and not success_1cm(0.01, 0.5)
+    assert not success_1cm(0.005, 1.0)
 
 
 def test_path_length_and_smoothness():

@@ -159,3 +159,17 @@ def test_missing_rendering_backend_is_explained():
     )
     assert out.returncode != 0
     assert "MUJOCO_GL" in out.stderr and "egl" in out.stderr
+
+
+def test_harness_goes_on_after_a_first_start_the_arm_cannot_reach():
+    """An invalid first start (the env's first reset raises) is recorded, and the next episode
+    on the same env runs (Gymnasium 1.4's passive checker would fail its first step)."""
+    from smm_gym.controllers.registry import make_controller
+    from smm_gym.harness import make_env, run_episode
+
+    env = make_env("UR5Tabletop-v0", 5, image_size=(40, 48))
+    specs = get_scenario("paper-table3").episodes()
+    first = run_episode(env, make_controller("pbvs"), specs[2])  # start 3: out of reach
+    assert first.failure.startswith("invalid_start")
+    second = run_episode(env, make_controller("pbvs"), specs[0])
+    assert second.failure is None and second.iterations == 5
