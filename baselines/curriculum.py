@@ -12,6 +12,7 @@ applies to both envs. The scale and the held-out success are logged (TensorBoard
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,8 +40,8 @@ class StartCurriculum(BaseCallback):
         scales = tuple(float(s) for s in scales)
         if not scales or any(not 0 < s <= 1 for s in scales) or list(scales) != sorted(scales):
             raise ValueError(f"scales must increase within (0, 1], got {scales!r}")
-        if not 0 < threshold <= 1:
-            raise ValueError(f"threshold must be in (0, 1], got {threshold!r}")
+        if not 0 <= threshold <= 1:
+            raise ValueError(f"threshold must be in [0, 1], got {threshold!r}")
         self.eval_env = eval_env
         self.scales, self.threshold = scales, float(threshold)
         self.eval_freq, self.n_eval_episodes = int(eval_freq), int(n_eval_episodes)
@@ -58,6 +59,7 @@ class StartCurriculum(BaseCallback):
         self.eval_env.env_method("set_start_scale", self.scale)
 
     def _on_training_start(self) -> None:
+        self._start = time.perf_counter()
         self._apply()
 
     def held_out_success(self) -> float:
@@ -87,7 +89,12 @@ class StartCurriculum(BaseCallback):
             return True
         success = self.held_out_success()
         self.history.append(
-            {"timesteps": self.num_timesteps, "scale": self.scale, "success": success}
+            {
+                "timesteps": self.num_timesteps,
+                "wall_s": round(time.perf_counter() - self._start, 1),
+                "scale": self.scale,
+                "success": success,
+            }
         )
         self.logger.record("curriculum/scale", self.scale)
         self.logger.record("curriculum/success", success)

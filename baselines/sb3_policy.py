@@ -1,5 +1,9 @@
-"""A saved stable-baselines3 model as a suite Policy, so the harness evaluates it like any
-controller.
+"""Saved learned baselines as suite Policies, so the harness evaluates them like any controller.
+
+``SB3Policy`` acts with a saved SB3 model on images alone (``ppo``, ``sac``, a ``dagger``
+student); ``ResidualPolicy`` adds a saved residual to its base controller's twist. ``load``
+picks the right one from the model's metadata (``model.json`` beside ``model.zip``, or
+``NAME.json`` beside ``NAME.zip``).
 
 Loading a model is code execution: SB3 zips hold pickled objects, so load only files you
 trust. smm-gym loads only the paths you name (``smm-gym run --controller sb3:PATH``) and the
@@ -23,9 +27,29 @@ MODELS = Path(__file__).resolve().parent / "models"
 _CHANNELS = (2, 3, 6, 9)
 #: Shipped models: controller name -> (file in baselines/models, one-line description).
 SHIPPED = {
-    "ppo": ("ppo_planar3dof.zip", "PPO trained by smm-gym on Planar3DoF-v0 (48x48 images)"),
-    "ppo-6dof": ("ppo_freecamera6dof.zip", "PPO trained by smm-gym on FreeCamera6DoF-v0 (48x48)"),
+    "ppo": ("ppo_planar3dof.zip", "PPO from images on Planar3DoF-v0 (48x48, curriculum)"),
+    "ppo-6dof": ("ppo_freecamera6dof.zip", "PPO from images on FreeCamera6DoF-v0 (48x48)"),
+    "student-smm": (
+        "student_smm_freecamera6dof.zip",
+        "image policy taught by smm with DAgger, FreeCamera6DoF-v0 (48x48)",
+    ),
+    "smm-residual": (
+        "smm_residual_freecamera6dof.zip",
+        "smm plus a PPO residual faded out near the goal, FreeCamera6DoF-v0",
+    ),
 }
+
+
+def _metadata(path: Path) -> dict[str, Any]:
+    sidecar = (
+        path.with_name("model.json") if path.name == "model.zip" else path.with_suffix(".json")
+    )
+    if not sidecar.exists():
+        return {}
+    try:
+        return json.loads(sidecar.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{str(sidecar)!r} is not valid JSON model metadata: {exc}") from None
 
 
 class SB3Policy:
@@ -45,30 +69,28 @@ class SB3Policy:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no saved model at {str(path)!r}")
-        sidecar = (
-            path.with_name("model.json") if path.name == "model.zip" else path.with_suffix(".json")
-        )
-        self.metadata: dict[str, Any] = json.loads(sidecar.read_text()) if sidecar.exists() else {}
+        self.metadata = _metadata(path)
         algo = self.metadata.get("algo")
-        classes = {"ppo": PPO, "sac": SAC}
-        candidates = [classes[algo]] if algo in classes else [PPO, SAC]
+        candidates = [SAC] if algo == "sac" else [PPO] if algo else [PPO, SAC]
         errors = []
         for cls in candidates:
             try:
                 self.model = cls.load(path, device="cpu")
                 break
-            except Exception as exc:  # not this algorithm's zip
+            except Exception as exc:  # not this algorithm's zip, or a damaged file
                 errors.append(f"{cls.__name__}: {exc}")
         else:
-            raise ValueError(f"{str(path)!r} is not a PPO or SAC model ({'; '.join(errors)})")
+            raise ValueError(
+                f"{str(path)!r} is not a loadable PPO or SAC model ({'; '.join(errors)})"
+            )
         shape = self.model.observation_space.shape
         # SB3 stores image spaces channel-first once transposed; 2 or 6 channels: 0.1's layout
         first = shape[0] in _CHANNELS
-        channels = shape[0] if first else shape[2]
-        if channels not in _CHANNELS:
-            raise ValueError(f"{str(path)!r} takes {shape} images, not a servo image policy")
+        self._channels = shape[0] if first else shape[2]
+        if len(shape) != 3 or self._channels not in _CHANNELS:
+            raise ValueError(f"{str(path)!r} takes {shape} observations, not servo images")
         self._size = (shape[1], shape[2]) if first else (shape[0], shape[1])
-        self._legacy = channels in (2, 6)
+        self._legacy = self._channels in (2, 6)
         self.name = name or f"sb3:{path}"  # the path itself: two model.zip files stay apart
         self.deterministic = deterministic
         self.diagnostics: dict[str, Any] = {}
@@ -81,6 +103,13 @@ class SB3Policy:
                 f"{self.name} acts on {n} twist components, the env on "
                 f"{self.limits.shape[0]} ({info.get('twist_axes')})"
             )
+        groups = 2 if self._legacy else 3
+        channels = observation["image"].shape[2]
+        if channels * groups != self._channels:
+            raise ValueError(
+                f"{self.name} was trained on {self._channels // groups}-channel images, the env "
+                f"gives {channels}-channel images (channels=...)"
+            )
         self.diagnostics = {}
 
     def _prepare(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -89,13 +118,57 @@ class SB3Policy:
             return images[..., : 2 * observation["image"].shape[2]]
         return images
 
+    def _predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        action, _ = self.model.predict(self._prepare(observation), deterministic=self.deterministic)
+        return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         start = time.perf_counter()
-        action, _ = self.model.predict(self._prepare(observation), deterministic=self.deterministic)
+        action = self._predict(observation) * self.limits
         self.diagnostics = {"compute_ms": 1e3 * (time.perf_counter() - start)}
-        return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.limits
+        return action
+
+
+class ResidualPolicy(SB3Policy):
+    """A base controller's twist plus a saved residual (``smm_gym.baselines.residual``)."""
+
+    def __init__(self, path: str | Path, name: str | None = None, deterministic: bool = True):
+        from smm_gym.controllers.registry import make_controller
+
+        super().__init__(path, name, deterministic)
+        meta = self.metadata
+        missing = [k for k in ("base", "residual_scale", "residual_gate") if k not in meta]
+        if missing:
+            raise ValueError(f"{str(path)!r}: residual metadata lacks {missing}")
+        self.base = make_controller(meta["base"])
+        self.scale, self.gate = float(meta["residual_scale"]), float(meta["residual_gate"])
+
+    def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        super().reset(observation, info)
+        self.base.reset(observation, info)
+
+    def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        from smm_gym.baselines.residual import combine
+
+        start = time.perf_counter()
+        base = self.base.act(observation, info)
+        action = combine(
+            base, self._predict(observation), observation, self.limits, self.scale, self.gate
+        )
+        self.diagnostics = {
+            **getattr(self.base, "diagnostics", {}),
+            "compute_ms": 1e3 * (time.perf_counter() - start),
+        }
+        return action
+
+
+def load(path: str | Path, name: str | None = None, **kwargs: Any) -> SB3Policy:
+    """The policy of a saved model: a residual if its metadata says so, else images only."""
+    if _metadata(Path(path)).get("algo") == "residual":
+        return ResidualPolicy(path, name, **kwargs)
+    return SB3Policy(path, name, **kwargs)
 
 
 def shipped(name: str, **kwargs: Any) -> SB3Policy:
     """A model that ships with the suite, by its controller name."""
-    return SB3Policy(MODELS / SHIPPED[name][0], name=name, **kwargs)
+    return load(MODELS / SHIPPED[name][0], name=name, **kwargs)

@@ -14,16 +14,18 @@ from gymnasium.wrappers import RescaleAction
 class ServoImages(gym.ObservationWrapper):
     """``Dict(image, desired_image)`` -> one uint8 (H, W, 3C) image for SB3's ``CnnPolicy``:
     the current image, the desired image and their difference ``(I - I*) / 2 + 128`` (the error
-    a direct servo minimises, given to the network rather than left for it to learn).
-    Channel-last; SB3 transposes image spaces itself."""
+    a direct servo minimises, given to the network rather than left for it to learn), resized to
+    ``size = (H, W)`` if given. Channel-last; SB3 transposes image spaces itself."""
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, size: tuple[int, int] | None = None) -> None:
         super().__init__(env)
         h, w, c = env.observation_space["image"].shape
+        self.size = None if size is None else (int(size[0]), int(size[1]))
+        h, w = self.size or (h, w)
         self.observation_space = spaces.Box(0, 255, (h, w, 3 * c), np.uint8)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return servo_images(observation)
+        return servo_images(observation, self.size)
 
 
 def servo_images(observation: dict[str, np.ndarray], size: tuple[int, int] | None = None):

@@ -1,10 +1,13 @@
-"""RL training throughput: environment steps per second of PPO with and without SubprocVecEnv.
+"""Training throughput of every kind of learned baseline, side by side: environment steps per
+second on one core.
 
-Usage: python benchmarks/training_throughput.py [--timesteps N] [--n-envs K]
+Usage: python benchmarks/training_throughput.py [--timesteps N]
 
-Runs ``smm_gym.baselines.train.train`` on Planar3DoF-v0 (48x48, the shipped model's settings)
-for the same number of steps with DummyVecEnv (one process) and SubprocVecEnv (K worker
-processes), plus the bare env stepping rate of the training wrapper for reference.
+Rows: the bare training env (``make_training_env``, random actions); PPO on Planar3DoF-v0
+(48x48, DummyVecEnv x4 and SubprocVecEnv x4); SAC on Planar3DoF-v0; DAgger with the ``smm``
+teacher on FreeCamera6DoF-v0 (labelled states per second, fits included); the ``smm`` residual
+with PPO on FreeCamera6DoF-v0 (the base controller runs in every env step). Evaluations are cut
+to one episode so the figures are the training loop's.
 """
 
 from __future__ import annotations
@@ -17,14 +20,15 @@ import time
 import _common
 import numpy as np
 
-from smm_gym.baselines.train import _env_kwargs, load_hyperparams, train
+from smm_gym.baselines.common import env_kwargs, load_recipe
+from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import make_training_env
 
-ENV = "smm_gym/Planar3DoF-v0"
+PLANAR, FREE = "smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0"
 
 
 def bare_steps_per_second(steps: int) -> float:
-    env = make_training_env(ENV, seed=0, **_env_kwargs(load_hyperparams("ppo", ENV)))
+    env = make_training_env(PLANAR, seed=0, **env_kwargs(load_recipe("ppo", PLANAR)))
     rng = np.random.default_rng(0)
     start = time.perf_counter()
     for _ in range(steps):
@@ -34,39 +38,42 @@ def bare_steps_per_second(steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def steps_per_second(algo: str, env_id: str, timesteps: int, **kwargs) -> float:
+    overrides = {"eval_episodes": 1, "eval_freq": 10 * timesteps, **kwargs.pop("overrides", {})}
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        train(
+            algo, env_id, timesteps, out_dir=out, progress_bar=False, overrides=overrides, **kwargs
+        )
+        return timesteps / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--timesteps", type=int, default=8192)
-    parser.add_argument("--n-envs", type=int, default=4)
+    parser.add_argument("--timesteps", type=int, default=4096)
     args = parser.parse_args()
-    rows = {"bare_env_steps_per_s": round(bare_steps_per_second(3000), 1)}
-    for label, subprocess in (("DummyVecEnv", False), ("SubprocVecEnv", True)):
-        with tempfile.TemporaryDirectory() as out:
-            start = time.perf_counter()
-            train(
-                "ppo",
-                ENV,
-                args.timesteps,
-                n_envs=args.n_envs,
-                out_dir=out,
-                progress_bar=False,
-                subprocess=subprocess,
-            )
-            rows[label] = round(args.timesteps / (time.perf_counter() - start), 1)
-    print(f"{'setting':<24} {'env steps/s':>12}")
-    print(f"{'bare env (wrapped)':<24} {rows['bare_env_steps_per_s']:>12.0f}")
-    for label in ("DummyVecEnv", "SubprocVecEnv"):
-        print(f"{'PPO ' + label + f' x{args.n_envs}':<24} {rows[label]:>12.0f}")
-    print(f"SubprocVecEnv / DummyVecEnv: {rows['SubprocVecEnv'] / rows['DummyVecEnv']:.2f}")
+    _common.one_core()
+    n = args.timesteps
+    rows = {
+        "bare wrapped env": bare_steps_per_second(3000),
+        "PPO DummyVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4),
+        "PPO SubprocVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4, subprocess=True),
+        "SAC": steps_per_second("sac", PLANAR, n // 4),
+        "DAgger, smm teacher": steps_per_second(
+            "dagger", FREE, n // 4, overrides={"rounds": 2, "epochs": 2}
+        ),
+        "residual PPO on smm x4": steps_per_second("residual", FREE, n // 4, n_envs=4),
+    }
+    print(f"{'setting':<28} {'env steps/s':>12}")
+    for label, value in rows.items():
+        print(f"{label:<28} {value:>12.0f}")
     print(
         json.dumps(
             {
                 "benchmark": "training_throughput",
                 "versions": _common.versions(),
-                "env": ENV,
-                "timesteps": args.timesteps,
-                "n_envs": args.n_envs,
-                "results": rows,
+                "timesteps": n,
+                "results": {k: round(v, 1) for k, v in rows.items()},
             }
         )
     )

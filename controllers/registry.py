@@ -6,7 +6,7 @@ import functools
 from collections.abc import Callable
 from typing import Any
 
-from smm_gym.baselines.sb3_policy import SHIPPED, SB3Policy, shipped
+from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, shipped
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pgm import pgm
@@ -28,7 +28,8 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
 
 
 for _name, (_file, _text) in SHIPPED.items():
-    CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
+    if (MODELS / _file).exists():
+        CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
 def make_controller(name: str, **overrides: Any) -> Policy:
@@ -37,7 +38,7 @@ def make_controller(name: str, **overrides: Any) -> Policy:
     ``sb3:PATH`` loads a saved stable-baselines3 model (code execution: load only files you
     trust)."""
     if name.startswith("sb3:"):
-        return SB3Policy(name[4:], **overrides)
+        return load(name[4:], **overrides)
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)} or sb3:PATH"

@@ -222,10 +222,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--readme", metavar="PATH", help="also replace the leaderboard section of this README"
     )
     board.set_defaults(func=_cmd_leaderboard)
-    tr = sub.add_parser("train", help="train a stable-baselines3 baseline (rl extra)")
-    tr.add_argument("--algo", required=True, choices=("ppo", "sac"))
+    tr = sub.add_parser("train", help="train a learned baseline (rl extra)")
+    tr.add_argument(
+        "--algo",
+        required=True,
+        choices=("ppo", "sac", "dagger", "residual"),
+        help="RL from images (ppo, sac), a student taught by a controller (dagger), a "
+        "controller plus a learned residual (residual)",
+    )
     tr.add_argument("--env", required=True)
-    tr.add_argument("--timesteps", type=int, default=200_000)
+    tr.add_argument(
+        "--timesteps", type=int, default=None, help="default: the recipe's (the shipped model's)"
+    )
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--n-envs", type=int, default=None, help="parallel envs")
     tr.add_argument("--subproc", action="store_true", help="step them in SubprocVecEnv workers")

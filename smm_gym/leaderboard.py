@@ -70,13 +70,22 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
 }
 
 
-#: The shipped RL models of each suite, on the envs they were trained for.
+#: The shipped learned baselines of each suite, on the envs they were trained for (those
+#: whose model file ships; smm_gym.baselines.sb3_policy.SHIPPED).
 LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
     "quick": (
         ("ppo", Cell("Planar3DoF-v0", "paper-table1")),
         ("ppo", Cell("Planar3DoF-v0", "shells", 24)),
-        ("ppo-6dof", Cell("FreeCamera6DoF-v0", "paper-table2")),
-        ("ppo-6dof", Cell("FreeCamera6DoF-v0", "shells", 24)),
+        *(
+            (name, cell)
+            for name in ("ppo-6dof", "student-smm", "smm-residual")
+            for cell in (
+                Cell("FreeCamera6DoF-v0", "paper-table2"),
+                Cell("FreeCamera6DoF-v0", "shells", 24),
+            )
+        ),
+        ("student-smm", Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")),
+        ("smm-residual", Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")),
     ),
 }
 LEARNED["full"] = LEARNED["quick"]
@@ -90,10 +99,12 @@ def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps
     pairs = [(c, cell) for cell in cells for c in controllers or default_controllers]
     if controllers is None:
         if importlib.util.find_spec("stable_baselines3") is not None:
-            pairs += list(LEARNED.get(name, ()))
+            from smm_gym.controllers.registry import CONTROLLERS
+
+            pairs += [(c, cell) for c, cell in LEARNED.get(name, ()) if c in CONTROLLERS]
         else:
             print(
-                "note: the rl extra is not installed; the suite runs without its PPO rows",
+                "note: the rl extra is not installed; the suite runs without its learned rows",
                 file=sys.stderr,
             )
     tasks = []

@@ -1,8 +1,12 @@
-"""RL baselines: the wrapper passes SB3's checker, a short training run saves, reloads and is
-evaluated by the harness like any controller, deterministically."""
+"""Learned baselines: wrappers pass SB3's checker; each kind trains briefly, saves, reloads and
+is evaluated by the harness like any controller; the untrained residual is its base controller;
+the curriculum widens starts through the vector env; bad input gets clear errors."""
 
+import functools
 import json
+import zipfile
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -10,8 +14,16 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.env_checker import check_env
 
-from smm_gym.baselines.sb3_policy import SB3Policy
-from smm_gym.baselines.train import load_hyperparams, train
+from smm_gym.baselines.common import load_recipe
+from smm_gym.baselines.dagger import make_teacher
+from smm_gym.baselines.residual import (
+    ResidualAction,
+    make_residual_env,
+    residual_gate,
+    zero_residual,
+)
+from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
+from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import make_training_env
 from smm_gym.evaluation import TIMING_FIELDS, evaluate
 
@@ -27,17 +39,21 @@ TINY = {
 
 
 @pytest.mark.parametrize("env_id", ["smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0"])
-def test_training_wrapper_passes_sb3_check_env(env_id):
+def test_training_wrappers_pass_sb3_check_env(env_id):
     env = make_training_env(env_id, image_size=(36, 36))
     check_env(env, warn=True)
     assert env.observation_space.shape == (36, 36, 3)  # current, desired, difference
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    residual = make_residual_env(env_id, "pbvs", 0.3, 8.0, (36, 36), image_size=(40, 48))
+    check_env(residual, warn=True)
+    assert residual.observation_space.shape == (36, 36, 3)
 
 
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory):
     out = tmp_path_factory.mktemp("ppo")
-    path = train(
+    overrides = {**TINY, "curriculum": {"scales": [0.5, 1.0], "threshold": 0.0}}
+    return train(
         "ppo",
         "Planar3DoF-v0",
         256,
@@ -45,49 +61,135 @@ def tiny_model(tmp_path_factory):
         n_envs=2,
         out_dir=out,
         progress_bar=False,
-        overrides=TINY,
+        overrides=overrides,
     )
-    return path
 
 
-def test_short_training_run_saves_metadata_and_curve(tiny_model):
+def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
     out = tiny_model.parent
     metadata = json.loads((out / "model.json").read_text())
     assert metadata["algo"] == "ppo" and metadata["timesteps"] == 256 and metadata["seed"] == 3
-    assert metadata["hyperparams"]["n_steps"] == 64 and metadata["wall_time_s"] > 0
+    assert metadata["recipe"]["n_steps"] == 64 and metadata["wall_time_s"] > 0
+    # threshold 0: the curriculum widens at its first evaluation, then stays at the full range
+    scales = [h["scale"] for h in metadata["curriculum"]]
+    assert scales == [0.5, 1.0] and all(h["wall_s"] >= 0 for h in metadata["curriculum"])
     assert (out / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "tensorboard").is_dir()
 
 
-def test_saved_model_is_evaluated_like_any_controller(tiny_model):
-    options = {"episodes": 2, "max_steps": 30}
-    first = evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", **options)
-    again = evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", **options)
-    assert len(first) == 2 and first[0]["controller"] == f"sb3:{tiny_model}"
-    strip = [{k: v for k, v in r.items() if k not in (*TIMING_FIELDS, "meta")} for r in first]
-    strip2 = [{k: v for k, v in r.items() if k not in (*TIMING_FIELDS, "meta")} for r in again]
-    assert strip == strip2  # deterministic evaluation for a given seed
-    twist = np.array(first[0]["trajectory"]["twist"])
-    assert twist.shape == (first[0]["iterations"], 3)
-    assert np.all(np.abs(twist[:, :2]) <= 1.0) and np.all(np.abs(twist[:, 2]) <= np.pi / 2)
+def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
+    def run():
+        return evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", max_steps=15)
+
+    first, second = run(), run()
+    assert len(first) == 5 and all(r["iterations"] == 15 or r["failure"] for r in first)
+    strip = ("timestamp", *TIMING_FIELDS)
+    assert [{k: v for k, v in r.items() if k not in strip} for r in first] == [
+        {k: v for k, v in r.items() if k not in strip} for r in second
+    ]
 
 
-def test_policy_errors(tiny_model, tmp_path):
+def test_dagger_student_learns_the_teachers_actions(tmp_path):
+    short = {"rounds": 2, "epochs": 20, "eval_episodes": 1, "max_episode_steps": 20}
+    short["image_size"] = [36, 36]
+    path = train(
+        "dagger",
+        "FreeCamera6DoF-v0",
+        120,
+        seed=0,
+        out_dir=tmp_path,
+        teacher="pbvs",
+        overrides=short,
+    )
+    metadata = json.loads((tmp_path / "model.json").read_text())
+    assert metadata["algo"] == "dagger" and metadata["teacher"] == "pbvs"
+    for round_ in metadata["curriculum"]:  # the student explains most of the teacher's actions
+        assert round_["loss"] < 0.5 * round_["label_variance"], round_
+    student = load(path)
+    assert isinstance(student, SB3Policy) and not isinstance(student, ResidualPolicy)
+    records = evaluate(f"sb3:{path}", "FreeCamera6DoF-v0", "paper-table2", episodes=1, max_steps=5)
+    assert records[0]["iterations"] == 5
+
+
+def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
+    """The residual's action network starts at zero: deterministic actions are the base's."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    settings = {"env_id": "smm_gym/FreeCamera6DoF-v0", "base": "pbvs", "scale": 0.3}
+    settings.update(gate=8.0, size=(36, 36), image_size=(40, 48), max_episode_steps=20)
+    venv = make_vec_env(make_residual_env, n_envs=1, env_kwargs=settings)
+    model = PPO("CnnPolicy", venv, n_steps=64)
+    zero_residual(model)
+    model.save(tmp_path / "model.zip")
+    meta = {"algo": "residual", "base": "pbvs", "residual_scale": 0.3, "residual_gate": 8.0}
+    (tmp_path / "model.json").write_text(json.dumps(meta))
+    factory = functools.partial(load, tmp_path / "model.zip", name="pbvs-residual")
+    assert isinstance(factory(), ResidualPolicy)
+    kwargs = {"max_steps": 12, "env_kwargs": {"image_size": (40, 48)}}
+    with_residual = evaluate(factory, "FreeCamera6DoF-v0", "paper-table2", episodes=2, **kwargs)
+    base = evaluate("pbvs", "FreeCamera6DoF-v0", "paper-table2", episodes=2, **kwargs)
+    for a, b in zip(with_residual, base, strict=True):
+        np.testing.assert_allclose(a["final_pose_error"], b["final_pose_error"], atol=1e-12)
+
+
+def test_residual_gate_fades_out_at_the_goal():
+    image = np.full((10, 10, 1), 100, np.uint8)
+    assert residual_gate({"image": image, "desired_image": image}, 8.0) == 0.0
+    shifted = {"image": image + 4, "desired_image": image}
+    assert residual_gate(shifted, 8.0) == pytest.approx(0.5)
+    assert residual_gate({"image": image + 40, "desired_image": image}, 8.0) == 1.0
+
+
+def test_bad_input_gets_clear_errors(tiny_model, tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'dqn': expected one of ppo"):
+        train("dqn", "Planar3DoF-v0", 10)
+    with pytest.raises(ValueError, match="no sac recipe for 'smm_gym/UR5Pursuit-v0'"):
+        load_recipe("sac", "UR5Pursuit-v0")
+    with pytest.raises(ValueError, match="unknown controller 'oracle'"):
+        make_teacher("oracle", {})
+    with pytest.raises(ValueError, match="teacher 'pbvs' reads privileged state"):
+        make_teacher("pbvs", {"camera": None, "desired_depth": 1.0})
+    env = gym.make("smm_gym/Planar3DoF-v0", image_size=(36, 36))
+    with pytest.raises(ValueError, match="unknown controller 'nope'"):
+        ResidualAction(env, "nope", 0.3, 8.0)
+    with pytest.raises(ValueError, match="residual_scale must be in"):
+        ResidualAction(env, "smm", 2.0, 8.0)
     with pytest.raises(FileNotFoundError, match="no saved model"):
-        SB3Policy(tmp_path / "missing.zip")
-    policy = SB3Policy(tiny_model)
-    import gymnasium as gym
+        load(tmp_path / "missing.zip")
+    corrupt = tmp_path / "corrupt.zip"
+    with zipfile.ZipFile(corrupt, "w") as archive:
+        archive.writestr("data", "not a model")
+    with pytest.raises(ValueError, match="not a loadable PPO or SAC model"):
+        load(corrupt)
+    policy = load(tiny_model)  # trained on grey Planar3DoF images, 3 twist components
+    six = gym.make("smm_gym/FreeCamera6DoF-v0", image_size=(36, 36))
+    with pytest.raises(ValueError, match="acts on 3 twist components, the env on 6"):
+        policy.reset(*six.reset(seed=0))
+    colour = gym.make("smm_gym/Planar3DoF-v0", image_size=(36, 36), channels=3)
+    with pytest.raises(ValueError, match="trained on 1-channel images, the env gives 3"):
+        policy.reset(*colour.reset(seed=0))
 
-    env = gym.make("smm_gym/FreeCamera6DoF-v0", image_size=(36, 36))
-    obs, info = env.reset(seed=0)
-    with pytest.raises(ValueError, match="acts on 3 twist components"):
-        policy.reset(obs, info)
 
+def test_rl_zoo_trains_the_same_agent(tmp_path):
+    """The generated zoo hyperparameters train an agent the suite evaluates like its own."""
+    pytest.importorskip("rl_zoo3")
+    import subprocess
+    import sys
 
-def test_hyperparameter_files():
-    params = load_hyperparams("ppo", "Planar3DoF-v0")
-    assert params["version"] >= 1 and params["policy"] == "CnnPolicy"
-    with pytest.raises(ValueError, match="algo"):
-        load_hyperparams("dqn", "Planar3DoF-v0")
-    with pytest.raises(ValueError, match="no sac hyperparameters"):
-        load_hyperparams("sac", "UR5Pursuit-v0")
+    from smm_gym.baselines.zoo import zoo_hyperparams
+
+    conf = tmp_path / "ppo.yml"
+    hyper = zoo_hyperparams("ppo")
+    hyper["smm_gym/Planar3DoF-v0"].update(n_envs=2, n_steps=64, batch_size=64)
+    hyper["smm_gym/Planar3DoF-v0"]["env_kwargs"]["image_size"] = [36, 36]
+    conf.write_text(json.dumps(hyper))
+    command = [sys.executable, "-m", "rl_zoo3.train", "--gym-packages", "smm_gym", "--algo"]
+    command += ["ppo", "--env", "smm_gym/Planar3DoF-v0", "--conf-file", str(conf), "-n", "128"]
+    command += ["--log-folder", str(tmp_path / "logs"), "--eval-freq", "-1", "--seed", "0"]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=300)
+    (model,) = (tmp_path / "logs").rglob("smm_gym-Planar3DoF-v0.zip")
+    policy = load(model)
+    assert policy._size == (36, 36) and policy._channels == 3  # ServoImages, as the suite's
+    records = evaluate(f"sb3:{model}", "Planar3DoF-v0", "paper-table1", episodes=1, max_steps=5)
+    assert records[0]["iterations"] == 5

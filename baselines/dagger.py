@@ -1,0 +1,225 @@
+"""A student image policy taught by a classical controller with DAgger (Ross et al. 2011).
+
+Round 0 lets the teacher (``smm`` by default) drive and records its actions (behaviour
+cloning); every later round lets the student drive, with the teacher labelling each state the
+student visits with the action it would have taken (the teacher runs alongside on the same
+observations, so its own state, such as a Levenberg-Marquardt schedule, follows the student's
+trajectory). The student is the policy of an SB3 ``PPO`` object (``CnnPolicy`` on
+``ServoImages``, the recipe's image size), fitted by mean-squared error of its mean action to
+the teacher's action normalised by the velocity limits, over the aggregated data; it saves,
+loads and fine-tunes like any SB3 model. The teacher sees the env's full observation; the
+student only images. Held-out success (within 1 cm and 1 deg, deterministic student) after
+each round is the learning curve. Written over SB3's objects: the ``imitation`` package pins
+stable-baselines3 2.2 and gymnasium 0.29.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from smm_gym.baselines.common import (
+    EVAL_SEED,
+    algo_kwargs,
+    env_kwargs,
+    learning_curve,
+    load_recipe,
+    versions,
+    write_json,
+)
+from smm_gym.baselines.wrappers import make_training_env, servo_images
+from smm_gym.harness import full_env_id
+
+#: info keys a privileged teacher may read (the oracles of smm_gym.controllers).
+PRIVILEGED_KEYS = ("camera_pose", "desired_camera_pose", "pose_error", "landmarks")
+
+
+def make_teacher(name: str, info: dict[str, Any]):
+    """The teacher controller ``name``, checked against the env's reset ``info``."""
+    from smm_gym.controllers.registry import make_controller
+
+    teacher = make_controller(name)
+    if getattr(teacher, "privileged", False):
+        missing = [k for k in PRIVILEGED_KEYS if k not in info]
+        if missing:
+            raise ValueError(
+                f"teacher {name!r} reads privileged state this env does not provide "
+                f"(missing info keys {missing}); use an image-based teacher such as 'smm'"
+            )
+    return teacher
+
+
+class Student:
+    """An SB3 PPO policy fitted to teacher actions (mean-squared error on the mean action)."""
+
+    def __init__(self, env_id: str, recipe: dict[str, Any], seed: int, learning_rate: float):
+        import torch
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.env_util import make_vec_env
+
+        venv = make_vec_env(
+            make_training_env,
+            n_envs=1,
+            seed=seed,
+            env_kwargs={"env_id": env_id, **env_kwargs(recipe)},
+        )
+        self.model = PPO(
+            recipe["policy"], venv, seed=seed, device="cpu", verbose=0, **algo_kwargs(recipe)
+        )
+        self.size = tuple(recipe["image_size"])
+        self.optimizer = torch.optim.Adam(self.model.policy.parameters(), lr=learning_rate)
+        self._torch = torch
+
+    def image(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The student's input: ServoImages at its size, channel-first."""
+        return np.ascontiguousarray(servo_images(observation, self.size).transpose(2, 0, 1))
+
+    def _mean(self, images: np.ndarray):
+        policy = self.model.policy
+        obs = self._torch.as_tensor(images, device="cpu")
+        features = policy.extract_features(obs.float(), policy.pi_features_extractor)
+        return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+    def act(self, image: np.ndarray) -> np.ndarray:
+        with self._torch.no_grad():
+            return np.clip(self._mean(image[None]).numpy()[0], -1.0, 1.0)
+
+    def fit(self, images: np.ndarray, actions: np.ndarray, epochs: int, rng) -> float:
+        """Epochs of minibatch MSE over the data; the last epoch's mean loss."""
+        torch = self._torch
+        targets = torch.as_tensor(actions, dtype=torch.float32)
+        self.model.policy.set_training_mode(True)
+        losses: list[float] = []
+        for _ in range(epochs):
+            losses = []
+            for batch in np.array_split(rng.permutation(len(images)), max(len(images) // 256, 1)):
+                loss = torch.nn.functional.mse_loss(self._mean(images[batch]), targets[batch])
+                self.optimizer.zero_grad()
+                loss.backward()
+                self.optimizer.step()
+                losses.append(float(loss.detach()))
+        self.model.policy.set_training_mode(False)
+        return float(np.mean(losses))
+
+
+def rollout(env, teacher_name, student, steps, drive_with_teacher, rng, seed):
+    """``steps`` labelled states: (student images, normalised teacher actions), and how the
+    episodes ended (within 1 cm and 1 deg or not)."""
+    images, labels, finals = [], [], []
+    observation, info = env.reset(seed=seed)
+    teacher = make_teacher(teacher_name, info)
+    teacher.reset(observation, info)
+    limits = np.asarray(info["velocity_limits"], dtype=np.float64)
+    while len(images) < steps:
+        image = student.image(observation)
+        label = np.clip(np.asarray(teacher.act(observation, info)) / limits, -1.0, 1.0)
+        images.append(image)
+        labels.append(label)
+        action = label if drive_with_teacher else student.act(image)
+        observation, _, terminated, truncated, info = env.step(action * limits)
+        if terminated or truncated:
+            finals.append(
+                info["failure"] is None
+                and info["translation_error"] < 0.01
+                and info["rotation_error"] < 1.0
+            )
+            observation, info = env.reset(seed=int(rng.integers(2**31)))
+            teacher.reset(observation, info)
+    return np.stack(images), np.stack(labels).astype(np.float32), finals
+
+
+def held_out_success(env_id, recipe, teacher_name, student, episodes, seed) -> float:
+    env = gym.make(env_id, **_teacher_env_kwargs(recipe))
+    finals = []
+    for k in range(episodes):
+        observation, info = env.reset(seed=EVAL_SEED + seed * 1000 + k)
+        limits = info["velocity_limits"]
+        while True:
+            action = student.act(student.image(observation)) * limits
+            observation, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                finals.append(
+                    info["failure"] is None
+                    and info["translation_error"] < 0.01
+                    and info["rotation_error"] < 1.0
+                )
+                break
+    return float(np.mean(finals))
+
+
+def _teacher_env_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:
+    """The env at its own image size (the teacher's), with the recipe's start ranges."""
+    kwargs = env_kwargs(recipe)
+    kwargs.pop("image_size")
+    return kwargs
+
+
+def train_dagger(
+    env_id: str,
+    timesteps: int,
+    seed: int = 0,
+    out_dir: str | Path = "runs",
+    teacher: str | None = None,
+    progress_bar: bool = True,
+    overrides: dict[str, Any] | None = None,
+    **_: Any,
+) -> Path:
+    """Train a student for ``timesteps`` labelled states over the recipe's rounds; returns the
+    path of ``model.zip``."""
+    from tqdm import tqdm
+
+    env_id = full_env_id(env_id)
+    recipe = {**load_recipe("dagger", env_id), **(overrides or {})}
+    teacher = teacher or recipe["teacher"]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    student = Student(env_id, recipe, seed, recipe["student_learning_rate"])
+    env = gym.make(env_id, **_teacher_env_kwargs(recipe))
+    rounds = int(recipe["rounds"])
+    per_round = max(timesteps // rounds, 1)
+    images = np.empty((0, 3 * env.observation_space["image"].shape[2], *student.size), np.uint8)
+    labels = np.empty((0, env.action_space.shape[0]), np.float32)
+    history: list[dict[str, Any]] = []
+    start = time.perf_counter()
+    for k in tqdm(range(rounds), desc="DAgger rounds", disable=not progress_bar):
+        new_images, new_labels, _ = rollout(
+            env, teacher, student, per_round, k == 0, rng, seed=seed * 100_003 + k
+        )
+        images = np.concatenate([images, new_images])
+        labels = np.concatenate([labels, new_labels])
+        loss = student.fit(images, labels, int(recipe["epochs"]), rng)
+        success = held_out_success(env_id, recipe, teacher, student, recipe["eval_episodes"], seed)
+        history.append(
+            {
+                "timesteps": (k + 1) * per_round,
+                "wall_s": round(time.perf_counter() - start, 1),
+                "success": success,
+                "loss": loss,
+                "label_variance": float(labels.var(axis=0).mean()),
+                "scale": 1.0,
+            }
+        )
+    wall = time.perf_counter() - start
+    student.model.save(out / "model.zip")
+    write_json(
+        out / "model.json",
+        {
+            "algo": "dagger",
+            "teacher": teacher,
+            "env": env_id,
+            "seed": seed,
+            "timesteps": rounds * per_round,
+            "wall_time_s": round(wall, 1),
+            "env_steps_per_s": round(rounds * per_round / wall, 1),
+            "recipe": recipe,
+            "curriculum": history,
+            "versions": versions(),
+        },
+    )
+    learning_curve(history, out / "learning_curve.png", f"DAgger ({teacher} teacher) on {env_id}")
+    return out / "model.zip"

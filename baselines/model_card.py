@@ -1,0 +1,185 @@
+"""Model cards for the shipped learned baselines: every seed of a recipe evaluated on held-out
+starts, the mean and spread over seeds, the shipped (named) seed, the learning curve.
+
+``python -m smm_gym.baselines.model_card NAME RUN [RUN ...] --ship SEED`` evaluates each run's
+``model.zip`` through the harness on the cells of ``CELLS[NAME]`` (the leaderboard's starts,
+never seen in training: training starts come from the env's seeded sampler), copies the run of
+seed ``SEED`` into ``baselines/models`` under the shipped file name, and writes
+``<file>.json`` (the training metadata plus the held-out results of every seed) and
+``<file>.md`` (the card).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import shutil
+import statistics
+from pathlib import Path
+from typing import Any
+
+from smm_gym.baselines.common import write_json
+from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load
+from smm_gym.evaluation import evaluate
+
+#: Held-out cells of each shipped model: (env, scenario, episodes or None for all).
+CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {
+    "ppo": (("Planar3DoF-v0", "paper-table1", None), ("Planar3DoF-v0", "shells", None)),
+    "ppo-6dof": (
+        ("FreeCamera6DoF-v0", "paper-table2", None),
+        ("FreeCamera6DoF-v0", "shells", None),
+    ),
+    "student-smm": (
+        ("FreeCamera6DoF-v0", "paper-table2", None),
+        ("FreeCamera6DoF-v0", "shells", None),
+    ),
+    "smm-residual": (
+        ("FreeCamera6DoF-v0", "paper-table2", None),
+        ("FreeCamera6DoF-v0", "shells", None),
+        ("FreeCamera6DoF-Occluded-v0", "paper-table2", None),
+    ),
+}
+#: The targets' subset of the shells: starts up to this translation (m).
+NEAR_SHELLS = 0.3
+
+
+def held_out(model: Path, cells, max_steps: int = 400, workers: int = 1) -> dict[str, Any]:
+    """Success rates of one model on each cell: precise (1 mm, 0.1 deg), within 1 cm and
+    1 deg, and within 1 cm and 1 deg on the shells up to ``NEAR_SHELLS``."""
+    factory = functools.partial(load, model, name=model.parent.name)
+    results = {}
+    for env_id, scenario, episodes in cells:
+        records = evaluate(
+            factory, env_id, scenario, episodes=episodes, max_steps=max_steps, workers=workers
+        )
+        cell = {
+            "episodes": len(records),
+            "precise": statistics.fmean(r["success"] for r in records),
+            "within_1cm": statistics.fmean(r["success_1cm"] for r in records),
+        }
+        if scenario == "shells":
+            near = [r for r in records if r["initial_translation_error"] <= NEAR_SHELLS + 1e-9]
+            cell["near_episodes"] = len(near)
+            cell["near_within_1cm"] = statistics.fmean(r["success_1cm"] for r in near)
+        results[f"{env_id}/{scenario}"] = cell
+    return results
+
+
+def summarise(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """Mean, min and max over seeds of every rate of every cell."""
+    first = next(iter(per_seed.values()))
+    summary = {}
+    for cell, rates in first.items():
+        summary[cell] = {}
+        for key in rates:
+            if key.endswith("episodes"):
+                continue
+            values = [per_seed[s][cell][key] for s in per_seed]
+            summary[cell][key] = {
+                "mean": statistics.fmean(values),
+                "min": min(values),
+                "max": max(values),
+            }
+    return summary
+
+
+def card(name: str, metadata: dict[str, Any], per_seed, summary, shipped_seed: int) -> str:
+    """The Markdown model card."""
+    file = SHIPPED[name][0]
+    stem = Path(file).stem
+    lines = [
+        f"# {name}: {SHIPPED[name][1]}",
+        "",
+        f"- Algorithm: `{metadata['algo']}`"
+        + (f", teacher `{metadata['teacher']}`" if "teacher" in metadata else "")
+        + (f", base `{metadata['base']}`" if "base" in metadata else "")
+        + f"; env `{metadata['env']}`; recipe `baselines/hyperparams/{metadata['algo']}.toml` "
+        f"version {metadata['recipe']['version']}.",
+        f"- Seeds trained: {', '.join(map(str, sorted(per_seed)))}; shipped: seed {shipped_seed} "
+        "(named in advance, not picked by its results).",
+        f"- Steps: {metadata['timesteps']:,}; wall time of the shipped seed: "
+        f"{metadata['wall_time_s'] / 60:.1f} min ({metadata['env_steps_per_s']:.0f} env steps/s).",
+        "- Learning curve (held-out success against steps and wall time): "
+        f"`{stem}_learning_curve.png`.",
+        "",
+        "Held-out success (leaderboard starts; mean over seeds [min, max]):",
+        "",
+        "| cell | within 1 cm, 1 deg | precise (1 mm, 0.1 deg) | shells <= 0.3 m within 1 cm |",
+        "|---|---|---|---|",
+    ]
+
+    def rate(cell, key):
+        if key not in summary[cell]:
+            return "-"
+        r = summary[cell][key]
+        return f"{100 * r['mean']:.0f} % [{100 * r['min']:.0f}, {100 * r['max']:.0f}]"
+
+    for cell in summary:
+        lines.append(
+            f"| {cell} | {rate(cell, 'within_1cm')} | {rate(cell, 'precise')} | "
+            f"{rate(cell, 'near_within_1cm')} |"
+        )
+    lines += [
+        "",
+        "Per seed:",
+        "",
+        "| seed | cell | within 1 cm | precise | near shells |",
+        "|---|---|---|---|---|",
+    ]
+    for seed, cells in sorted(per_seed.items()):
+        for cell, r in cells.items():
+            near = f"{100 * r['near_within_1cm']:.0f} %" if "near_within_1cm" in r else "-"
+            lines.append(
+                f"| {seed} | {cell} | {100 * r['within_1cm']:.0f} % | {100 * r['precise']:.0f} % "
+                f"| {near} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Path:
+    """Evaluate every run, copy the shipped seed into ``baselines/models``, write its card."""
+    if name not in SHIPPED:
+        raise ValueError(f"unknown shipped model {name!r}: expected one of {', '.join(SHIPPED)}")
+    metas = {}
+    for run in runs:
+        meta = json.loads((run / "model.json").read_text())
+        metas[meta["seed"]] = (run, meta)
+    if shipped_seed not in metas:
+        raise ValueError(f"no run of seed {shipped_seed} among {sorted(metas)}")
+    per_seed = {
+        seed: held_out(run / "model.zip", CELLS[name], workers=workers)
+        for seed, (run, _) in metas.items()
+    }
+    summary = summarise(per_seed)
+    run, meta = metas[shipped_seed]
+    target = MODELS / SHIPPED[name][0]
+    shutil.copyfile(run / "model.zip", target)
+    shutil.copyfile(
+        run / "learning_curve.png", target.with_name(f"{target.stem}_learning_curve.png")
+    )
+    meta = {
+        **meta,
+        "held_out": {"per_seed": per_seed, "summary": summary},
+        "seeds": {
+            str(s): {"wall_time_s": m["wall_time_s"], "timesteps": m["timesteps"]}
+            for s, (_, m) in metas.items()
+        },
+    }
+    write_json(target.with_suffix(".json"), meta)
+    target.with_suffix(".md").write_text(card(name, meta, per_seed, summary, shipped_seed))
+    return target
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("name", choices=sorted(SHIPPED))
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--ship", type=int, required=True, help="the seed to ship")
+    parser.add_argument("--workers", type=int, default=1)
+    args = parser.parse_args()
+    print(ship(args.name, args.runs, args.ship, args.workers))
+
+
+if __name__ == "__main__":
+    main()

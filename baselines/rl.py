@@ -1,0 +1,136 @@
+"""RL from images only: PPO or SAC on ``ServoImages`` with a start-range curriculum.
+
+The agent sees the current, desired and difference images (``ServoImages``, the recipe's image
+size) and acts in [-1, 1] (rescaled to the env's velocity limits); the env pays the default
+progress reward. ``StartCurriculum`` widens the start range as held-out success (within 1 cm
+and 1 deg) passes the recipe's threshold. Saves ``model.zip``, ``model.json`` (recipe, seed,
+steps, wall time, curriculum history, versions) and ``learning_curve.png`` in ``out_dir``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from smm_gym.baselines.common import (
+    EVAL_SEED,
+    algo_kwargs,
+    env_kwargs,
+    learning_curve,
+    load_recipe,
+    versions,
+    write_json,
+)
+from smm_gym.baselines.curriculum import StartCurriculum
+from smm_gym.baselines.wrappers import make_training_env
+from smm_gym.harness import full_env_id
+
+
+def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subprocess: bool):
+    """``n_envs`` training envs (DummyVecEnv, or SubprocVecEnv workers that build their own
+    envs and renderers)."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    vec_cls = SubprocVecEnv if subprocess and n_envs > 1 else DummyVecEnv
+    return make_vec_env(
+        make_training_env,
+        n_envs=n_envs,
+        seed=seed,
+        vec_env_cls=vec_cls,
+        vec_env_kwargs={"start_method": "spawn"} if vec_cls is SubprocVecEnv else None,
+        env_kwargs={"env_id": env_id, **env_kwargs(recipe)},
+    )
+
+
+def train_rl(
+    algo: str,
+    env_id: str,
+    timesteps: int,
+    seed: int = 0,
+    n_envs: int | None = None,
+    out_dir: str | Path = "runs",
+    progress_bar: bool = True,
+    subprocess: bool = False,
+    overrides: dict[str, Any] | None = None,
+) -> Path:
+    """Train and save; returns the path of ``model.zip``."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecTransposeImage
+
+    env_id = full_env_id(env_id)
+    recipe = {**load_recipe(algo, env_id), **(overrides or {})}
+    n_envs = int(n_envs or recipe["n_envs"])
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    venv = make_vec(env_id, recipe, n_envs, seed, subprocess)
+    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
+    model = new_model({"ppo": PPO, "sac": SAC}[algo], recipe, venv, seed, out)
+    return learn_and_save(
+        model,
+        venv,
+        eval_env,
+        recipe,
+        timesteps,
+        out,
+        {"algo": algo, "env": env_id, "seed": seed, "n_envs": n_envs},
+        f"{algo.upper()} on {env_id}",
+        progress_bar,
+    )
+
+
+def new_model(cls, recipe: dict[str, Any], venv, seed: int, out: Path):
+    """An SB3 model of ``cls`` on the recipe's policy and arguments, logging to TensorBoard."""
+    return cls(
+        recipe["policy"],
+        venv,
+        seed=seed,
+        verbose=0,
+        device="cpu",
+        tensorboard_log=str(out / "tensorboard"),
+        **algo_kwargs(recipe),
+    )
+
+
+def learn_and_save(
+    model,
+    venv,
+    eval_env,
+    recipe: dict[str, Any],
+    timesteps: int,
+    out: Path,
+    metadata: dict[str, Any],
+    title: str,
+    progress_bar: bool,
+) -> Path:
+    """Learn under the recipe's start-range curriculum, then save ``model.zip``,
+    ``model.json`` (``metadata`` plus steps, wall time, recipe, curriculum history, versions)
+    and ``learning_curve.png``; the path of ``model.zip``."""
+    curriculum = StartCurriculum(
+        eval_env,
+        eval_freq=recipe["eval_freq"],
+        n_eval_episodes=recipe["eval_episodes"],
+        **recipe.get("curriculum", {"scales": (1.0,)}),
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=curriculum, progress_bar=progress_bar)
+    wall = time.perf_counter() - start
+    model.save(out / "model.zip")
+    venv.close()
+    eval_env.close()
+    write_json(
+        out / "model.json",
+        {
+            **metadata,
+            "timesteps": timesteps,
+            "wall_time_s": round(wall, 1),
+            "env_steps_per_s": round(timesteps / wall, 1),
+            "recipe": recipe,
+            "curriculum": curriculum.history,
+            "versions": versions(),
+        },
+    )
+    if curriculum.history:
+        learning_curve(curriculum.history, out / "learning_curve.png", title)
+    return out / "model.zip"
