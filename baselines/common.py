@@ -29,6 +29,7 @@ SUITE_KEYS = (
     "max_episode_steps",
     "n_envs",
     "env_kwargs",
+    "normalize_reward",
     "curriculum",
     "eval_freq",
     "eval_episodes",

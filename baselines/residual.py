@@ -24,7 +24,7 @@ from smm_gym.baselines.common import (
     env_kwargs,
     load_recipe,
 )
-from smm_gym.baselines.rl import learn_and_save, new_model
+from smm_gym.baselines.rl import learn_and_save, new_model, normalize_rewards
 from smm_gym.baselines.wrappers import ServoImages
 from smm_gym.harness import full_env_id
 
@@ -140,7 +140,9 @@ def train_residual(
     n_envs = int(n_envs or recipe["n_envs"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(make_residual_env, n_envs=n_envs, seed=seed, env_kwargs=settings)
+    venv = normalize_rewards(
+        make_vec_env(make_residual_env, n_envs=n_envs, seed=seed, env_kwargs=settings), recipe
+    )
     eval_env = VecTransposeImage(
         make_vec_env(make_residual_env, n_envs=1, seed=EVAL_SEED + seed, env_kwargs=settings)
     )

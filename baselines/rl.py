@@ -27,6 +27,18 @@ from smm_gym.baselines.wrappers import make_training_env
 from smm_gym.harness import full_env_id
 
 
+def normalize_rewards(venv, recipe: dict[str, Any]):
+    """Training envs with rewards scaled by a running estimate of the return's spread (the
+    recipe's ``normalize_reward``): failures cost a few hundred, steps near the goal a few
+    units, and unscaled returns blew up the value loss (and, through the shared CNN, the
+    policy). Observations stay images; evaluation envs are never normalised."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not recipe.get("normalize_reward", False):
+        return venv
+    return VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=recipe.get("gamma", 0.99))
+
+
 def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subprocess: bool):
     """``n_envs`` training envs (DummyVecEnv, or SubprocVecEnv workers that build their own
     envs and renderers)."""
@@ -64,7 +76,7 @@ def train_rl(
     n_envs = int(n_envs or recipe["n_envs"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec(env_id, recipe, n_envs, seed, subprocess)
+    venv = normalize_rewards(make_vec(env_id, recipe, n_envs, seed, subprocess), recipe)
     eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
     model = new_model({"ppo": PPO, "sac": SAC}[algo], recipe, venv, seed, out)
     return learn_and_save(

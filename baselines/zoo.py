@@ -2,8 +2,8 @@
 
 ``python -m smm_gym.baselines.zoo ppo --out ppo.yml`` writes the zoo's hyperparameter file
 (JSON, which is YAML) from ``baselines/hyperparams/ppo.toml``: the same env arguments (image
-size, time limit, start ranges), wrappers (``RescaleAction`` to [-1, 1], ``ServoImages``), PPO
-arguments and the start-range curriculum (``ZooCurriculum``); then
+size, time limit, start ranges), wrappers (``RescaleAction`` to [-1, 1], ``ServoImages``),
+reward normalisation, PPO arguments and the start-range curriculum (``ZooCurriculum``); then
 
     python -m rl_zoo3.train --gym-packages smm_gym --algo ppo --env smm_gym/Planar3DoF-v0 \\
         --conf-file ppo.yml
@@ -74,6 +74,8 @@ def zoo_hyperparams(algo: str) -> dict[str, dict[str, Any]]:
             ],
             **kwargs,
         }
+        if recipe.get("normalize_reward"):
+            entry["normalize"] = "dict(norm_obs=False, norm_reward=True)"
         if policy_kwargs:
             entry["policy_kwargs"] = (
                 f"dict({', '.join(f'{k}={v!r}' for k, v in policy_kwargs.items())})"

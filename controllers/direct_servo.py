@@ -7,12 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.controllers.feature import VisualFeature
+from smm_gym.controllers.feature import VisualFeature, interior_mask, to_grey
 from smm_gym.controllers.laws import ControlLaw, saturate
+from smm_gym.controllers.robust import AffineNormalization, RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
 
 INTERACTION_MODES = ("desired", "current", "mean")
+#: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
+ROBUST_TARGETS = ("feature", "pixels")
 
 
 class DirectServo:
@@ -21,6 +24,14 @@ class DirectServo:
     (``"mean"``, ESM-like). Uses only the images, the intrinsics and the desired depth. An
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
+
+    ``robust`` (``smm_gym.controllers.robust.RobustWeights``) reweights the least squares:
+    on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights
+    recomputed every iteration) or on the pixels before the feature (``"pixels"``: the weights
+    of ``I - I*`` over the interior pixels replace outlying pixels of the current image by the
+    desired image's, ``I' = w I + (1 - w) I*``, before the feature sees it). ``normalization``
+    (``AffineNormalization``) maps the current image by the gain and bias that fit it to the
+    desired one (over the pixels the robust weights keep), before the feature.
     """
 
     privileged = False
@@ -32,11 +43,17 @@ class DirectServo:
         law: ControlLaw,
         interaction: str = "desired",
         schedule: ScaleSchedule | None = None,
+        robust: RobustWeights | None = None,
+        robust_on: str = "feature",
+        normalization: AffineNormalization | None = None,
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
+        if robust_on not in ROBUST_TARGETS:
+            raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {robust_on!r}")
         self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
         self.schedule = schedule
+        self.robust, self.robust_on, self.normalization = robust, robust_on, normalization
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
 
@@ -61,6 +78,10 @@ class DirectServo:
         if self.schedule is not None:
             self.schedule.reset(self.feature)
         self._desired = desired
+        self._mask = interior_mask(self.camera, None)
+        self._desired_grey = to_grey(desired)[self._mask].astype(np.float64)
+        if self.robust is not None:
+            self.robust.reset()
         self._prepare_desired()
         self.iteration = 0
         self.diagnostics = {}
@@ -76,6 +97,7 @@ class DirectServo:
         start = time.perf_counter()
         image = observation["image"]
         self._check_image(image, "image")
+        image, extra = self._prepare_current(image)
         error = self.feature.compute(image) - self._desired_features
         if self.interaction == "desired":
             L, H = self._L_desired, self._H_desired
@@ -84,12 +106,19 @@ class DirectServo:
             if self.interaction == "mean":
                 L = 0.5 * (L + self._L_desired)
             H = L.T @ L
-        velocity = saturate(self.law.velocity(H, L.T @ error, self.iteration), self.limits)
+        g = L.T @ error
+        if self.robust is not None and self.robust_on == "feature":
+            weights = self.robust(error)
+            weighted = L * weights[:, None]
+            H, g = L.T @ weighted, weighted.T @ error
+            extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
+        velocity = saturate(self.law.velocity(H, g, self.iteration), self.limits)
         cost = float(error @ error)
         self.diagnostics = {
             "iteration": self.iteration,
             "feature_error_norm": cost**0.5,
             **self.law.state(self.iteration),
+            **extra,
         }
         if self.schedule is not None:
             self.diagnostics.update(self.schedule.state())
@@ -98,6 +127,29 @@ class DirectServo:
         self.diagnostics["compute_ms"] = 1e3 * (time.perf_counter() - start)
         self.iteration += 1
         return velocity
+
+    def _prepare_current(self, image: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """The current image after photometric normalisation and pixel-space robust repair
+        (unchanged without them), and their diagnostics."""
+        if self.normalization is None and not (self.robust and self.robust_on == "pixels"):
+            return image, {}
+        grey = to_grey(image).astype(np.float64)
+        current, desired = grey[self._mask], self._desired_grey
+        pixel_robust = self.robust is not None and self.robust_on == "pixels"
+        weights = self.robust(current - desired, update=False) if pixel_robust else None
+        extra: dict[str, Any] = {}
+        if self.normalization is not None:
+            gain, bias = self.normalization.fit(current, desired, weights)
+            grey = gain * grey + bias
+            current = grey[self._mask]
+            extra.update(photometric_gain=gain, photometric_bias=bias)
+            if pixel_robust:
+                weights = self.robust(current - desired)
+        if pixel_robust:
+            grey[self._mask] = weights * current + (1.0 - weights) * desired
+            extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
+        repaired = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
+        return repaired.reshape(*repaired.shape, 1) if image.ndim == 3 else repaired, extra
 
     def _interaction(self, image: np.ndarray) -> np.ndarray:
         return self.feature.interaction(image, self.depth)[:, self.columns]
