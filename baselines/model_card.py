@@ -6,7 +6,7 @@ starts, the mean and spread over seeds, the shipped (named) seed, the learning c
 never seen in training: training starts come from the env's seeded sampler), copies the run of
 seed ``SEED`` into ``baselines/models`` under the shipped file name, and writes
 ``<file>.json`` (the training metadata plus the held-out results of every seed) and
-``<file>.md`` (the card).
+``<file>.md`` (the card). Each run's held-out results are kept in ``RUN/held_out.json``.
 """
 
 from __future__ import annotations
@@ -63,6 +63,20 @@ def held_out(model: Path, cells, max_steps: int = 400, workers: int = 1) -> dict
             cell["near_episodes"] = len(near)
             cell["near_within_1cm"] = statistics.fmean(r["success_1cm"] for r in near)
         results[f"{env_id}/{scenario}"] = cell
+    return results
+
+
+def cached_held_out(run: Path, cells, workers: int = 1) -> dict[str, Any]:
+    """``held_out`` of a run's model, kept in ``run/held_out.json`` with the cells it was
+    measured on (recomputed when the model or the cells change)."""
+    path = run / "held_out.json"
+    stamp = {"cells": [list(c) for c in cells], "model_mtime": (run / "model.zip").stat().st_mtime}
+    if path.exists():
+        stored = json.loads(path.read_text())
+        if stored.get("stamp") == stamp:
+            return stored["results"]
+    results = held_out(run / "model.zip", cells, workers=workers)
+    write_json(path, {"stamp": stamp, "results": results})
     return results
 
 
@@ -148,8 +162,7 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
     if shipped_seed not in metas:
         raise ValueError(f"no run of seed {shipped_seed} among {sorted(metas)}")
     per_seed = {
-        seed: held_out(run / "model.zip", CELLS[name], workers=workers)
-        for seed, (run, _) in metas.items()
+        seed: cached_held_out(run, CELLS[name], workers) for seed, (run, _) in metas.items()
     }
     summary = summarise(per_seed)
     run, meta = metas[shipped_seed]

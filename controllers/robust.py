@@ -17,9 +17,12 @@ redescending estimator would reject inliers, so ``RobustWeights`` starts with ``
 ``switch_ratio`` of its first value.
 
 **Photometric normalisation** (``AffineNormalization``): the current image is mapped by the gain
-and bias ``I' = a I + b`` that best fit it to the desired image over the pixels the weights keep
-(weighted least squares every iteration, the desired image untouched), so a global change of
-gain and bias vanishes from the error of any feature computed from the image.
+and bias ``I' = a I + b`` that give it the desired image's mean and standard deviation over the
+pixels the weights keep (``a = sigma* / sigma``, ``b = mu* - a mu``, every iteration, the
+desired image untouched), so a global change of gain and bias vanishes from the error of any
+feature computed from the image. Moments rather than a least-squares fit of ``I`` to ``I*``:
+while the images are misregistered that fit's gain is their correlation, near zero, and it
+would flatten the image.
 """
 
 from __future__ import annotations
@@ -127,8 +130,8 @@ class RobustWeights:
 
 @dataclass
 class AffineNormalization:
-    """``I' = a I + b`` fitted to the desired image by (weighted) least squares over the
-    feature's pixels; ``a`` is kept within ``[1 / max_gain, max_gain]``."""
+    """``I' = a I + b`` matching the (weighted) mean and standard deviation of the desired
+    image; ``a`` is kept within ``[1 / max_gain, max_gain]``."""
 
     max_gain: float = 4.0
 
@@ -145,12 +148,11 @@ class AffineNormalization:
         if total <= 0:
             return 1.0, 0.0
         mc, md = float(w @ current) / total, float(w @ desired) / total
-        dc = current - mc
-        var = float(w @ (dc * dc))
-        if var <= 1e-9 * total:
+        var_c = float(w @ (current - mc) ** 2) / total
+        var_d = float(w @ (desired - md) ** 2) / total
+        if var_c <= 1e-12:
             return 1.0, md - mc
-        gain = float(w @ (dc * (desired - md))) / var
-        gain = min(max(gain, 1.0 / self.max_gain), self.max_gain)
+        gain = min(max((var_d / var_c) ** 0.5, 1.0 / self.max_gain), self.max_gain)
         return gain, md - gain * mc
 
 
