@@ -7,9 +7,17 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.controllers.feature import VisualFeature, interior_mask, to_grey
+from smm_gym.controllers.feature import (
+    VisualFeature,
+    dense_interaction,
+    image_gradient,
+    interior_mask,
+    to_grey,
+)
+from smm_gym.controllers.illumination import IlluminationField
 from smm_gym.controllers.laws import ControlLaw, saturate
-from smm_gym.controllers.robust import AffineNormalization, RobustWeights
+from smm_gym.controllers.normalization import AffineNormalization
+from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
 
@@ -30,8 +38,9 @@ class DirectServo:
     recomputed every iteration) or on the pixels before the feature (``"pixels"``: the weights
     of ``I - I*`` over the interior pixels replace outlying pixels of the current image by the
     desired image's, ``I' = w I + (1 - w) I*``, before the feature sees it). ``normalization``
-    (``AffineNormalization``) maps the current image by the gain and bias that fit it to the
-    desired one (over the pixels the robust weights keep), before the feature.
+    maps the current image to the desired image's lighting before the feature:
+    ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep)
+    or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion).
     """
 
     privileged = False
@@ -45,7 +54,7 @@ class DirectServo:
         schedule: ScaleSchedule | None = None,
         robust: RobustWeights | None = None,
         robust_on: str = "feature",
-        normalization: AffineNormalization | None = None,
+        normalization: AffineNormalization | IlluminationField | None = None,
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
@@ -82,6 +91,10 @@ class DirectServo:
         self._desired_grey = to_grey(desired)[self._mask].astype(np.float64)
         if self.robust is not None:
             self.robust.reset()
+        if self.normalization is not None:
+            du, dv = image_gradient(to_grey(desired))
+            interaction = dense_interaction(du, dv, self.camera, self.depth, self._mask)
+            self.normalization.setup(self._mask, self._desired_grey, interaction[:, self.columns])
         self._prepare_desired()
         self.iteration = 0
         self.diagnostics = {}
@@ -136,16 +149,12 @@ class DirectServo:
         grey = to_grey(image).astype(np.float64)
         current, desired = grey[self._mask], self._desired_grey
         pixel_robust = self.robust is not None and self.robust_on == "pixels"
-        weights = self.robust(current - desired, update=False) if pixel_robust else None
         extra: dict[str, Any] = {}
         if self.normalization is not None:
-            gain, bias = self.normalization.fit(current, desired, weights)
-            grey = gain * grey + bias
-            current = grey[self._mask]
-            extra.update(photometric_gain=gain, photometric_bias=bias)
-            if pixel_robust:
-                weights = self.robust(current - desired)
+            current, extra = self.normalization.normalize(current, desired, self.robust)
+            grey[self._mask] = current
         if pixel_robust:
+            weights = self.robust(current - desired)
             grey[self._mask] = weights * current + (1.0 - weights) * desired
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
         repaired = np.clip(np.rint(grey), 0, 255).astype(np.uint8)

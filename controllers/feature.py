@@ -58,6 +58,18 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     return image.reshape(image.shape[0], image.shape[1]).astype(np.float32)
 
 
+_TAPS = np.array([112.0, 913.0, 2047.0]) / 8418.0
+#: 7-tap derivative kernel for ``cv2.filter2D`` (a correlation): sum_k c_k (I(u+k) - I(u-k)).
+DERIVATIVE_KERNEL = np.concatenate([-_TAPS, [0.0], _TAPS[::-1]]).astype(np.float32)
+
+
+def image_gradient(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(dI/du, dI/dv)`` in grey levels per pixel (7-tap filter, replicated borders)."""
+    du = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[None, :], borderType=cv2.BORDER_REPLICATE)
+    dv = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[:, None], borderType=cv2.BORDER_REPLICATE)
+    return du, dv
+
+
 def dense_interaction(
     grad_u: np.ndarray, grad_v: np.ndarray, camera: Camera, depth: float, mask: np.ndarray
 ) -> np.ndarray:

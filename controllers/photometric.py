@@ -7,24 +7,16 @@ with ``grad I = (fx dI/du, fy dI/dv)`` from ViSP's 7-tap derivative filter
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.feature import dense_interaction, to_grey
+from smm_gym.controllers.feature import (
+    dense_interaction,
+    image_gradient,
+    to_grey,
+)
 from smm_gym.controllers.laws import LevenbergMarquardt
-
-_TAPS = np.array([112.0, 913.0, 2047.0]) / 8418.0
-#: 7-tap derivative kernel for ``cv2.filter2D`` (a correlation): sum_k c_k (I(u+k) - I(u-k)).
-DERIVATIVE_KERNEL = np.concatenate([-_TAPS, [0.0], _TAPS[::-1]]).astype(np.float32)
-
-
-def image_gradient(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(dI/du, dI/dv)`` in grey levels per pixel (7-tap filter, replicated borders)."""
-    du = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[None, :], borderType=cv2.BORDER_REPLICATE)
-    dv = cv2.filter2D(grey, cv2.CV_32F, DERIVATIVE_KERNEL[:, None], borderType=cv2.BORDER_REPLICATE)
-    return du, dv
 
 
 class PhotometricFeature:

@@ -11,7 +11,14 @@ from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
-from smm_gym.controllers.robust_servos import pgm_robust, photometric_robust, smm_robust
+from smm_gym.controllers.robust_servos import (
+    pgm_illum,
+    pgm_robust,
+    photometric_illum,
+    photometric_robust,
+    smm_illum,
+    smm_robust,
+)
 from smm_gym.controllers.smm import smm, smm_fast, smm_paper
 from smm_gym.policy import Policy
 
@@ -23,12 +30,15 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),
     "gmm": (pgm, "alias of pgm"),
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
-    "photometric-robust": (
-        photometric_robust,
-        "photometric VS with IRLS (Huber then Tukey) and an affine gain/bias normalisation",
+    "photometric-robust": (photometric_robust, "photometric VS with IRLS (Huber then Tukey)"),
+    "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS (Huber then Tukey)"),
+    "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS (Huber then Tukey)"),
+    "photometric-illum": (
+        photometric_illum,
+        "photometric-robust with a smooth gain and bias estimated jointly with the motion",
     ),
-    "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS, affine gain/bias normalisation"),
-    "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS, affine gain/bias normalisation"),
+    "pgm-illum": (pgm_illum, "pgm-robust with a smooth gain and bias field"),
+    "smm-illum": (smm_illum, "smm-robust with a smooth gain and bias field"),
     "ibvs": (IBVS, "point-feature IBVS on privileged landmark points (privileged)"),
     "pbvs": (PBVS, "pose-based VS oracle on the true pose error (privileged)"),
 }

@@ -16,13 +16,9 @@ redescending estimator would reject inliers, so ``RobustWeights`` starts with ``
 (Huber by default) and switches to ``estimator`` once the weighted cost has fallen below
 ``switch_ratio`` of its first value.
 
-**Photometric normalisation** (``AffineNormalization``): the current image is mapped by the gain
-and bias ``I' = a I + b`` that give it the desired image's mean and standard deviation over the
-pixels the weights keep (``a = sigma* / sigma``, ``b = mu* - a mu``, every iteration, the
-desired image untouched), so a global change of gain and bias vanishes from the error of any
-feature computed from the image. Moments rather than a least-squares fit of ``I`` to ``I*``:
-while the images are misregistered that fit's gain is their correlation, near zero, and it
-would flatten the image.
+**Photometric normalisation** (``make_normalization``): ``"affine"``, a global gain and bias
+(``smm_gym.controllers.normalization``), or ``"field"``, a smooth gain and bias estimated
+jointly with the motion (``smm_gym.controllers.illumination``).
 """
 
 from __future__ import annotations
@@ -32,6 +28,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from smm_gym.controllers.illumination import IlluminationField
+from smm_gym.controllers.normalization import AffineNormalization
 
 #: The tuning constants of ViSP's vpRobust.
 TUKEY, HUBER, CAUCHY = 4.6851, 1.2107, 2.3849
@@ -110,10 +109,13 @@ class RobustWeights:
         """The estimator in use."""
         return self.estimator if self._switched else self.early
 
-    def __call__(self, residual: np.ndarray, update: bool = True) -> np.ndarray:
-        """Weights of ``residual``; ``update`` lets this call count towards the switch."""
+    def __call__(
+        self, residual: np.ndarray, update: bool = True, estimator: str | None = None
+    ) -> np.ndarray:
+        """Weights of ``residual`` (under ``estimator`` instead of the active one if given);
+        ``update`` lets this call count towards the switch."""
         sigma = robust_scale(residual, self.scale_floor)
-        weights = m_weights(residual, self.active, sigma)
+        weights = m_weights(residual, estimator or self.active, sigma)
         if not update:
             return weights
         cost = float(weights @ (residual * residual))
@@ -128,43 +130,19 @@ class RobustWeights:
         return {"estimator": self.active, "robust_sigma": getattr(self, "sigma", math.nan)}
 
 
-@dataclass
-class AffineNormalization:
-    """``I' = a I + b`` matching the (weighted) mean and standard deviation of the desired
-    image; ``a`` is kept within ``[1 / max_gain, max_gain]``."""
-
-    max_gain: float = 4.0
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.max_gain, int | float) and self.max_gain > 1):
-            raise ValueError(f"max_gain must be a number above 1, got {self.max_gain!r}")
-
-    def fit(
-        self, current: np.ndarray, desired: np.ndarray, weights: np.ndarray | None = None
-    ) -> tuple[float, float]:
-        """Gain and bias mapping ``current`` onto ``desired`` (1-D arrays of the same pixels)."""
-        w = np.ones_like(current, dtype=np.float64) if weights is None else weights
-        total = float(w.sum())
-        if total <= 0:
-            return 1.0, 0.0
-        mc, md = float(w @ current) / total, float(w @ desired) / total
-        var_c = float(w @ (current - mc) ** 2) / total
-        var_d = float(w @ (desired - md) ** 2) / total
-        if var_c <= 1e-12:
-            return 1.0, md - mc
-        gain = min(max((var_d / var_c) ** 0.5, 1.0 / self.max_gain), self.max_gain)
-        return gain, md - gain * mc
-
-
 #: Accepted ``normalization`` names of the robust controllers.
-NORMALIZATIONS = ("none", "affine")
+NORMALIZATIONS = ("none", "affine", "field")
 
 
-def make_normalization(name: str) -> AffineNormalization | None:
+def make_normalization(name: str) -> AffineNormalization | IlluminationField | None:
+    """``"none"``, ``"affine"`` (global gain and bias by moment matching) or ``"field"`` (a
+    smooth gain and bias estimated jointly with the motion, ``IlluminationField``)."""
     if name == "none":
         return None
     if name == "affine":
         return AffineNormalization()
+    if name == "field":
+        return IlluminationField()
     raise ValueError(
         f"unknown normalization {name!r}: expected one of {', '.join(map(repr, NORMALIZATIONS))}"
     )
@@ -178,7 +156,7 @@ def make_robust(
     switch_ratio: float = 0.1,
     scale_floor: float = 2.0,
     robust_on: str = "feature",
-    normalization: str = "affine",
+    normalization: str = "none",
 ):
     """``servo`` (a DirectServo) with robust weights and photometric normalisation attached,
     renamed ``name``."""

@@ -1,11 +1,20 @@
-"""The robust variants of the direct controllers: each plain servo with IRLS weights (Huber,
-then Tukey once the cost has fallen to a tenth) and an affine photometric normalisation
-(``smm_gym.controllers.robust``). The photometric feature's residual is per pixel, so its
-weights act there; the mixtures' components each mix many pixels, so theirs act on the pixels
-before the mixture (``robust_on="pixels"``; docs/controllers.md compares the two)."""
+"""The robust variants of the direct controllers (``smm_gym.controllers.robust``).
+
+- ``*-robust``: the plain servo with IRLS weights (Huber, then Tukey once the cost has fallen to
+  a tenth), against occluders; no photometric normalisation.
+- ``*-illum``: the same weights and an ``IlluminationField`` (a global gain and bias far from
+  the goal, then a smooth gain and bias estimated jointly with the motion), against lighting.
+
+The photometric feature's residual is per pixel, so its weights act there; the mixtures'
+components each mix many pixels, so theirs act on the pixels before the mixture
+(``robust_on="pixels"``; docs/controllers.md compares the two). The photometric variants run at
+gain 20/s rather than ViSP's 30: on this suite's area-filtered images 30 is past the stability
+limit of the discrete loop (docs/benchmark.md).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from smm_gym.controllers.direct_servo import DirectServo
@@ -25,21 +34,24 @@ ROBUST_ARGUMENTS = (
 )
 
 
-def _split(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    robust = {k: kwargs.pop(k) for k in list(kwargs) if k in ROBUST_ARGUMENTS}
-    return kwargs, robust
+def _variant(
+    plain: Callable[..., DirectServo], name: str, defaults: dict[str, Any], **robust_defaults: Any
+) -> Callable[..., DirectServo]:
+    def factory(**kwargs: Any) -> DirectServo:
+        robust = {k: kwargs.pop(k) for k in list(kwargs) if k in ROBUST_ARGUMENTS}
+        servo = plain(**{**defaults, **kwargs})
+        return make_robust(servo, name, **{**robust_defaults, **robust})
+
+    factory.__name__ = factory.__qualname__ = name.replace("-", "_")
+    factory.__doc__ = f"``{name}``: {plain.__name__} with {robust_defaults} (module docstring)."
+    return factory
 
 
-def photometric_robust(**kwargs: Any) -> DirectServo:
-    plain, robust = _split(kwargs)
-    return make_robust(photometric(**plain), "photometric-robust", **robust)
-
-
-def pgm_robust(**kwargs: Any) -> DirectServo:
-    plain, robust = _split(kwargs)
-    return make_robust(pgm(**plain), "pgm-robust", **{"robust_on": "pixels", **robust})
-
-
-def smm_robust(**kwargs: Any) -> DirectServo:
-    plain, robust = _split(kwargs)
-    return make_robust(smm(**plain), "smm-robust", **{"robust_on": "pixels", **robust})
+photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0})
+pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
+smm_robust = _variant(smm, "smm-robust", {}, robust_on="pixels")
+photometric_illum = _variant(
+    photometric, "photometric-illum", {"gain": 20.0}, normalization="field"
+)
+pgm_illum = _variant(pgm, "pgm-illum", {}, robust_on="pixels", normalization="field")
+smm_illum = _variant(smm, "smm-illum", {}, robust_on="pixels", normalization="field")

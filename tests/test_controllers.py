@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from smm_gym.camera import Camera
+from smm_gym.controllers.feature import DERIVATIVE_KERNEL
 from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
 from smm_gym.controllers.pgm import PGMFeature
-from smm_gym.controllers.photometric import DERIVATIVE_KERNEL, PhotometricFeature, photometric
+from smm_gym.controllers.photometric import PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
 from smm_gym.controllers.smm import SMMFeature
 from smm_gym.geometry import make_pose, se3_exp

@@ -1,0 +1,190 @@
+"""A smooth illumination field estimated jointly with the motion, removed from the current image
+before any feature sees it.
+
+Model (Silveira and Malis 2007 use a piecewise-affine one inside ESM): the current image is the
+registered desired image under a smooth gain and bias,
+
+    I(u) = (1 + a(u)) I*(u) + b(u) + L_I(u) v,
+
+with ``a`` and ``b`` on grids of tent (bilinear) functions over the feature's pixels
+(``gain_nodes`` and ``bias_nodes`` per side; 1 is a global constant) and ``L_I`` the
+photometric interaction matrix of the desired image (REFERENCES.md s. 2). ``fit`` solves the
+weighted least squares for ``(v, a, b)`` together, so that the bias does not absorb the
+misregistration (a gain and bias fitted alone take the image difference of a misregistered pair
+for a lighting change); only ``a`` and ``b`` are kept, and ``correct`` returns
+``(I - b) / (1 + a)``. A membrane prior (``smoothness``: the squared differences between
+neighbouring nodes, per pixel of support) lets nodes without data, under an occluder, follow
+their neighbours; a small ``ridge`` keeps the system regular. Any feature then sees an image
+under the desired image's lighting: the photometric residual, the PGM and SMM mixtures alike.
+With robust weights the fit is reweighted three times per image (IRLS with Tukey's weights on
+its own residual: it is engaged only near the goal), so an occluder is not taken for lighting.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from smm_gym.controllers.normalization import AffineNormalization
+
+if TYPE_CHECKING:
+    from smm_gym.controllers.robust import RobustWeights
+
+
+def tent_basis(mask: np.ndarray, nodes: int) -> np.ndarray:
+    """(n, nodes^2) bilinear interpolation weights of the ``mask``'s pixels on a ``nodes`` x
+    ``nodes`` grid spanning the mask's bounding box (one column of ones for ``nodes`` = 1); the
+    rows sum to 1."""
+    if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 1:
+        raise ValueError(f"nodes must be a positive integer (grid nodes per side), got {nodes!r}")
+    rows, cols = np.nonzero(mask)
+    if nodes == 1:
+        return np.ones((rows.size, 1))
+
+    def hats(coord: np.ndarray) -> np.ndarray:
+        lo, hi = coord.min(), coord.max()
+        t = (coord - lo) / max(hi - lo, 1) * (nodes - 1)
+        return np.maximum(0.0, 1.0 - np.abs(t[:, None] - np.arange(nodes)[None, :]))
+
+    hv, hu = hats(rows.astype(np.float64)), hats(cols.astype(np.float64))
+    return (hv[:, :, None] * hu[:, None, :]).reshape(rows.size, nodes * nodes)
+
+
+def membrane(nodes: int) -> np.ndarray:
+    """``D^T D`` (nodes^2, nodes^2) of the differences between neighbouring nodes of a
+    ``nodes`` x ``nodes`` grid, divided by the pixels per node: a membrane prior that lets a
+    node without data (under an occluder) follow its neighbours."""
+    index = np.arange(nodes * nodes).reshape(nodes, nodes)
+    pairs = [(index[:, :-1], index[:, 1:]), (index[:-1, :], index[1:, :])]
+    rows = [np.stack([a.ravel(), b.ravel()], 1) for a, b in pairs]
+    edges = np.concatenate(rows) if nodes > 1 else np.zeros((0, 2), int)
+    D = np.zeros((len(edges), nodes * nodes))
+    D[np.arange(len(edges)), edges[:, 0]] = 1.0
+    D[np.arange(len(edges)), edges[:, 1]] = -1.0
+    return D.T @ D / (nodes * nodes)
+
+
+def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
+    size = sum(b.shape[0] for b in blocks)
+    out, at = np.zeros((size, size)), 0
+    for b in blocks:
+        out[at : at + b.shape[0], at : at + b.shape[0]] = b
+        at += b.shape[0]
+    return out
+
+
+@dataclass
+class IlluminationField:
+    """Smooth gain and bias of the current image relative to the desired one (module docstring).
+    ``max_gain_change`` bounds ``|a|`` so that ``correct`` never divides by a value near 0.
+
+    Far from the goal the linearised model explains little of ``I - I*`` and a smooth bias
+    would absorb the low frequencies of the misregistration that drive the servo from afar, so
+    each episode starts with a global gain and bias (``AffineNormalization``) and engages the
+    field once the median absolute residual has fallen to ``engage_ratio`` of its first
+    value (then keeps it)."""
+
+    gain_nodes: int = 1
+    bias_nodes: int = 7
+    smoothness: float = 0.01
+    ridge: float = 1e-3
+    max_gain_change: float = 0.75
+    engage_ratio: float = 0.3
+    gain: np.ndarray = field(default=None, init=False, repr=False)
+    bias: np.ndarray = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("gain_nodes", "bias_nodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        if self.gain_nodes == 0 and self.bias_nodes == 0:
+            raise ValueError("an illumination field needs gain_nodes or bias_nodes above 0")
+        for name in ("smoothness", "ridge"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        if not 0 < self.max_gain_change < 1:
+            raise ValueError(f"max_gain_change must be in (0, 1), got {self.max_gain_change!r}")
+        if not 0 < self.engage_ratio <= 1:
+            raise ValueError(f"engage_ratio must be in (0, 1], got {self.engage_ratio!r}")
+        self._affine = AffineNormalization()
+
+    def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
+        """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
+        interaction ``interaction`` (n, k) of the desired image."""
+        self._gain_basis = tent_basis(mask, self.gain_nodes) if self.gain_nodes else None
+        self._bias_basis = tent_basis(mask, self.bias_nodes) if self.bias_nodes else None
+        blocks = [interaction]
+        if self._gain_basis is not None:
+            blocks.append(self._gain_basis * desired[:, None])
+        if self._bias_basis is not None:
+            blocks.append(self._bias_basis)
+        design = np.hstack(blocks)
+        self._scale = 1.0 / np.maximum(np.linalg.norm(design, axis=0), 1e-12)
+        self._design = design * self._scale
+        self._k = interaction.shape[1]
+        n = desired.size
+        blocks = [np.zeros((self._k, self._k))]
+        if self._gain_basis is not None:
+            blocks.append(membrane(self.gain_nodes) * float(np.mean(desired**2)))
+        if self._bias_basis is not None:
+            blocks.append(membrane(self.bias_nodes))
+        prior = self.smoothness * n * _block_diagonal(blocks)
+        prior[self._k :, self._k :] += self.ridge * np.eye(design.shape[1] - self._k)
+        self._prior = prior * np.outer(self._scale, self._scale)
+        self._first_cost, self.engaged = None, False
+        self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
+        self.bias = np.zeros(mask.sum()) if self._bias_basis is not None else None
+
+    def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+        """Estimate ``a`` and ``b`` from ``I - I*`` (n,) over the mask, with pixel ``weights``;
+        returns the joint model's residual (n,)."""
+        A = self._design if weights is None else self._design * weights[:, None]
+        normal = A.T @ self._design + self._prior
+        solution = np.linalg.solve(normal, A.T @ difference)
+        residual = difference - self._design @ solution
+        theta = (solution * self._scale)[self._k :]
+        if self._gain_basis is not None:
+            g = self.gain_nodes**2
+            limit = self.max_gain_change
+            self.gain = np.clip(self._gain_basis @ theta[:g], -limit, limit)
+            theta = theta[g:]
+        if self._bias_basis is not None:
+            self.bias = self._bias_basis @ theta
+        return residual
+
+    def normalize(
+        self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
+    ) -> tuple[np.ndarray, dict[str, float]]:
+        """The current grey levels (n,) under the desired image's lighting, and diagnostics."""
+        if not self.engaged:
+            out, info = self._affine.normalize(current, desired, robust)
+            cost = float(np.median(np.abs(out - desired)))
+            if self._first_cost is None:
+                self._first_cost = cost
+            elif cost <= self.engage_ratio * self._first_cost:
+                self.engaged = True
+            if not self.engaged:
+                return out, {**info, "illumination_field": 0.0}
+        residual = self.fit(current - desired)
+        if robust is not None:
+            for _ in range(3):
+                weights = robust(residual, update=False, estimator="tukey")
+                residual = self.fit(current - desired, weights)
+        return self.correct(current), self.state()
+
+    def correct(self, current: np.ndarray) -> np.ndarray:
+        """``(I - b) / (1 + a)`` of the current grey levels over the mask (n,)."""
+        out = current if self.bias is None else current - self.bias
+        return out if self.gain is None else out / (1.0 + self.gain)
+
+    def state(self) -> dict[str, float]:
+        return {
+            "illumination_field": 1.0,
+            "illumination_gain": float(np.mean(self.gain)) if self.gain is not None else 0.0,
+            "illumination_bias": float(np.mean(self.bias)) if self.bias is not None else 0.0,
+        }

@@ -1,0 +1,55 @@
+"""A global photometric normalisation: the current image mapped by the gain and bias
+``I' = a I + b`` that give it the desired image's mean and standard deviation over the pixels
+the robust weights keep (``a = sigma* / sigma``, ``b = mu* - a mu``, every iteration, the
+desired image untouched). Moments rather than a least-squares fit of ``I`` to ``I*``: while the
+images are misregistered that fit's gain is their correlation, near zero, and it would flatten
+the image."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from smm_gym.controllers.robust import RobustWeights
+
+
+@dataclass
+class AffineNormalization:
+    """``I' = a I + b`` matching the (weighted) mean and standard deviation of the desired
+    image; ``a`` is kept within ``[1 / max_gain, max_gain]``."""
+
+    max_gain: float = 4.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_gain, int | float) and self.max_gain > 1):
+            raise ValueError(f"max_gain must be a number above 1, got {self.max_gain!r}")
+
+    def fit(
+        self, current: np.ndarray, desired: np.ndarray, weights: np.ndarray | None = None
+    ) -> tuple[float, float]:
+        """Gain and bias mapping ``current`` onto ``desired`` (1-D arrays of the same pixels)."""
+        w = np.ones_like(current, dtype=np.float64) if weights is None else weights
+        total = float(w.sum())
+        if total <= 0:
+            return 1.0, 0.0
+        mc, md = float(w @ current) / total, float(w @ desired) / total
+        var_c = float(w @ (current - mc) ** 2) / total
+        var_d = float(w @ (desired - md) ** 2) / total
+        if var_c <= 1e-12:
+            return 1.0, md - mc
+        gain = min(max((var_d / var_c) ** 0.5, 1.0 / self.max_gain), self.max_gain)
+        return gain, md - gain * mc
+
+    def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
+        """Nothing to prepare (the interface of ``IlluminationField``)."""
+
+    def normalize(
+        self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
+    ) -> tuple[np.ndarray, dict[str, float]]:
+        """``a I + b`` of the current grey levels (n,), and the gain and bias."""
+        weights = robust(current - desired, update=False) if robust is not None else None
+        gain, bias = self.fit(current, desired, weights)
+        return gain * current + bias, {"photometric_gain": gain, "photometric_bias": bias}

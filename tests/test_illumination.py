@@ -1,0 +1,118 @@
+"""The illumination field: its basis, its joint fit against synthetic lighting, its guard."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
+from smm_gym.controllers.illumination import IlluminationField, tent_basis
+from smm_gym.controllers.robust import RobustWeights
+
+
+def desired_view(texture: str):
+    env = gym.make("smm_gym/FreeCamera6DoF-v0", texture=texture).unwrapped
+    obs, info = env.reset(seed=0)
+    mask = interior_mask(info["camera"], None)
+    grey = to_grey(obs["desired_image"])
+    du, dv = image_gradient(grey)
+    L = dense_interaction(du, dv, info["camera"], info["desired_depth"], mask)
+    return mask, grey[mask].astype(np.float64), L
+
+
+def test_tent_basis_interpolates_bilinearly():
+    mask = np.zeros((30, 40), bool)
+    mask[5:25, 4:36] = True
+    basis = tent_basis(mask, 3)
+    np.testing.assert_allclose(basis.sum(axis=1), 1.0)
+    rows, cols = np.nonzero(mask)
+    # a bilinear function of the pixel position is reproduced exactly by its node values
+    f = lambda r, c: 2.0 + 0.5 * r - 0.25 * c + 0.01 * r * c  # noqa: E731
+    r_nodes = np.linspace(rows.min(), rows.max(), 3)
+    c_nodes = np.linspace(cols.min(), cols.max(), 3)
+    nodes = np.array([f(r, c) for r in r_nodes for c in c_nodes])
+    np.testing.assert_allclose(basis @ nodes, f(rows, cols), atol=1e-9)
+    assert tent_basis(mask, 1).shape == (mask.sum(), 1)
+
+
+@pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
+def test_joint_fit_removes_smooth_lighting_under_misregistration(texture):
+    """A current image = desired + a small motion (linear model) + a gain and a smooth bias:
+    the field recovers the lighting and ``correct`` returns the moved image under the desired
+    lighting; a bias fitted without the motion columns absorbs part of the motion instead."""
+    mask, desired, L = desired_view(texture)
+    rng = np.random.default_rng(1)
+    rows, cols = np.nonzero(mask)
+    spot = 40.0 * np.exp(-((rows - 45.0) ** 2 + (cols - 60.0) ** 2) / (2 * 15.0**2))
+    bias = 15.0 + 0.2 * (cols - 50.0) + spot
+    moved = desired + L @ (rng.normal(0, 1, 6) * [6e-3, 6e-3, 6e-3, 6e-3, 6e-3, 1.5e-2])
+    current = 0.85 * moved + bias
+    field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
+    field.setup(mask, desired, L)
+    field.fit(current - desired)
+    corrected = field.correct(current)
+    before = np.abs(current - moved).mean()
+    assert np.abs(corrected - moved).mean() < 0.06 * before
+    # without the motion columns, the same basis takes part of the motion for lighting
+    alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
+    alone.setup(mask, desired, np.zeros((desired.size, 0)))
+    alone.fit(current - desired)
+    assert np.abs(alone.correct(current) - moved).mean() > 1.5 * np.abs(corrected - moved).mean()
+
+
+def test_robust_fit_does_not_take_an_occluder_for_lighting():
+    mask, desired, L = desired_view("camera")
+    current = 0.9 * desired + 10.0
+    rows, cols = np.nonzero(mask)
+    patch = (rows < 40) & (cols < 40)
+    current[patch] = np.random.default_rng(3).uniform(0, 255, patch.sum())  # a textured patch
+    plain = IlluminationField(engage_ratio=1.0)
+    plain.setup(mask, desired, L)
+    robust = IlluminationField(engage_ratio=1.0)
+    robust.setup(mask, desired, L)
+    for _ in range(2):  # the first call normalises globally, the second engages the field
+        plain_out = plain.normalize(current, desired, None)[0]
+        robust_out = robust.normalize(current, desired, RobustWeights())[0]
+    assert plain.engaged and robust.engaged
+    clear = ~patch
+    assert np.abs(robust_out - desired)[clear].mean() < 1.0
+    assert (
+        np.abs(plain_out - desired)[clear].mean() > 3 * np.abs(robust_out - desired)[clear].mean()
+    )
+
+
+def test_global_normalisation_until_the_residual_has_dropped():
+    mask, desired, L = desired_view("brick")
+    field = IlluminationField(engage_ratio=0.3)
+    field.setup(mask, desired, L)
+    rng = np.random.default_rng(0)
+    far = rng.permutation(desired)  # a misregistered view: unrelated grey levels
+    _, info = field.normalize(far, desired, None)
+    assert info["illumination_field"] == 0.0 and not field.engaged
+    _, info = field.normalize(0.5 * far + 0.5 * desired, desired, None)  # halved: not yet
+    assert not field.engaged
+    _, info = field.normalize(desired + rng.normal(0, 1, desired.size), desired, None)
+    assert field.engaged and info["illumination_field"] == 1.0
+    field.setup(mask, desired, L)  # a new episode starts global again
+    assert not field.engaged
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"bias_nodes": -1}, "bias_nodes must be a non-negative integer, got -1"),
+        ({"gain_nodes": 1.5}, "gain_nodes must be a non-negative integer, got 1.5"),
+        ({"gain_nodes": 0, "bias_nodes": 0}, "needs gain_nodes or bias_nodes above 0"),
+        ({"ridge": -1.0}, "ridge must be a non-negative number, got -1.0"),
+        ({"smoothness": float("nan")}, "smoothness must be a non-negative number, got nan"),
+        ({"max_gain_change": 1.0}, r"max_gain_change must be in \(0, 1\), got 1.0"),
+        ({"engage_ratio": 0.0}, r"engage_ratio must be in \(0, 1\], got 0.0"),
+    ],
+)
+def test_bad_field_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        IlluminationField(**kwargs)
+
+
+def test_bad_tent_nodes():
+    with pytest.raises(ValueError, match="nodes must be a positive integer"):
+        tent_basis(np.ones((5, 5), bool), 0)
