@@ -84,7 +84,8 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     `min_visible_fraction`; start ranges; `workspace_depth`; `perturbations` (names from
     `"occluded"`, `"lighting"`, `"noisy"`, or Perturbation objects) with strengths
     `occluder_coverage` (0.25 of the desired view), `lighting_gain` (0.2), `lighting_bias`
-    (20 grey levels), `noise_std` (4 grey levels); `render_mode` (`"rgb_array"`: current |
+    (20 grey levels), `lighting_spot_amplitude` (60 grey levels, the brightest spot's peak),
+    `noise_std` (4 grey levels); `render_mode` (`"rgb_array"`: current |
     desired | (I - I*)/2 + 128).
 
     Registered variants: `Planar3DoF-Occluded-v0` (a brick-textured patch covering 25 % of the

@@ -52,6 +52,7 @@ class TexturedPlaneEnv(ServoEnv):
         occluder_coverage: float = 0.25,
         lighting_gain: float = 0.2,
         lighting_bias: float = 20.0,
+        lighting_spot_amplitude: float = 60.0,
         noise_std: float = 4.0,
         **kwargs,
     ) -> None:
@@ -93,7 +94,9 @@ class TexturedPlaneEnv(ServoEnv):
         self.workspace_depth = (float(lo), float(hi))
         strengths = {
             "occluded": lambda: PlanarOccluder(coverage=occluder_coverage),
-            "lighting": lambda: LightingChange(lighting_gain, lighting_bias),
+            "lighting": lambda: LightingChange(
+                lighting_gain, lighting_bias, spot_amplitude=lighting_spot_amplitude
+            ),
             "noisy": lambda: SensorNoise(noise_std),
         }
         built = []

@@ -63,6 +63,38 @@ def success_curve(
     return path
 
 
+def severity_curve(
+    records: list[dict[str, Any]], severity: dict[str, float], path: Path, xlabel: str
+) -> Path:
+    """Success rate (1 mm / 0.1 deg) with Wilson 95 % bars against the severity of each
+    record's scenario (``severity``: scenario name -> severity), one line per controller."""
+    by_controller: dict[str, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    for r in records:
+        if r["scenario"] in severity:
+            by_controller[r["controller"]][severity[r["scenario"]]].append(bool(r["success"]))
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    for name, cells in sorted(by_controller.items()):
+        xs = sorted(cells)
+        ks, ns = [sum(cells[x]) for x in xs], [len(cells[x]) for x in xs]
+        ys = [k / n for k, n in zip(ks, ns, strict=True)]
+        bounds = [wilson_interval(k, n) for k, n in zip(ks, ns, strict=True)]
+        lo = [max(y - b[0], 0.0) for y, b in zip(ys, bounds, strict=True)]
+        hi = [max(b[1] - y, 0.0) for y, b in zip(ys, bounds, strict=True)]
+        ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
+    ax.set(
+        xlabel=xlabel,
+        ylabel="success rate (1 mm, 0.1 deg)",
+        ylim=(-0.05, 1.05),
+        title=f"success rate against {xlabel}",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def _episode_images(record: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(initial, final, desired) clean views of a recorded episode, re-rendered."""
     env = make_env(record["env"], 1, **record.get("env_kwargs", {}))

@@ -21,10 +21,20 @@ from typing import Any
 from tqdm import tqdm
 
 from smm_gym.evaluation import run_tasks, tasks_for
-from smm_gym.figures import DISPLACEMENT_BINS, OVERLAP_BINS, episode_panel, success_curve
+from smm_gym.figures import (
+    DISPLACEMENT_BINS,
+    OVERLAP_BINS,
+    episode_panel,
+    severity_curve,
+    success_curve,
+)
 from smm_gym.metrics import mean_ci, success_1cm, wilson_interval
+from smm_gym.scenarios import LIGHTING_SWEEP, OCCLUSION_SWEEP, SCENARIOS
 
 CLASSICAL = ("smm", "pgm", "photometric", "ibvs", "pbvs")
+DIRECT = ("smm", "pgm", "photometric")
+ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
+ILLUMINATION = ("smm-illum", "pgm-illum", "photometric-illum")
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,36 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
             Cell("UR5Pursuit-v0", "random", 10),
         ),
     ),
+    "occlusion": (
+        (*DIRECT, *ROBUST),
+        (
+            Cell("FreeCamera6DoF-v0", "paper-occlusion"),
+            *(Cell("FreeCamera6DoF-v0", f"occlusion-{c:g}") for c in OCCLUSION_SWEEP),
+        ),
+    ),
+    "lighting": (
+        (*DIRECT, *ROBUST, *ILLUMINATION),
+        (
+            Cell("FreeCamera6DoF-v0", "paper-table2"),
+            *(Cell("FreeCamera6DoF-v0", f"lighting-{s:g}") for s in LIGHTING_SWEEP),
+        ),
+    ),
 }
+
+
+#: Extra (controller, cell) pairs of a suite: the robust and lighting-compensated servos where
+#: they matter, beside the plain ones (the ``occlusion`` and ``lighting`` suites sweep them).
+VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
+    "quick": (
+        *((c, Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")) for c in ROBUST),
+        *(
+            (c, Cell(f"FreeCamera6DoF{v}-v0", "paper-table2"))
+            for c in ("photometric-robust", "photometric-illum")
+            for v in ("", "-Lighting")
+        ),
+    ),
+}
+VARIANTS["full"] = VARIANTS["quick"]
 
 
 #: The shipped learned baselines of each suite, on the envs they were trained for (those
@@ -98,6 +137,7 @@ def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps
     default_controllers, cells = SUITES[name]
     pairs = [(c, cell) for cell in cells for c in controllers or default_controllers]
     if controllers is None:
+        pairs += list(VARIANTS.get(name, ()))
         if importlib.util.find_spec("stable_baselines3") is not None:
             from smm_gym.controllers.registry import CONTROLLERS
 
@@ -359,6 +399,16 @@ def build(
         "initial overlap (visible fraction of the desired view)",
         "success rate against initial overlap",
     )
+    sweeps: dict[str, dict[str, float]] = defaultdict(dict)
+    for name in {r["scenario"] for r in records}:
+        spec = SCENARIOS.get(name)
+        if spec is not None and spec.severity is not None:
+            sweeps[spec.severity[0]][name] = spec.severity[1]
+    for label, severity in sorted(sweeps.items()):
+        slug = label.replace(" ", "_")
+        written[slug] = severity_curve(
+            records, severity, directory / f"success_vs_{slug}.png", label
+        )
     chosen = _panel_record(records, panel)
     if chosen is not None:
         written["panel"] = episode_panel(chosen, directory / "episode_panel.png")

@@ -51,12 +51,18 @@ class Scenario:
     offsets: tuple[Pose, ...] = ()
     absolute: tuple[tuple[Pose, Pose], ...] = ()
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: labels of the offsets (default "exp 1", "exp 2", ...)
+    labels: tuple[str, ...] = ()
+    #: (sweep, severity) of a member of a severity sweep, for success-versus-severity figures
+    severity: tuple[str, float] | None = None
 
     def episodes(self, seed: int = 0, count: int | None = None) -> list[EpisodeSpec]:
         """The episodes, seeded ``seed, seed + 1, ...``; ``count`` repeats or truncates the
         fixed list (and sets the number of ``random`` episodes, default 10)."""
+        labels = self.labels or tuple(f"exp {i + 1}" for i in range(len(self.offsets)))
         fixed = [
-            EpisodeSpec(0, start_offset=o, label=f"exp {i + 1}") for i, o in enumerate(self.offsets)
+            EpisodeSpec(0, start_offset=o, label=label)
+            for o, label in zip(self.offsets, labels, strict=True)
         ]
         fixed += [
             EpisodeSpec(0, start_pose=s, desired_pose=d, label=f"{self.name} {i + 1}")
@@ -270,6 +276,64 @@ SCENARIOS: dict[str, Scenario] = {
         ),
     )
 }
+
+
+#: Occluder coverages of the ``occlusion-C`` sweep (share of the desired view's footprint).
+OCCLUSION_SWEEP = (0.05, 0.1, 0.2, 0.3, 0.4)
+#: Severities of the ``lighting-S`` sweep: gain drift 0.2 S, bias drift 20 S grey levels, light
+#: spots up to 60 S grey levels (S = 1 is the Lighting variants' default).
+LIGHTING_SWEEP = (0.25, 0.5, 1.0, 1.5, 2.0)
+_TABLE2 = SCENARIOS["paper-table2"].offsets
+
+
+def _sweeps() -> list[Scenario]:
+    occlusion = [
+        Scenario(
+            f"occlusion-{c:g}",
+            1,
+            f"the 10 starts of paper-table2 with a brick patch over {c:.0%} of the desired view "
+            "(2 cm in front of the plane, placed by the episode's seed; desired image clean)",
+            families=("FreeCamera6DoF",),
+            offsets=_TABLE2,
+            env_kwargs={"perturbations": ("occluded",), "occluder_coverage": c},
+            severity=("occluder coverage", c),
+        )
+        for c in OCCLUSION_SWEEP
+    ]
+    lighting = [
+        Scenario(
+            f"lighting-{s:g}",
+            1,
+            f"the 10 starts of paper-table2 under lighting severity {s:g}: gain drift "
+            f"+-{0.2 * s:g}, bias drift +-{20 * s:g} and two moving spots up to {60 * s:g} "
+            "grey levels",
+            families=("FreeCamera6DoF",),
+            offsets=_TABLE2,
+            env_kwargs={
+                "perturbations": ("lighting",),
+                "lighting_gain": 0.2 * s,
+                "lighting_bias": 20.0 * s,
+                "lighting_spot_amplitude": 60.0 * s,
+            },
+            severity=("lighting severity", s),
+        )
+        for s in LIGHTING_SWEEP
+    ]
+    paper = Scenario(
+        "paper-occlusion",
+        1,
+        "the SMM paper's occlusion experiment: the start of Table 2's experiment 5, a brick "
+        "patch over 10 % of the desired view (the paper gives no size), desired image clean; "
+        "10 episodes, the patch placed by each episode's seed",
+        families=("FreeCamera6DoF",),
+        offsets=(_TABLE2[4],) * 10,
+        env_kwargs={"perturbations": ("occluded",), "occluder_coverage": 0.1},
+        labels=tuple(f"exp 5, patch {i + 1}" for i in range(10)),
+    )
+    return [paper, *occlusion, *lighting]
+
+
+SCENARIOS.update({s.name: s for s in _sweeps()})
 
 
 def get_scenario(name: str) -> Scenario:

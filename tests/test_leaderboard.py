@@ -6,10 +6,20 @@ import math
 import pytest
 
 from smm_gym.cli import main
+from smm_gym.controllers.registry import CONTROLLERS
 from smm_gym.evaluation import evaluate
-from smm_gym.leaderboard import README_END, README_START, SUITES, build, suite_tasks, summarize
+from smm_gym.leaderboard import (
+    LEARNED,
+    README_END,
+    README_START,
+    SUITES,
+    build,
+    suite_tasks,
+    summarize,
+)
 from smm_gym.reproduce import markdown, reproduce
 from smm_gym.results import read_records
+from smm_gym.scenarios import get_scenario
 
 
 def record(controller, success, t_mm, r_deg, iterations, episode=0, privileged=False):
@@ -82,16 +92,44 @@ def test_build_writes_every_file_and_updates_the_readme(tmp_path):
         build([], tmp_path / "empty")
 
 
+def test_sweep_records_get_a_success_versus_severity_figure(tmp_path):
+    records = []
+    for scenario, successes in (("occlusion-0.1", (1, 1)), ("occlusion-0.3", (1, 0))):
+        for episode, ok in enumerate(successes):
+            r = record("photometric-robust", bool(ok), 0.5, 0.01, 50, episode)
+            records.append({**r, "env": "smm_gym/FreeCamera6DoF-v0", "scenario": scenario})
+    written = build(records, tmp_path)
+    figure = written["occluder_coverage"]
+    assert figure.name == "success_vs_occluder_coverage.png"
+    assert figure.read_bytes()[:4] == b"\x89PNG"
+    assert "lighting_severity" not in written
+
+
 def test_quick_suite_covers_the_required_matrix():
     controllers, cells = SUITES["quick"]
     assert {"smm", "pgm", "photometric", "ibvs", "pbvs"} <= set(controllers)
     envs = {c.env for c in cells}
     assert {"Planar3DoF-v0", "FreeCamera6DoF-v0"} <= envs
     assert any("-Occluded" in e or "-Noisy" in e or "-Lighting" in e for e in envs)
-    assert len(suite_tasks("quick")) == 5 * (5 + 10 + 10 + 24 + 6) + (5 + 24) + (10 + 24)
+    learned = sum(
+        cell.episodes or len(get_scenario(cell.scenario).episodes())
+        for name, cell in LEARNED["quick"]
+        if name in CONTROLLERS
+    )
+    # 5 classical x 5 cells, 3 robust on the occluded Table 2, 2 photometric variants x 2 envs
+    expected = 5 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 2 * 2 * 10 + learned
+    assert len(suite_tasks("quick")) == expected
     assert any(c.env.startswith("UR5") for c in cells)
     with pytest.raises(ValueError, match="unknown suite"):
         suite_tasks("huge")
+
+
+@pytest.mark.parametrize("suite", ["occlusion", "lighting"])
+def test_sweep_suites_cover_every_severity_for_plain_and_robust_servos(suite):
+    tasks = suite_tasks(suite)
+    controllers = {t.controller for t in tasks}
+    assert {"smm", "pgm", "photometric", "smm-robust", "pgm-robust"} <= controllers
+    assert len({t.scenario for t in tasks}) == 6 and len(tasks) == 6 * 10 * len(controllers)
 
 
 def test_full_suite_builds_every_cell():

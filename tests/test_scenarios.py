@@ -70,3 +70,43 @@ def test_lookup_errors():
         get_scenario("table9")
     with pytest.raises(ValueError, match="FreeCamera6DoF"):
         get_scenario("paper-table2").check_env("smm_gym/Planar3DoF-v0")
+
+
+def _view_at_goal(scenario: str, seed: int, texture: str = "camera") -> tuple[np.ndarray, ...]:
+    """Current and desired image with the camera at the desired pose, under the scenario's
+    env arguments (its perturbation) and ``seed`` (its placement)."""
+    spec = get_scenario(scenario)
+    env = gym.make("smm_gym/FreeCamera6DoF-v0", texture=texture, **spec.env_kwargs).unwrapped
+    wTd = env.default_desired_pose
+    obs, _ = env.reset(seed=seed, options={"start_pose": wTd, "desired_pose": wTd})
+    return obs["image"].astype(float), obs["desired_image"].astype(float)
+
+
+@pytest.mark.parametrize("texture", ["camera", "astronaut"])
+def test_paper_occlusion_is_experiment_5_under_a_seeded_patch(texture):
+    spec = get_scenario("paper-occlusion")
+    episodes = spec.episodes()
+    assert len(episodes) == 10 and len({e.seed for e in episodes}) == 10
+    for e in episodes:
+        np.testing.assert_allclose(e.start_offset, get_scenario("paper-table2").offsets[4])
+    masks = []
+    for seed in (0, 1):
+        current, desired = _view_at_goal("paper-occlusion", seed, texture)
+        masks.append(np.abs(current - desired) > 3)
+        assert 0.05 < masks[-1].mean() < 0.13  # a 10 % patch, textured like brick
+    assert (masks[0] != masks[1]).mean() > 0.05  # placed by the episode's seed
+
+
+def test_occlusion_and_lighting_sweeps_grow_in_severity():
+    covered = [
+        (np.abs(np.subtract(*_view_at_goal(f"occlusion-{c:g}", 3))) > 3).mean()
+        for c in (0.05, 0.1, 0.2, 0.3, 0.4)
+    ]
+    assert np.all(np.diff(covered) > 0) and covered[-1] > 0.3
+    change = [
+        np.abs(np.subtract(*_view_at_goal(f"lighting-{s:g}", 3))).mean()
+        for s in (0.25, 0.5, 1.0, 1.5, 2.0)
+    ]
+    assert np.all(np.diff(change) > 0)
+    for name in ("occlusion-0.2", "lighting-1.5"):
+        assert get_scenario(name).offsets == get_scenario("paper-table2").offsets
