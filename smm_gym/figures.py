@@ -54,6 +54,11 @@ def success_curve(
             lo.append(max(k / n - low, 0.0))  # Wilson bounds sit at p to rounding when p = 0 or 1
             hi.append(max(high - k / n, 0.0))
         ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
+    return _save_rates(fig, ax, path, xlabel, title)
+
+
+def _save_rates(fig, ax, path: Path, xlabel: str, title: str) -> Path:
+    """Label, grid and legend of a success-rate plot, written to ``path``."""
     ax.set(xlabel=xlabel, ylabel="success rate (1 mm, 0.1 deg)", ylim=(-0.05, 1.05), title=title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -81,18 +86,7 @@ def severity_curve(
         lo = [max(y - b[0], 0.0) for y, b in zip(ys, bounds, strict=True)]
         hi = [max(b[1] - y, 0.0) for y, b in zip(ys, bounds, strict=True)]
         ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
-    ax.set(
-        xlabel=xlabel,
-        ylabel="success rate (1 mm, 0.1 deg)",
-        ylim=(-0.05, 1.05),
-        title=f"success rate against {xlabel}",
-    )
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save_rates(fig, ax, path, xlabel, f"success rate against {xlabel}")
 
 
 def _episode_images(record: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
