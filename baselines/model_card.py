@@ -42,27 +42,56 @@ CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {
 }
 #: The targets' subset of the shells: starts up to this translation (m).
 NEAR_SHELLS = 0.3
+#: The issue's targets of each model: (cell, rate, least value), checked against the seeds' mean.
+TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
+    "ppo": (
+        ("Planar3DoF-v0/paper-table1", "within_1cm", 1.0),
+        ("Planar3DoF-v0/shells", "near_within_1cm", 0.9),
+    ),
+    "ppo-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),),
+}
+#: The classical controller each learned model is compared with on the same cells.
+REFERENCE = {"student-smm": "smm", "smm-residual": "smm"}
 
 
-def held_out(model: Path, cells, max_steps: int = 400, workers: int = 1) -> dict[str, Any]:
+#: Step limit of the held-out episodes.
+HELD_OUT_STEPS = 400
+
+
+def _rates(records: list[dict[str, Any]], scenario: str) -> dict[str, Any]:
+    cell = {
+        "episodes": len(records),
+        "precise": statistics.fmean(r["success"] for r in records),
+        "within_1cm": statistics.fmean(r["success_1cm"] for r in records),
+    }
+    if scenario == "shells":
+        near = [r for r in records if r["initial_translation_error"] <= NEAR_SHELLS + 1e-9]
+        cell["near_episodes"] = len(near)
+        cell["near_within_1cm"] = statistics.fmean(r["success_1cm"] for r in near)
+    return cell
+
+
+def held_out(model: Path, cells, workers: int = 1) -> dict[str, Any]:
     """Success rates of one model on each cell: precise (1 mm, 0.1 deg), within 1 cm and
     1 deg, and within 1 cm and 1 deg on the shells up to ``NEAR_SHELLS``."""
     factory = functools.partial(load, model, name=model.parent.name)
     results = {}
     for env_id, scenario, episodes in cells:
         records = evaluate(
-            factory, env_id, scenario, episodes=episodes, max_steps=max_steps, workers=workers
+            factory, env_id, scenario, episodes=episodes, max_steps=HELD_OUT_STEPS, workers=workers
         )
-        cell = {
-            "episodes": len(records),
-            "precise": statistics.fmean(r["success"] for r in records),
-            "within_1cm": statistics.fmean(r["success_1cm"] for r in records),
-        }
-        if scenario == "shells":
-            near = [r for r in records if r["initial_translation_error"] <= NEAR_SHELLS + 1e-9]
-            cell["near_episodes"] = len(near)
-            cell["near_within_1cm"] = statistics.fmean(r["success_1cm"] for r in near)
-        results[f"{env_id}/{scenario}"] = cell
+        results[f"{env_id}/{scenario}"] = _rates(records, scenario)
+    return results
+
+
+def reference_held_out(name: str, cells, workers: int = 1) -> dict[str, Any]:
+    """``held_out``'s rates of the classical controller ``name`` on the same cells."""
+    results = {}
+    for env_id, scenario, episodes in cells:
+        records = evaluate(
+            name, env_id, scenario, episodes=episodes, max_steps=HELD_OUT_STEPS, workers=workers
+        )
+        results[f"{env_id}/{scenario}"] = _rates(records, scenario)
     return results
 
 
@@ -98,7 +127,14 @@ def summarise(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
-def card(name: str, metadata: dict[str, Any], per_seed, summary, shipped_seed: int) -> str:
+def card(
+    name: str,
+    metadata: dict[str, Any],
+    per_seed,
+    summary,
+    shipped_seed: int,
+    reference: dict[str, Any] | None = None,
+) -> str:
     """The Markdown model card."""
     file = SHIPPED[name][0]
     stem = Path(file).stem
@@ -134,6 +170,27 @@ def card(name: str, metadata: dict[str, Any], per_seed, summary, shipped_seed: i
             f"| {cell} | {rate(cell, 'within_1cm')} | {rate(cell, 'precise')} | "
             f"{rate(cell, 'near_within_1cm')} |"
         )
+    if reference is not None:
+        for cell, r in reference.items():
+            near = f"{100 * r['near_within_1cm']:.0f} %" if "near_within_1cm" in r else "-"
+            lines.append(
+                f"| {cell}: `{REFERENCE[name]}` (reference) | {100 * r['within_1cm']:.0f} % | "
+                f"{100 * r['precise']:.0f} % | {near} |"
+            )
+    if name in TARGETS:
+        lines += ["", "Targets (seeds' mean):", ""]
+        for cell, key, least in TARGETS[name]:
+            got = summary[cell][key]["mean"]
+            verdict = (
+                "met" if got >= least - 1e-9 else f"missed by {100 * (least - got):.0f} points"
+            )
+            lines.append(f"- {cell} {key} >= {100 * least:.0f} %: {100 * got:.0f} %, {verdict}.")
+    seeds = metadata.get("seeds", {})
+    if seeds:
+        times = ", ".join(
+            f"seed {s}: {v['wall_time_s'] / 60:.1f} min" for s, v in sorted(seeds.items())
+        )
+        lines += ["", f"Wall time per seed ({times}); two runs shared the 2 cores at a time."]
     lines += [
         "",
         "Per seed:",
@@ -165,6 +222,9 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
         seed: cached_held_out(run, CELLS[name], workers) for seed, (run, _) in metas.items()
     }
     summary = summarise(per_seed)
+    reference = (
+        reference_held_out(REFERENCE[name], CELLS[name], workers) if name in REFERENCE else None
+    )
     run, meta = metas[shipped_seed]
     target = MODELS / SHIPPED[name][0]
     shutil.copyfile(run / "model.zip", target)
@@ -173,14 +233,16 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
     )
     meta = {
         **meta,
-        "held_out": {"per_seed": per_seed, "summary": summary},
+        "held_out": {"per_seed": per_seed, "summary": summary, "reference": reference},
         "seeds": {
             str(s): {"wall_time_s": m["wall_time_s"], "timesteps": m["timesteps"]}
             for s, (_, m) in metas.items()
         },
     }
     write_json(target.with_suffix(".json"), meta)
-    target.with_suffix(".md").write_text(card(name, meta, per_seed, summary, shipped_seed))
+    target.with_suffix(".md").write_text(
+        card(name, meta, per_seed, summary, shipped_seed, reference)
+    )
     return target
 
 

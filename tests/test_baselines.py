@@ -193,3 +193,29 @@ def test_rl_zoo_trains_the_same_agent(tmp_path):
     assert policy._size == (36, 36) and policy._channels == 3  # ServoImages, as the suite's
     records = evaluate(f"sb3:{model}", "Planar3DoF-v0", "paper-table1", episodes=1, max_steps=5)
     assert records[0]["iterations"] == 5
+
+
+def test_model_card_reports_spread_targets_and_reference():
+    from smm_gym.baselines.model_card import card, summarise
+
+    cell = "FreeCamera6DoF-v0/shells"
+    per_seed = {
+        s: {cell: {"episodes": 48, "precise": 0.0, "within_1cm": w, "near_within_1cm": w}}
+        for s, w in ((0, 0.5), (1, 0.3), (2, 0.4))
+    }
+    summary = summarise(per_seed)
+    assert summary[cell]["within_1cm"] == {"mean": pytest.approx(0.4), "min": 0.3, "max": 0.5}
+    meta = {
+        "algo": "ppo",
+        "env": "smm_gym/FreeCamera6DoF-v0",
+        "recipe": {"version": 5},
+        "timesteps": 300000,
+        "wall_time_s": 1200.0,
+        "env_steps_per_s": 250.0,
+        "seeds": {"0": {"wall_time_s": 1200.0, "timesteps": 300000}},
+    }
+    text = card("ppo-6dof", meta, per_seed, summary, 0)
+    assert "40 % [30, 50]" in text and "missed by 30 points" in text and "seed 0: 20.0 min" in text
+    reference = {cell: {"episodes": 48, "precise": 0.8, "within_1cm": 0.9, "near_within_1cm": 1.0}}
+    text = card("smm-residual", {**meta, "algo": "residual"}, per_seed, summary, 0, reference)
+    assert "`smm` (reference) | 90 % | 80 % | 100 %" in text
