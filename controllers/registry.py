@@ -32,7 +32,7 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
     "photometric-robust": (photometric_robust, "photometric VS with IRLS (Huber then Tukey)"),
     "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS (Huber then Tukey)"),
-    "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS (Huber then Tukey)"),
+    "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS (least squares, then Tukey)"),
     "photometric-illum": (
         photometric_illum,
         "photometric-robust with a smooth gain and bias estimated jointly with the motion",

@@ -6,7 +6,8 @@ ViSP's ``vpRobust`` tuning constants (95 % efficiency on Gaussian noise):
 
 - Tukey (c = 4.6851): ``w = (1 - u^2)^2`` for ``|u| < 1``, else 0 (rejects outliers);
 - Huber (c = 1.2107): ``w = 1`` for ``|u| <= 1``, else ``1 / |u|`` (bounds their influence);
-- Cauchy (c = 2.3849): ``w = 1 / (1 + u^2)``.
+- Cauchy (c = 2.3849): ``w = 1 / (1 + u^2)``;
+- ``"l2"``: ``w = 1`` (plain least squares: as ``early``, weights frozen until the switch).
 
 The scale is the median absolute deviation, ``sigma = 1.4826 median |r - median r|``, floored at
 ``scale_floor`` (the feature's units: grey levels for the photometric feature). The law then
@@ -51,11 +52,16 @@ def cauchy(u: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + u * u)
 
 
+def least_squares(u: np.ndarray) -> np.ndarray:
+    return np.ones_like(u)
+
+
 #: name -> (weight function of u = r / (c sigma), tuning constant c)
 ESTIMATORS: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
     "tukey": (tukey, TUKEY),
     "huber": (huber, HUBER),
     "cauchy": (cauchy, CAUCHY),
+    "l2": (least_squares, 1.0),
 }
 
 
