@@ -31,12 +31,16 @@ def normalize_rewards(venv, recipe: dict[str, Any]):
     """Training envs with rewards scaled by a running estimate of the return's spread (the
     recipe's ``normalize_reward``): failures cost a few hundred, steps near the goal a few
     units, and unscaled returns blew up the value loss (and, through the shared CNN, the
-    policy). Observations stay images; evaluation envs are never normalised."""
-    from stable_baselines3.common.vec_env import VecNormalize
+    policy). Observations stay images, transposed to channels-first below ``VecNormalize``:
+    off-policy replay buffers store VecNormalize's original observations, which must have the
+    policy's layout. Evaluation envs are never normalised."""
+    from stable_baselines3.common.vec_env import VecNormalize, VecTransposeImage
 
     if not recipe.get("normalize_reward", False):
         return venv
-    return VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=recipe.get("gamma", 0.99))
+    return VecNormalize(
+        VecTransposeImage(venv), norm_obs=False, norm_reward=True, gamma=recipe.get("gamma", 0.99)
+    )
 
 
 def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subprocess: bool):

@@ -58,7 +58,8 @@ def main() -> None:
         "bare wrapped env": bare_steps_per_second(3000),
         "PPO DummyVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4),
         "PPO SubprocVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4, subprocess=True),
-        "SAC": steps_per_second("sac", PLANAR, n // 4),
+        # learning_starts cut to 64 so that (nearly) every step trains, as in a long run
+        "SAC": steps_per_second("sac", PLANAR, n // 4, overrides={"learning_starts": 64}),
         "DAgger, smm teacher": steps_per_second(
             "dagger", FREE, n // 4, overrides={"rounds": 2, "epochs": 2}
         ),

@@ -77,6 +77,32 @@ def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
     assert (out / "tensorboard").is_dir()
 
 
+def test_sac_trains_on_normalised_rewards_and_its_model_servos_in_the_harness(tmp_path):
+    """SAC stores VecNormalize's original observations in its replay buffer: they must already
+    be channels-first (a layout mismatch failed the first transition)."""
+    overrides = {
+        "image_size": [36, 36],
+        "max_episode_steps": 20,
+        "buffer_size": 500,
+        "learning_starts": 32,
+        "batch_size": 16,
+        "eval_freq": 10_000,
+        "eval_episodes": 1,
+    }
+    model = train(
+        "sac",
+        "Planar3DoF-v0",
+        96,
+        seed=0,
+        out_dir=tmp_path,
+        progress_bar=False,
+        overrides=overrides,
+    )
+    assert json.loads((tmp_path / "model.json").read_text())["recipe"]["normalize_reward"]
+    records = evaluate(f"sb3:{model}", "Planar3DoF-v0", "paper-table1", episodes=1, max_steps=5)
+    assert records[0]["iterations"] == 5
+
+
 def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
     def run():
         return evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", max_steps=15)
