@@ -71,25 +71,19 @@ def _rates(records: list[dict[str, Any]], scenario: str) -> dict[str, Any]:
     return cell
 
 
-def held_out(model: Path, cells, workers: int = 1) -> dict[str, Any]:
-    """Success rates of one model on each cell: precise (1 mm, 0.1 deg), within 1 cm and
-    1 deg, and within 1 cm and 1 deg on the shells up to ``NEAR_SHELLS``."""
-    factory = functools.partial(load, model, name=model.parent.name)
+def held_out(controller, cells, workers: int = 1) -> dict[str, Any]:
+    """Success rates of a controller (a registry name or a Policy factory) on each cell:
+    precise (1 mm, 0.1 deg), within 1 cm and 1 deg, and within 1 cm and 1 deg on the shells up
+    to ``NEAR_SHELLS``."""
     results = {}
     for env_id, scenario, episodes in cells:
         records = evaluate(
-            factory, env_id, scenario, episodes=episodes, max_steps=HELD_OUT_STEPS, workers=workers
-        )
-        results[f"{env_id}/{scenario}"] = _rates(records, scenario)
-    return results
-
-
-def reference_held_out(name: str, cells, workers: int = 1) -> dict[str, Any]:
-    """``held_out``'s rates of the classical controller ``name`` on the same cells."""
-    results = {}
-    for env_id, scenario, episodes in cells:
-        records = evaluate(
-            name, env_id, scenario, episodes=episodes, max_steps=HELD_OUT_STEPS, workers=workers
+            controller,
+            env_id,
+            scenario,
+            episodes=episodes,
+            max_steps=HELD_OUT_STEPS,
+            workers=workers,
         )
         results[f"{env_id}/{scenario}"] = _rates(records, scenario)
     return results
@@ -104,7 +98,8 @@ def cached_held_out(run: Path, cells, workers: int = 1) -> dict[str, Any]:
         stored = json.loads(path.read_text())
         if stored.get("stamp") == stamp:
             return stored["results"]
-    results = held_out(run / "model.zip", cells, workers=workers)
+    model = run / "model.zip"
+    results = held_out(functools.partial(load, model, name=run.name), cells, workers)
     write_json(path, {"stamp": stamp, "results": results})
     return results
 
@@ -222,9 +217,7 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
         seed: cached_held_out(run, CELLS[name], workers) for seed, (run, _) in metas.items()
     }
     summary = summarise(per_seed)
-    reference = (
-        reference_held_out(REFERENCE[name], CELLS[name], workers) if name in REFERENCE else None
-    )
+    reference = held_out(REFERENCE[name], CELLS[name], workers) if name in REFERENCE else None
     run, meta = metas[shipped_seed]
     target = MODELS / SHIPPED[name][0]
     shutil.copyfile(run / "model.zip", target)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from smm_gym.controllers.normalization import AffineNormalization
 
@@ -54,26 +55,13 @@ def tent_basis(mask: np.ndarray, nodes: int) -> np.ndarray:
 
 
 def membrane(nodes: int) -> np.ndarray:
-    """``D^T D`` (nodes^2, nodes^2) of the differences between neighbouring nodes of a
-    ``nodes`` x ``nodes`` grid, divided by the pixels per node: a membrane prior that lets a
-    node without data (under an occluder) follow its neighbours."""
-    index = np.arange(nodes * nodes).reshape(nodes, nodes)
-    pairs = [(index[:, :-1], index[:, 1:]), (index[:-1, :], index[1:, :])]
-    rows = [np.stack([a.ravel(), b.ravel()], 1) for a, b in pairs]
-    edges = np.concatenate(rows) if nodes > 1 else np.zeros((0, 2), int)
-    D = np.zeros((len(edges), nodes * nodes))
-    D[np.arange(len(edges)), edges[:, 0]] = 1.0
-    D[np.arange(len(edges)), edges[:, 1]] = -1.0
-    return D.T @ D / (nodes * nodes)
-
-
-def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
-    size = sum(b.shape[0] for b in blocks)
-    out, at = np.zeros((size, size)), 0
-    for b in blocks:
-        out[at : at + b.shape[0], at : at + b.shape[0]] = b
-        at += b.shape[0]
-    return out
+    """``D^T D / nodes^2`` (nodes^2, nodes^2), ``D`` the differences between neighbouring nodes
+    of a ``nodes`` x ``nodes`` grid: times the pixel count, a membrane prior per pixel of a
+    node's support that lets a node without data (under an occluder) follow its neighbours."""
+    step = np.diff(np.eye(nodes), axis=0)  # (nodes - 1, nodes) first differences
+    line = step.T @ step
+    eye = np.eye(nodes)
+    return (np.kron(eye, line) + np.kron(line, eye)) / (nodes * nodes)
 
 
 @dataclass
@@ -93,8 +81,8 @@ class IlluminationField:
     ridge: float = 1e-3
     max_gain_change: float = 0.75
     engage_ratio: float = 0.3
-    gain: np.ndarray = field(default=None, init=False, repr=False)
-    bias: np.ndarray = field(default=None, init=False, repr=False)
+    gain: np.ndarray | None = field(default=None, init=False, repr=False)
+    bias: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("gain_nodes", "bias_nodes"):
@@ -133,7 +121,7 @@ class IlluminationField:
             blocks.append(membrane(self.gain_nodes) * float(np.mean(desired**2)))
         if self._bias_basis is not None:
             blocks.append(membrane(self.bias_nodes))
-        prior = self.smoothness * n * _block_diagonal(blocks)
+        prior = self.smoothness * n * block_diag(*blocks)
         prior[self._k :, self._k :] += self.ridge * np.eye(design.shape[1] - self._k)
         self._prior = prior * np.outer(self._scale, self._scale)
         self._first_cost, self.engaged = None, False
