@@ -40,6 +40,7 @@ SUITE_KEYS = (
     "base",
     "residual_scale",
     "residual_gate",
+    "residual_dead_zone",
     "version",
 )
 

@@ -2,9 +2,10 @@
 
 ``base`` is a suite controller (``smm`` by default) acting on the env's full observation; ``r``
 is a PPO policy on ``ServoImages`` in [-1, 1]; ``s`` (``residual_scale``) is the residual's
-share of the velocity limits; ``g = min(1, mean |I - I*| / residual_gate)`` fades the residual
-out as the current image approaches the desired one, so near the goal the controller is the
-base controller alone and keeps its precision. The action network starts at zero, so the
+share of the velocity limits; the gate ``g`` (``ResidualGate``) fades the residual out as the
+current image approaches the desired one and is exactly 0 once they match to within a dead zone
+of grey levels, so near the goal the controller is the base controller alone and keeps its
+precision. The action network starts at zero, so the
 untrained (deterministic) agent behaves exactly as ``base``. Trained with PPO on the env's
 default progress reward, from starts where the base controller fails (the recipe's wide start
 range and, optionally, perturbations).
@@ -12,6 +13,7 @@ range and, optionally, perturbations).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,26 +31,50 @@ from smm_gym.baselines.wrappers import ServoImages
 from smm_gym.harness import full_env_id
 
 
-def residual_gate(observation: dict[str, np.ndarray], full_scale: float) -> float:
-    """``min(1, mean |I - I*| / full_scale)`` (grey levels)."""
-    difference = np.abs(
-        observation["image"].astype(np.int16) - observation["desired_image"].astype(np.int16)
-    )
-    return min(1.0, float(difference.mean()) / full_scale)
+@dataclass(frozen=True)
+class ResidualGate:
+    """``g = clip((d - dead_zone) / (full_scale - dead_zone), 0, 1)`` with ``d = mean |I - I*|``
+    (grey levels): 1 far from the goal, 0 once the images match to within ``dead_zone``.
+
+    A gate linear in ``d`` down to 0 (version 2 of the recipe, ``dead_zone = 0``) leaves a
+    residual proportional to the misalignment, which can balance the base controller's own
+    pull short of the goal: on FreeCamera6DoF-v0, ``d`` is 0.6 to 1.3 grey levels at 1 mm
+    from the goal (camera, astronaut, brick, grass), so a full-scale gate of 8 still passed
+    8 to 16 % of the residual there.
+    """
+
+    full_scale: float
+    dead_zone: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.full_scale > 0:
+            raise ValueError(
+                f"residual_gate must be a positive grey level, got {self.full_scale!r}"
+            )
+        if not 0 <= self.dead_zone < self.full_scale:
+            raise ValueError(
+                f"residual_dead_zone must be in [0, residual_gate = {self.full_scale}) grey "
+                f"levels, got {self.dead_zone!r}"
+            )
+
+    def __call__(self, observation: dict[str, np.ndarray]) -> float:
+        difference = np.abs(
+            observation["image"].astype(np.int16) - observation["desired_image"].astype(np.int16)
+        )
+        ramp = (float(difference.mean()) - self.dead_zone) / (self.full_scale - self.dead_zone)
+        return min(1.0, max(0.0, ramp))
 
 
 class ResidualAction(gym.Wrapper):
     """The agent's action in [-1, 1] is a residual added to the ``base`` controller's twist."""
 
-    def __init__(self, env: gym.Env, base: str, scale: float, gate: float) -> None:
+    def __init__(self, env: gym.Env, base: str, scale: float, gate: ResidualGate) -> None:
         from smm_gym.controllers.registry import make_controller
 
         super().__init__(env)
         if not 0 < scale <= 1:
             raise ValueError(f"residual_scale must be in (0, 1], got {scale!r}")
-        if not gate > 0:
-            raise ValueError(f"residual_gate must be a positive grey level, got {gate!r}")
-        self.base_name, self.scale, self.gate = base, float(scale), float(gate)
+        self.base_name, self.scale, self.gate = base, float(scale), gate
         self.base = make_controller(base)
         ones = np.ones(env.action_space.shape, np.float32)
         self.action_space = spaces.Box(-ones, ones, dtype=np.float32)
@@ -75,11 +101,13 @@ class ResidualAction(gym.Wrapper):
         return observation, reward, terminated, truncated, info
 
 
-def combine(base_twist, residual, observation, limits, scale: float, gate: float) -> np.ndarray:
+def combine(
+    base_twist, residual, observation, limits, scale: float, gate: ResidualGate
+) -> np.ndarray:
     """``base + scale * g(o) * residual * limits``, clipped to the limits."""
     residual = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
     twist = np.asarray(base_twist, dtype=np.float64) + (
-        scale * residual_gate(observation, gate) * residual * limits
+        scale * gate(observation) * residual * limits
     )
     return np.clip(twist, -limits, limits)
 
@@ -88,7 +116,7 @@ def make_residual_env(
     env_id: str,
     base: str,
     scale: float,
-    gate: float,
+    gate: ResidualGate,
     size: tuple[int, int],
     seed: int | None = None,
     **kwargs: Any,
@@ -133,7 +161,7 @@ def train_residual(
         "env_id": env_id,
         "base": base,
         "scale": recipe["residual_scale"],
-        "gate": recipe["residual_gate"],
+        "gate": ResidualGate(recipe["residual_gate"], recipe.get("residual_dead_zone", 0.0)),
         **env_kwargs(recipe),
     }
     settings["size"] = settings.pop("image_size")
@@ -153,6 +181,7 @@ def train_residual(
         "base": base,
         "residual_scale": recipe["residual_scale"],
         "residual_gate": recipe["residual_gate"],
+        "residual_dead_zone": recipe.get("residual_dead_zone", 0.0),
         "env": env_id,
         "seed": seed,
         "n_envs": n_envs,

@@ -141,7 +141,11 @@ class ResidualPolicy(SB3Policy):
         if missing:
             raise ValueError(f"{str(path)!r}: residual metadata lacks {missing}")
         self.base = make_controller(meta["base"])
-        self.scale, self.gate = float(meta["residual_scale"]), float(meta["residual_gate"])
+        from smm_gym.baselines.residual import ResidualGate
+
+        self.scale = float(meta["residual_scale"])
+        # models of recipe version 2 have no dead zone
+        self.gate = ResidualGate(meta["residual_gate"], meta.get("residual_dead_zone", 0.0))
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         super().reset(observation, info)

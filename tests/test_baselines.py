@@ -18,8 +18,8 @@ from smm_gym.baselines.common import load_recipe
 from smm_gym.baselines.dagger import make_teacher
 from smm_gym.baselines.residual import (
     ResidualAction,
+    ResidualGate,
     make_residual_env,
-    residual_gate,
     zero_residual,
 )
 from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
@@ -143,7 +143,9 @@ def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
     from stable_baselines3.common.env_util import make_vec_env
 
     settings = {"env_id": "smm_gym/FreeCamera6DoF-v0", "base": "pbvs", "scale": 0.3}
-    settings.update(gate=8.0, size=(36, 36), image_size=(40, 48), max_episode_steps=20)
+    settings.update(
+        gate=ResidualGate(8.0), size=(36, 36), image_size=(40, 48), max_episode_steps=20
+    )
     venv = make_vec_env(make_residual_env, n_envs=1, env_kwargs=settings)
     model = PPO("CnnPolicy", venv, n_steps=64)
     zero_residual(model)
@@ -159,12 +161,27 @@ def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
         np.testing.assert_allclose(a["final_pose_error"], b["final_pose_error"], atol=1e-12)
 
 
-def test_residual_gate_fades_out_at_the_goal():
+def test_residual_gate_fades_out_and_is_zero_within_its_dead_zone():
     image = np.full((10, 10, 1), 100, np.uint8)
-    assert residual_gate({"image": image, "desired_image": image}, 8.0) == 0.0
-    shifted = {"image": image + 4, "desired_image": image}
-    assert residual_gate(shifted, 8.0) == pytest.approx(0.5)
-    assert residual_gate({"image": image + 40, "desired_image": image}, 8.0) == 1.0
+
+    def off_by(grey: int) -> dict[str, np.ndarray]:
+        return {"image": image + grey, "desired_image": image}
+
+    linear = ResidualGate(8.0)
+    assert linear(off_by(0)) == 0.0
+    assert linear(off_by(2)) == pytest.approx(0.25)
+    assert linear(off_by(4)) == pytest.approx(0.5)
+    assert linear(off_by(40)) == 1.0
+    dead = ResidualGate(8.0, dead_zone=3.0)
+    assert dead(off_by(2)) == 0.0 and dead(off_by(3)) == 0.0
+    assert dead(off_by(4)) == pytest.approx(0.2)
+    assert dead(off_by(8)) == 1.0
+    with pytest.raises(
+        ValueError, match=r"residual_dead_zone must be in \[0, residual_gate = 8.0\)"
+    ):
+        ResidualGate(8.0, dead_zone=8.0)
+    with pytest.raises(ValueError, match="residual_gate must be a positive grey level, got 0"):
+        ResidualGate(0)
 
 
 def test_bad_input_gets_clear_errors(tiny_model, tmp_path):
@@ -178,9 +195,9 @@ def test_bad_input_gets_clear_errors(tiny_model, tmp_path):
         make_teacher("pbvs", {"camera": None, "desired_depth": 1.0})
     env = gym.make("smm_gym/Planar3DoF-v0", image_size=(36, 36))
     with pytest.raises(ValueError, match="unknown controller 'nope'"):
-        ResidualAction(env, "nope", 0.3, 8.0)
+        ResidualAction(env, "nope", 0.3, ResidualGate(8.0))
     with pytest.raises(ValueError, match="residual_scale must be in"):
-        ResidualAction(env, "smm", 2.0, 8.0)
+        ResidualAction(env, "smm", 2.0, ResidualGate(8.0))
     with pytest.raises(FileNotFoundError, match="no saved model"):
         load(tmp_path / "missing.zip")
     corrupt = tmp_path / "corrupt.zip"
