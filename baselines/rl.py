@@ -1,8 +1,9 @@
 """RL from images only: PPO or SAC on ``ServoImages`` with a start-range curriculum.
 
 The agent sees the current, desired and difference images (``ServoImages``, the recipe's image
-size) and acts in [-1, 1] (rescaled to the env's velocity limits); the env pays the default
-progress reward. ``StartCurriculum`` widens the start range as held-out success (within 1 cm
+size) and acts in [-1, 1] (rescaled to the training env's velocity limits, which the recipe may
+set below the env's defaults: a finer action for the same exploration noise); the env pays the
+default progress reward. ``StartCurriculum`` widens the start range as held-out success (within 1 cm
 and 1 deg) passes the recipe's threshold. Saves ``model.zip``, ``model.json`` (recipe, seed,
 steps, wall time, curriculum history, versions) and ``learning_curve.png`` in ``out_dir``.
 """
@@ -90,7 +91,14 @@ def train_rl(
         recipe,
         timesteps,
         out,
-        {"algo": algo, "env": env_id, "seed": seed, "n_envs": n_envs},
+        {
+            "algo": algo,
+            "env": env_id,
+            "seed": seed,
+            "n_envs": n_envs,
+            # what an action of 1 meant in training (the recipe may lower the env's limits)
+            "velocity_limits": eval_env.get_attr("unwrapped")[0].action_space.high.tolist(),
+        },
         f"{algo.upper()} on {env_id}",
         progress_bar,
     )

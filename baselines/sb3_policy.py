@@ -58,7 +58,8 @@ class SB3Policy:
     The observation is resized to the model's training image size and arranged as in training
     (``ServoImages``: current, desired and difference; models of smm-gym 0.1, trained on the
     current and desired images alone, are recognised by their channel count); the action in
-    [-1, 1] is scaled back to the env's velocity limits.
+    [-1, 1] is scaled back to the velocity limits the model was trained with (``model.json``'s
+    ``velocity_limits``, or the env's if it has none), never beyond the env's.
     """
 
     privileged = False
@@ -96,13 +97,15 @@ class SB3Policy:
         self.diagnostics: dict[str, Any] = {}
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        self.limits = np.asarray(info["velocity_limits"], dtype=np.float64)
+        limits = np.asarray(info["velocity_limits"], dtype=np.float64)
         n = self.model.action_space.shape[0]
-        if self.limits.shape != (n,):
+        if limits.shape != (n,):
             raise ValueError(
                 f"{self.name} acts on {n} twist components, the env on "
-                f"{self.limits.shape[0]} ({info.get('twist_axes')})"
+                f"{limits.shape[0]} ({info.get('twist_axes')})"
             )
+        trained = self.metadata.get("velocity_limits")  # absent: the env's own limits
+        self.limits = limits if trained is None else np.minimum(trained, limits)
         groups = 2 if self._legacy else 3
         channels = observation["image"].shape[2]
         if channels * groups != self._channels:

@@ -44,7 +44,9 @@ def test_training_wrappers_pass_sb3_check_env(env_id):
     check_env(env, warn=True)
     assert env.observation_space.shape == (36, 36, 3)  # current, desired, difference
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
-    residual = make_residual_env(env_id, "pbvs", 0.3, 8.0, (36, 36), image_size=(40, 48))
+    residual = make_residual_env(
+        env_id, "pbvs", 0.3, ResidualGate(8.0), (36, 36), image_size=(40, 48)
+    )
     check_env(residual, warn=True)
     assert residual.observation_space.shape == (36, 36, 3)
 
@@ -101,6 +103,22 @@ def test_sac_trains_on_normalised_rewards_and_its_model_servos_in_the_harness(tm
     assert json.loads((tmp_path / "model.json").read_text())["recipe"]["normalize_reward"]
     records = evaluate(f"sb3:{model}", "Planar3DoF-v0", "paper-table1", episodes=1, max_steps=5)
     assert records[0]["iterations"] == 5
+
+
+def test_actions_scale_to_the_training_limits_never_beyond_the_envs(tiny_model, tmp_path):
+    """model.json's velocity_limits say what an action of 1 meant in training."""
+    metadata = json.loads((tiny_model.parent / "model.json").read_text())
+    assert metadata["velocity_limits"] == pytest.approx([1.0, 1.0, np.pi / 2])
+    (tmp_path / "model.zip").write_bytes(tiny_model.read_bytes())
+    (tmp_path / "model.json").write_text(json.dumps({**metadata, "velocity_limits": [0.25] * 3}))
+    policy = load(tmp_path / "model.zip")
+    for env_limit, expected in ((1.0, [0.25, 0.25, 0.25]), (0.1, [0.1, 0.1, 0.25])):
+        env = gym.make("smm_gym/Planar3DoF-v0", image_size=(36, 36), max_linear_velocity=env_limit)
+        observation, info = env.reset(seed=0)
+        policy.reset(observation, info)
+        np.testing.assert_allclose(policy.limits, expected)
+        action = policy.act(observation, info)
+        np.testing.assert_allclose(action, policy._predict(observation) * policy.limits)
 
 
 def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
