@@ -52,6 +52,12 @@ TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
 }
 #: The classical controller each learned model is compared with on the same cells.
 REFERENCE = {"student-smm": "smm", "smm-residual": "smm"}
+#: Targets relative to the reference: (cell, rate, least margin over the reference's rate),
+#: checked against the seeds' mean; and whether the model may fall below it on any cell.
+RELATIVE_TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
+    "smm-residual": (("FreeCamera6DoF-v0/shells", "precise", 0.10),),
+}
+NEVER_BELOW_REFERENCE = ("smm-residual",)
 
 
 #: Step limit of the held-out episodes.
@@ -122,6 +128,38 @@ def summarise(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
+def _verdict(got: float, least: float) -> str:
+    return "met" if got >= least - 1e-9 else f"missed by {100 * (least - got):.0f} points"
+
+
+def _targets(name: str, summary, reference: dict[str, Any] | None) -> list[str]:
+    """The card's target lines: absolute, relative to the reference, never below it."""
+    lines = []
+    for cell, key, least in TARGETS.get(name, ()):
+        got = summary[cell][key]["mean"]
+        lines.append(
+            f"- {cell} {key} >= {100 * least:.0f} %: {100 * got:.0f} %, {_verdict(got, least)}."
+        )
+    if reference is None:
+        return lines
+    for cell, key, margin in RELATIVE_TARGETS.get(name, ()):
+        got, ref = summary[cell][key]["mean"], reference[cell][key]
+        lines.append(
+            f"- {cell} {key} >= `{REFERENCE[name]}` + {100 * margin:.0f} points "
+            f"({100 * (ref + margin):.0f} %): {100 * got:.0f} %, {_verdict(got, ref + margin)}."
+        )
+    if name in NEVER_BELOW_REFERENCE:
+        for cell, rates in reference.items():
+            for key in ("precise", "within_1cm"):
+                got = summary[cell][key]["mean"]
+                lines.append(
+                    f"- {cell} {key} never below `{REFERENCE[name]}` "
+                    f"({100 * rates[key]:.0f} %): {100 * got:.0f} %, "
+                    f"{_verdict(got, rates[key])}."
+                )
+    return lines
+
+
 def card(
     name: str,
     metadata: dict[str, Any],
@@ -172,20 +210,19 @@ def card(
                 f"| {cell}: `{REFERENCE[name]}` (reference) | {100 * r['within_1cm']:.0f} % | "
                 f"{100 * r['precise']:.0f} % | {near} |"
             )
-    if name in TARGETS:
-        lines += ["", "Targets (seeds' mean):", ""]
-        for cell, key, least in TARGETS[name]:
-            got = summary[cell][key]["mean"]
-            verdict = (
-                "met" if got >= least - 1e-9 else f"missed by {100 * (least - got):.0f} points"
-            )
-            lines.append(f"- {cell} {key} >= {100 * least:.0f} %: {100 * got:.0f} %, {verdict}.")
+    targets = _targets(name, summary, reference)
+    if targets:
+        lines += ["", "Targets (seeds' mean):", "", *targets]
     seeds = metadata.get("seeds", {})
     if seeds:
         times = ", ".join(
             f"seed {s}: {v['wall_time_s'] / 60:.1f} min" for s, v in sorted(seeds.items())
         )
-        lines += ["", f"Wall time per seed ({times}); two runs shared the 2 cores at a time."]
+        lines += [
+            "",
+            f"Wall time per seed ({times}), measured while other training runs shared the 2 "
+            "cores (docs/baselines.md gives each kind's throughput alone).",
+        ]
     lines += [
         "",
         "Per seed:",
