@@ -41,6 +41,7 @@ SUITE_KEYS = (
     "residual_scale",
     "residual_gate",
     "residual_dead_zone",
+    "training_dead_zone",
     "version",
 )
 

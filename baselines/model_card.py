@@ -179,6 +179,7 @@ def card(
         + (f", base `{metadata['base']}`" if "base" in metadata else "")
         + f"; env `{metadata['env']}`; recipe `baselines/hyperparams/{metadata['algo']}.toml` "
         f"version {metadata['recipe']['version']}.",
+        *([f"- Deployment: {metadata['deployment']}."] if "deployment" in metadata else []),
         f"- Seeds trained: {', '.join(map(str, sorted(per_seed)))}; shipped: seed {shipped_seed} "
         "(named in advance, not picked by its results).",
         f"- Steps: {metadata['timesteps']:,}; wall time of the shipped seed: "

@@ -161,7 +161,8 @@ def train_residual(
         "env_id": env_id,
         "base": base,
         "scale": recipe["residual_scale"],
-        "gate": ResidualGate(recipe["residual_gate"], recipe.get("residual_dead_zone", 0.0)),
+        # the gate in training; the deployed gate (metadata) may add a dead zone
+        "gate": ResidualGate(recipe["residual_gate"], recipe.get("training_dead_zone", 0.0)),
         **env_kwargs(recipe),
     }
     settings["size"] = settings.pop("image_size")
@@ -182,6 +183,7 @@ def train_residual(
         "residual_scale": recipe["residual_scale"],
         "residual_gate": recipe["residual_gate"],
         "residual_dead_zone": recipe.get("residual_dead_zone", 0.0),
+        "training_dead_zone": recipe.get("training_dead_zone", 0.0),
         "env": env_id,
         "seed": seed,
         "n_envs": n_envs,

@@ -4,10 +4,12 @@ second on one core.
 Usage: python benchmarks/training_throughput.py [--timesteps N]
 
 Rows: the bare training env (``make_training_env``, random actions); PPO on Planar3DoF-v0
-(48x48, DummyVecEnv x4 and SubprocVecEnv x4); SAC on Planar3DoF-v0; DAgger with the ``smm``
-teacher on FreeCamera6DoF-v0 (labelled states per second, fits included); the ``smm`` residual
-with PPO on FreeCamera6DoF-v0 (the base controller runs in every env step). Evaluations are cut
-to one episode so the figures are the training loop's.
+(48x48, DummyVecEnv x4 and SubprocVecEnv x4); PPO on FreeCamera6DoF-v0 as its recipe trains
+(DummyVecEnv x8); SAC on Planar3DoF-v0; DAgger with the ``smm`` teacher on FreeCamera6DoF-v0
+(labelled states per second, fits included); the ``smm`` residual with PPO on
+FreeCamera6DoF-v0 (the base controller runs in every env step). Evaluations are cut to one
+episode so the figures are the training loop's. Where a row is a shipped recipe's setting, the
+last column is that recipe's training length at this rate, against the 30-minute budget.
 """
 
 from __future__ import annotations
@@ -54,27 +56,48 @@ def main() -> None:
     args = parser.parse_args()
     _common.one_core()
     n = args.timesteps
-    rows = {
-        "bare wrapped env": bare_steps_per_second(3000),
-        "PPO DummyVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4),
-        "PPO SubprocVecEnv x4": steps_per_second("ppo", PLANAR, n, n_envs=4, subprocess=True),
-        # learning_starts cut to 64 so that (nearly) every step trains, as in a long run
-        "SAC": steps_per_second("sac", PLANAR, n // 4, overrides={"learning_starts": 64}),
-        "DAgger, smm teacher": steps_per_second(
-            "dagger", FREE, n // 4, overrides={"rounds": 2, "epochs": 2}
-        ),
-        "residual PPO on smm x4": steps_per_second("residual", FREE, n // 4, n_envs=4),
+    recipe_steps = {
+        "ppo": load_recipe("ppo", PLANAR)["timesteps"],
+        "ppo-6dof": load_recipe("ppo", FREE)["timesteps"],
+        "dagger": load_recipe("dagger", FREE)["timesteps"],
+        "residual": load_recipe("residual", FREE)["timesteps"],
     }
-    print(f"{'setting':<28} {'env steps/s':>12}")
-    for label, value in rows.items():
-        print(f"{label:<28} {value:>12.0f}")
+    rows = {  # label: (env steps/s, the recipe whose setting it is)
+        "bare wrapped env": (bare_steps_per_second(3000), None),
+        "PPO DummyVecEnv x4": (steps_per_second("ppo", PLANAR, n, n_envs=4), None),
+        "PPO SubprocVecEnv x4": (
+            steps_per_second("ppo", PLANAR, n, n_envs=4, subprocess=True),
+            None,
+        ),
+        "PPO Planar3DoF x8 (recipe)": (steps_per_second("ppo", PLANAR, n), "ppo"),
+        "PPO FreeCamera6DoF x8 (recipe)": (steps_per_second("ppo", FREE, n), "ppo-6dof"),
+        # learning_starts cut to 64 so that (nearly) every step trains, as in a long run
+        "SAC": (steps_per_second("sac", PLANAR, n // 4, overrides={"learning_starts": 64}), None),
+        "DAgger, smm teacher": (
+            steps_per_second("dagger", FREE, n // 4, overrides={"rounds": 2, "epochs": 2}),
+            "dagger",
+        ),
+        "residual PPO on smm x4": (
+            steps_per_second("residual", FREE, n // 4, n_envs=4),
+            "residual",
+        ),
+    }
+    print(f"{'setting':<32} {'env steps/s':>12} {'recipe min':>11}")
+    minutes = {}
+    for label, (value, recipe) in rows.items():
+        if recipe is not None:
+            minutes[label] = recipe_steps[recipe] / value / 60
+        column = f"{minutes[label]:>11.1f}" if label in minutes else f"{'-':>11}"
+        print(f"{label:<32} {value:>12.0f} {column}")
     print(
         json.dumps(
             {
                 "benchmark": "training_throughput",
                 "versions": _common.versions(),
                 "timesteps": n,
-                "results": {k: round(v, 1) for k, v in rows.items()},
+                "results": {k: round(v, 1) for k, (v, _) in rows.items()},
+                "recipe_minutes": {k: round(v, 1) for k, v in minutes.items()},
+                "budget_minutes": 30,
             }
         )
     )

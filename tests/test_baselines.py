@@ -179,6 +179,25 @@ def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
         np.testing.assert_allclose(a["final_pose_error"], b["final_pose_error"], atol=1e-12)
 
 
+def test_residual_training_records_the_deployed_gate(tmp_path):
+    """The recipe's residual_dead_zone is the deployed gate's, training_dead_zone the trained."""
+    overrides = {**TINY, "n_envs": 1, "eval_freq": 10_000, "residual_dead_zone": 2.5}
+    path = train(
+        "residual",
+        "FreeCamera6DoF-v0",
+        64,
+        out_dir=tmp_path,
+        base="pbvs",
+        progress_bar=False,
+        overrides={**overrides, "training_dead_zone": 1.0, "image_size": [36, 36]},
+    )
+    metadata = json.loads((tmp_path / "model.json").read_text())
+    assert metadata["residual_dead_zone"] == 2.5 and metadata["training_dead_zone"] == 1.0
+    policy = load(path)
+    assert isinstance(policy, ResidualPolicy)
+    assert policy.gate == ResidualGate(8.0, dead_zone=2.5)
+
+
 def test_residual_gate_fades_out_and_is_zero_within_its_dead_zone():
     image = np.full((10, 10, 1), 100, np.uint8)
 
