@@ -21,7 +21,7 @@ from typing import Any
 
 from smm_gym.baselines.common import write_json
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load
-from smm_gym.evaluation import evaluate
+from smm_gym.benchmark.evaluation import evaluate
 
 #: Held-out cells of each shipped model: (env, scenario, episodes or None for all).
 CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {

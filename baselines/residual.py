@@ -28,7 +28,7 @@ from smm_gym.baselines.common import (
 )
 from smm_gym.baselines.rl import learn_and_save, new_model, normalize_rewards
 from smm_gym.baselines.wrappers import ServoImages
-from smm_gym.harness import full_env_id
+from smm_gym.benchmark.harness import full_env_id
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ import time
 import _common
 
 from smm_gym.baselines.sb3_policy import SHIPPED
+from smm_gym.benchmark.harness import make_env
+from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
-from smm_gym.harness import make_env
-from smm_gym.scenarios import get_scenario
 
 SCENES = {"100x100": ("paper-table2", 2), "320x240": ("visp", 0)}
 

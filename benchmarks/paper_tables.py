@@ -2,7 +2,8 @@
 
 Usage: python benchmarks/paper_tables.py [--controllers smm,pgm,...] [--max-steps N]
 
-Prints the Markdown tables of ``smm_gym.reproduce``, then one JSON line with the final errors.
+Prints the Markdown tables of ``smm_gym.benchmark.reproduce``, then one JSON line with the
+final errors.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import json
 
 import _common
 
-from smm_gym.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
+from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 
 
 def main() -> None:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, shipped
+from smm_gym.benchmark.policy import Policy
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pgm import pgm
@@ -20,7 +21,6 @@ from smm_gym.controllers.robust_servos import (
     smm_robust,
 )
 from smm_gym.controllers.smm import smm, smm_fast, smm_paper
-from smm_gym.policy import Policy
 
 #: name -> (factory accepting keyword overrides, one-line description)
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {

@@ -9,15 +9,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.figures import episode_animation
+from smm_gym.benchmark.harness import full_env_id
+from smm_gym.benchmark.leaderboard import SUITES, build, run_suite
+from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
+from smm_gym.benchmark.results import read_records
+from smm_gym.benchmark.scenarios import SCENARIOS
 from smm_gym.controllers.registry import CONTROLLERS
 from smm_gym.envs.registration import DESCRIPTIONS
-from smm_gym.evaluation import evaluate
-from smm_gym.figures import episode_animation
-from smm_gym.harness import full_env_id
-from smm_gym.leaderboard import SUITES, build, run_suite
-from smm_gym.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
-from smm_gym.results import read_records
-from smm_gym.scenarios import SCENARIOS
 
 
 def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from smm_gym.baselines.residual import (
 from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
 from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import make_training_env
-from smm_gym.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
 
 TINY = {
     "n_steps": 64,

@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from smm_gym.benchmark.harness import make_env, run_episode
+from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
 from smm_gym.controllers.feature import DERIVATIVE_KERNEL
 from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
@@ -14,9 +16,7 @@ from smm_gym.controllers.photometric import PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
 from smm_gym.controllers.smm import SMMFeature
 from smm_gym.geometry import make_pose, se3_exp
-from smm_gym.harness import make_env, run_episode
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
-from smm_gym.scenarios import get_scenario
 from smm_gym.textures import load_texture
 
 

@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 import pytest
 
-from smm_gym.evaluation import TIMING_FIELDS, evaluate
-from smm_gym.results import MalformedRecordWarning, ResultStore, read_records
+from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.benchmark.results import MalformedRecordWarning, ResultStore, read_records
 
 FAST = {"env_kwargs": {"image_size": (32, 32)}, "max_steps": 60}
 
@@ -133,7 +133,7 @@ def test_serial_and_parallel_runs_are_identical():
 def test_resume_after_a_killed_run(tmp_path):
     out = tmp_path / "killed.jsonl"
     code = (
-        "from smm_gym.evaluation import evaluate\n"
+        "from smm_gym.benchmark.evaluation import evaluate\n"
         f"evaluate('photometric', 'FreeCamera6DoF-v0', 'random', episodes=40, output={str(out)!r},"
         " env_kwargs={'image_size': (32, 32)}, max_steps=200)\n"
     )

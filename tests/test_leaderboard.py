@@ -5,10 +5,8 @@ import math
 
 import pytest
 
-from smm_gym.cli import main
-from smm_gym.controllers.registry import CONTROLLERS
-from smm_gym.evaluation import evaluate
-from smm_gym.leaderboard import (
+from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.leaderboard import (
     LEARNED,
     README_END,
     README_START,
@@ -17,9 +15,11 @@ from smm_gym.leaderboard import (
     suite_tasks,
     summarize,
 )
-from smm_gym.reproduce import markdown, reproduce
-from smm_gym.results import read_records
-from smm_gym.scenarios import get_scenario
+from smm_gym.benchmark.reproduce import markdown, reproduce
+from smm_gym.benchmark.results import read_records
+from smm_gym.benchmark.scenarios import get_scenario
+from smm_gym.cli import main
+from smm_gym.controllers.registry import CONTROLLERS
 
 
 def record(controller, success, t_mm, r_deg, iterations, episode=0, privileged=False):

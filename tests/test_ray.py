@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from smm_gym import evaluation
-from smm_gym.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.benchmark import evaluation
+from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
 
 ray = pytest.importorskip("ray")
 

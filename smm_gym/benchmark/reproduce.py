@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from smm_gym.evaluation import evaluate
-from smm_gym.scenarios import PAPER_TABLE1_FINAL, PAPER_TABLE2_FINAL, PAPER_TABLE3_FINAL
+from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.scenarios import PAPER_TABLE1_FINAL, PAPER_TABLE2_FINAL, PAPER_TABLE3_FINAL
 
 TABLES = {
     "paper-table1": ("Planar3DoF-v0", PAPER_TABLE1_FINAL, (0, 1, 5)),

@@ -20,16 +20,16 @@ from typing import Any
 
 from tqdm import tqdm
 
-from smm_gym.evaluation import run_tasks, tasks_for
-from smm_gym.figures import (
+from smm_gym.benchmark.evaluation import run_tasks, tasks_for
+from smm_gym.benchmark.figures import (
     DISPLACEMENT_BINS,
     OVERLAP_BINS,
     episode_panel,
     severity_curve,
     success_curve,
 )
-from smm_gym.metrics import mean_ci, success_1cm, wilson_interval
-from smm_gym.scenarios import LIGHTING_SWEEP, OCCLUSION_SWEEP, SCENARIOS
+from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
+from smm_gym.benchmark.scenarios import LIGHTING_SWEEP, OCCLUSION_SWEEP, SCENARIOS
 
 CLASSICAL = ("smm", "pgm", "photometric", "ibvs", "pbvs")
 DIRECT = ("smm", "pgm", "photometric")
@@ -217,7 +217,7 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-#: Success definitions of the summary, in column order (smm_gym.metrics).
+#: Success definitions of the summary, in column order (smm_gym.benchmark.metrics).
 SUCCESS_KEYS = ("success", "success_1cm", "success_inria", "success_cns")
 
 

@@ -17,10 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from smm_gym.envs.registration import NAMESPACE
-from smm_gym.envs.servo_env import TWIST_AXES
-from smm_gym.geometry import so3_log
-from smm_gym.metrics import (
+from smm_gym.benchmark.metrics import (
     path_length,
     success_1cm,
     success_cns,
@@ -28,8 +25,11 @@ from smm_gym.metrics import (
     success_precise,
     velocity_smoothness,
 )
-from smm_gym.policy import Policy
-from smm_gym.scenarios import EpisodeSpec
+from smm_gym.benchmark.policy import Policy
+from smm_gym.benchmark.scenarios import EpisodeSpec
+from smm_gym.envs.registration import NAMESPACE
+from smm_gym.envs.servo_env import TWIST_AXES
+from smm_gym.geometry import so3_log
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
 
+from smm_gym.benchmark.harness import make_env
+from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.geometry import make_pose
-from smm_gym.harness import make_env
-from smm_gym.metrics import wilson_interval
 
 DISPLACEMENT_BINS = (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.6, 1.0)  # m
 OVERLAP_BINS = tuple(np.linspace(0.0, 1.0, 11))

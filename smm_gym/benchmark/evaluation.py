@@ -25,11 +25,11 @@ import numpy as np
 import scipy
 
 import smm_gym
+from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, run_episode
+from smm_gym.benchmark.policy import Policy
+from smm_gym.benchmark.results import ResultStore, config_digest, record_key
+from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
 from smm_gym.controllers.registry import make_controller
-from smm_gym.harness import StopRule, full_env_id, make_env, run_episode
-from smm_gym.policy import Policy
-from smm_gym.results import ResultStore, config_digest, record_key
-from smm_gym.scenarios import EpisodeSpec, get_scenario
 
 #: Fields of a record that depend on the machine's speed, not on the episode.
 TIMING_FIELDS = ("ms_per_step", "policy_ms_per_step")

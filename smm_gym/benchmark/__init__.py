@@ -1,0 +1,5 @@
+"""The benchmark layer: scenarios, the harness that runs any policy on any env, evaluation,
+metrics, the results store, the leaderboard, figures and the paper's tables. It reads the
+simulation (``smm_gym.envs``) and the policies (``smm_gym.controllers``,
+``smm_gym.baselines``); the simulation never reads it, the controllers only for the
+``Policy`` protocol."""
