@@ -12,6 +12,7 @@ models it ships in ``baselines/models``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -40,10 +41,23 @@ SHIPPED = {
 }
 
 
+def _sidecar(path: Path) -> Path:
+    return path.with_name("model.json") if path.name == "model.zip" else path.with_suffix(".json")
+
+
+def model_digest(path: str | Path) -> str:
+    """Short sha256 of a saved model and its metadata: what the results store keys a learned
+    controller's episodes by, so that a retrained or re-shipped model is never served the
+    results of the one it replaced."""
+    path = Path(path)
+    digest = hashlib.sha256()
+    for part in (path, _sidecar(path)):
+        digest.update(part.read_bytes() if part.is_file() else b"")
+    return digest.hexdigest()[:12]
+
+
 def _metadata(path: Path) -> dict[str, Any]:
-    sidecar = (
-        path.with_name("model.json") if path.name == "model.zip" else path.with_suffix(".json")
-    )
+    sidecar = _sidecar(path)
     if not sidecar.exists():
         return {}
     try:

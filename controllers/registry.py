@@ -6,7 +6,7 @@ import functools
 from collections.abc import Callable
 from typing import Any
 
-from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, shipped
+from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, shipped
 from smm_gym.benchmark.policy import Policy
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
@@ -47,6 +47,16 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
 for _name, (_file, _text) in SHIPPED.items():
     if (MODELS / _file).exists():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
+
+
+def controller_fingerprint(name: str) -> str | None:
+    """What identifies a controller's behaviour beyond the suite's version: the digest of the
+    model file of a learned controller (shipped or ``sb3:PATH``), None for the others."""
+    if name.startswith("sb3:"):
+        return model_digest(name[4:])
+    if name in SHIPPED:
+        return model_digest(MODELS / SHIPPED[name][0])
+    return None
 
 
 def make_controller(name: str, **overrides: Any) -> Policy:

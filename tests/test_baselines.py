@@ -121,6 +121,24 @@ def test_actions_scale_to_the_training_limits_never_beyond_the_envs(tiny_model, 
         np.testing.assert_allclose(action, policy._predict(observation) * policy.limits)
 
 
+def test_a_replaced_model_is_never_served_its_predecessors_stored_episodes(tiny_model, tmp_path):
+    """The results store keys a learned controller's episodes by its model file's digest."""
+    from smm_gym.benchmark.results import read_records
+
+    (tmp_path / "model.zip").write_bytes(tiny_model.read_bytes())
+    meta = json.loads((tiny_model.parent / "model.json").read_text())
+    (tmp_path / "model.json").write_text(json.dumps(meta))
+    out, name = tmp_path / "r.jsonl", f"sb3:{tmp_path / 'model.zip'}"
+    kwargs = {"episodes": 1, "max_steps": 3, "output": out}
+    evaluate(name, "Planar3DoF-v0", "paper-table1", **kwargs)
+    evaluate(name, "Planar3DoF-v0", "paper-table1", **kwargs)
+    assert len(read_records(out)) == 1  # the same model: resumed
+    (tmp_path / "model.json").write_text(json.dumps({**meta, "velocity_limits": [0.5] * 3}))
+    evaluate(name, "Planar3DoF-v0", "paper-table1", **kwargs)
+    records = read_records(out)
+    assert len(records) == 2 and records[0]["config"] != records[1]["config"]
+
+
 def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
     def run():
         return evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", max_steps=15)

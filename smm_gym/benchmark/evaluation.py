@@ -29,7 +29,7 @@ from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, run_episo
 from smm_gym.benchmark.policy import Policy
 from smm_gym.benchmark.results import ResultStore, config_digest, record_key
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
-from smm_gym.controllers.registry import make_controller
+from smm_gym.controllers.registry import controller_fingerprint, make_controller
 
 #: Fields of a record that depend on the machine's speed, not on the episode.
 TIMING_FIELDS = ("ms_per_step", "policy_ms_per_step")
@@ -149,12 +149,15 @@ def tasks_for(
     spec.check_env(env_id)
     env_kwargs = {**spec.env_kwargs, **(env_kwargs or {})}
     controller_kwargs = dict(controller_kwargs or {})
+    # a learned controller's model file: a retrained model never reuses stored episodes
+    model = controller_fingerprint(controller) if isinstance(controller, str) else None
     config = config_digest(
         env_kwargs=env_kwargs,
         controller_kwargs=controller_kwargs,
         max_steps=max_steps,
         scenario_version=spec.version,
         suite=smm_gym.__version__,
+        **({"model": model} if model is not None else {}),
     )
     return [
         Task(
