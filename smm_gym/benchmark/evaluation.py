@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import functools
 import multiprocessing
+import os
 import platform
 import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -215,13 +217,24 @@ def run_tasks(
     return [merged[t.key(names[id(t)])] for t in tasks]
 
 
+def _one_thread_per_worker() -> None:
+    """Each worker process computes on one thread: with the default (one thread per core in
+    every worker) two workers of a learned controller on 2 cores ran 4 times slower."""
+    os.environ.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    cv2.setNumThreads(1)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
 def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
     if workers == 1 or len(tasks) <= 1:
         for task in tasks:
             yield run_task(task)
         return
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_one_thread_per_worker
+    ) as pool:
         futures = [pool.submit(run_task, task) for task in tasks]
         for future in as_completed(futures):
             yield future.result()
