@@ -64,18 +64,6 @@ def membrane(nodes: int) -> np.ndarray:
     return (np.kron(eye, line) + np.kron(line, eye)) / (nodes * nodes)
 
 
-def zncc(a: np.ndarray, b: np.ndarray, weights: np.ndarray | None = None) -> float:
-    """Weighted zero-mean normalised cross-correlation of two grey-level vectors (n,), in
-    [-1, 1]; 0 if either is constant."""
-    w = np.ones_like(a, dtype=np.float64) if weights is None else weights
-    total = float(w.sum())
-    if total <= 0:
-        return 0.0
-    da, db = a - float(w @ a) / total, b - float(w @ b) / total
-    denominator = math.sqrt(float(w @ (da * da)) * float(w @ (db * db)))
-    return float(w @ (da * db)) / denominator if denominator > 0 else 0.0
-
-
 @dataclass
 class IlluminationField:
     """Smooth gain and bias of the current image relative to the desired one (module docstring).
@@ -84,21 +72,15 @@ class IlluminationField:
     Far from the goal the linearised model explains little of ``I - I*`` and a smooth bias
     would absorb the low frequencies of the misregistration that drive the servo from afar, so
     each episode starts with a global gain and bias (``AffineNormalization``) and engages the
-    field once the images are aligned (then keeps it): once the zero-mean normalised
-    cross-correlation of the current and desired images over the kept pixels (invariant to a
-    global gain and bias) reaches ``engage_correlation``. The correlation of a shifted texture
-    with itself falls with the shift over the texture's own correlation length, which is also
-    the range of the linearised model: on FreeCamera6DoF-v0 0.7 is reached 1 cm from the goal
-    on brick and grass and 10 cm on camera, astronaut and coffee; at the goal the default
-    lighting change leaves 0.94-0.99. (A drop of the residual, tested before, fired 0.5 m from
-    the goal on SMM's Table 2 runs: the low frequencies align first.)"""
+    field once the median absolute residual has fallen to ``engage_ratio`` of its first
+    value (then keeps it)."""
 
     gain_nodes: int = 1
     bias_nodes: int = 7
     smoothness: float = 0.01
     ridge: float = 1e-3
     max_gain_change: float = 0.75
-    engage_correlation: float = 0.7
+    engage_ratio: float = 0.3
     gain: np.ndarray | None = field(default=None, init=False, repr=False)
     bias: np.ndarray | None = field(default=None, init=False, repr=False)
 
@@ -115,10 +97,8 @@ class IlluminationField:
                 raise ValueError(f"{name} must be a non-negative number, got {value!r}")
         if not 0 < self.max_gain_change < 1:
             raise ValueError(f"max_gain_change must be in (0, 1), got {self.max_gain_change!r}")
-        if not -1 <= self.engage_correlation <= 1:
-            raise ValueError(
-                f"engage_correlation must be in [-1, 1], got {self.engage_correlation!r}"
-            )
+        if not 0 < self.engage_ratio <= 1:
+            raise ValueError(f"engage_ratio must be in (0, 1], got {self.engage_ratio!r}")
         self._affine = AffineNormalization()
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
@@ -144,7 +124,7 @@ class IlluminationField:
         prior = self.smoothness * n * block_diag(*blocks)
         prior[self._k :, self._k :] += self.ridge * np.eye(design.shape[1] - self._k)
         self._prior = prior * np.outer(self._scale, self._scale)
-        self.engaged = False
+        self._first_cost, self.engaged = None, False
         self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
         self.bias = np.zeros(mask.sum()) if self._bias_basis is not None else None
 
@@ -170,12 +150,14 @@ class IlluminationField:
     ) -> tuple[np.ndarray, dict[str, float]]:
         """The current grey levels (n,) under the desired image's lighting, and diagnostics."""
         if not self.engaged:
-            weights = robust(current - desired, update=False) if robust is not None else None
-            correlation = zncc(current, desired, weights)
-            self.engaged = correlation >= self.engage_correlation
+            out, info = self._affine.normalize(current, desired, robust)
+            cost = float(np.median(np.abs(out - desired)))
+            if self._first_cost is None:
+                self._first_cost = cost
+            elif cost <= self.engage_ratio * self._first_cost:
+                self.engaged = True
             if not self.engaged:
-                out, info = self._affine.normalize(current, desired, robust)
-                return out, {**info, "illumination_field": 0.0, "correlation": correlation}
+                return out, {**info, "illumination_field": 0.0}
         residual = self.fit(current - desired)
         if robust is not None:
             for _ in range(3):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
-from smm_gym.controllers.illumination import IlluminationField, tent_basis, zncc
+from smm_gym.controllers.illumination import IlluminationField, tent_basis
 from smm_gym.controllers.robust import RobustWeights
 
 
@@ -46,14 +46,14 @@ def test_joint_fit_removes_smooth_lighting_under_misregistration(texture):
     bias = 15.0 + 0.2 * (cols - 50.0) + spot
     moved = desired + L @ (rng.normal(0, 1, 6) * [6e-3, 6e-3, 6e-3, 6e-3, 6e-3, 1.5e-2])
     current = 0.85 * moved + bias
-    field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
+    field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
     field.setup(mask, desired, L)
     field.fit(current - desired)
     corrected = field.correct(current)
     before = np.abs(current - moved).mean()
     assert np.abs(corrected - moved).mean() < 0.06 * before
     # without the motion columns, the same basis takes part of the motion for lighting
-    alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
+    alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
     alone.setup(mask, desired, np.zeros((desired.size, 0)))
     alone.fit(current - desired)
     assert np.abs(alone.correct(current) - moved).mean() > 1.5 * np.abs(corrected - moved).mean()
@@ -65,12 +65,13 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     rows, cols = np.nonzero(mask)
     patch = (rows < 40) & (cols < 40)
     current[patch] = np.random.default_rng(3).uniform(0, 255, patch.sum())  # a textured patch
-    plain = IlluminationField(engage_correlation=-1.0)
+    plain = IlluminationField(engage_ratio=1.0)
     plain.setup(mask, desired, L)
-    robust = IlluminationField(engage_correlation=-1.0)
+    robust = IlluminationField(engage_ratio=1.0)
     robust.setup(mask, desired, L)
-    plain_out = plain.normalize(current, desired, None)[0]  # threshold -1: engaged at once
-    robust_out = robust.normalize(current, desired, RobustWeights())[0]
+    for _ in range(2):  # the first call normalises globally, the second engages the field
+        plain_out = plain.normalize(current, desired, None)[0]
+        robust_out = robust.normalize(current, desired, RobustWeights())[0]
     assert plain.engaged and robust.engaged
     clear = ~patch
     assert np.abs(robust_out - desired)[clear].mean() < 1.0
@@ -79,35 +80,20 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     )
 
 
-def test_global_normalisation_until_the_images_are_aligned():
-    """The field engages on the correlation of the images, whatever their gain and bias."""
+def test_global_normalisation_until_the_residual_has_dropped():
     mask, desired, L = desired_view("brick")
-    field = IlluminationField(engage_correlation=0.7)
+    field = IlluminationField(engage_ratio=0.3)
     field.setup(mask, desired, L)
     rng = np.random.default_rng(0)
     far = rng.permutation(desired)  # a misregistered view: unrelated grey levels
     _, info = field.normalize(far, desired, None)
     assert info["illumination_field"] == 0.0 and not field.engaged
-    assert abs(info["correlation"]) < 0.05
-    _, info = field.normalize(0.6 * far + 0.4 * desired, desired, None)  # correlation ~0.55
-    assert not field.engaged and 0.4 < info["correlation"] < 0.7
-    relit = 0.6 * (desired + rng.normal(0, 2, desired.size)) + 40.0  # aligned, other lighting
-    _, info = field.normalize(relit, desired, None)
+    _, info = field.normalize(0.5 * far + 0.5 * desired, desired, None)  # halved: not yet
+    assert not field.engaged
+    _, info = field.normalize(desired + rng.normal(0, 1, desired.size), desired, None)
     assert field.engaged and info["illumination_field"] == 1.0
     field.setup(mask, desired, L)  # a new episode starts global again
     assert not field.engaged
-
-
-def test_zncc_is_invariant_to_gain_and_bias_and_honours_weights():
-    rng = np.random.default_rng(2)
-    a, noise = rng.normal(0, 1, 500), rng.normal(0, 1, 500)
-    assert zncc(a, 3.0 * a - 7.0) == pytest.approx(1.0)
-    assert zncc(a, -a) == pytest.approx(-1.0)
-    b = a.copy()
-    b[:100] = noise[:100]  # a fifth replaced: an occluder
-    weights = np.r_[np.zeros(100), np.ones(400)]
-    assert zncc(a, b) < 0.95 and zncc(a, b, weights) == pytest.approx(1.0)
-    assert zncc(a, np.full(500, 4.0)) == 0.0
 
 
 @pytest.mark.parametrize(
@@ -119,7 +105,7 @@ def test_zncc_is_invariant_to_gain_and_bias_and_honours_weights():
         ({"ridge": -1.0}, "ridge must be a non-negative number, got -1.0"),
         ({"smoothness": float("nan")}, "smoothness must be a non-negative number, got nan"),
         ({"max_gain_change": 1.0}, r"max_gain_change must be in \(0, 1\), got 1.0"),
-        ({"engage_correlation": 1.5}, r"engage_correlation must be in \[-1, 1\], got 1.5"),
+        ({"engage_ratio": 0.0}, r"engage_ratio must be in \(0, 1\], got 0.0"),
     ],
 )
 def test_bad_field_arguments(kwargs, message):
