@@ -1,0 +1,81 @@
+"""The residual's validation starts: the set on which recipe version 4 of ``smm-residual`` was
+chosen over version 3 (docs/baselines.md), never the leaderboard's starts.
+
+Usage: python benchmarks/residual_validation.py RUN [RUN ...] [--dead-zone Z] [--episodes N]
+
+Each RUN is a residual run directory (``model.zip``, ``model.json``); ``--dead-zone`` replaces
+the deployed gate's dead zone (grey levels), as for version 2's models deployed as version 4.
+Starts: FreeCamera6DoF-v0 sampled by the env from the residual recipe's training range, seeds
+3,000,000 + i; 400 steps; precise = 1 mm and 0.1 deg. ``smm`` runs on the same starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import _common
+import gymnasium as gym
+
+from smm_gym.baselines.common import env_kwargs, load_recipe
+from smm_gym.baselines.residual import ResidualGate
+from smm_gym.baselines.sb3_policy import ResidualPolicy
+from smm_gym.controllers.registry import make_controller
+
+ENV = "smm_gym/FreeCamera6DoF-v0"
+SEED = 3_000_000
+STEPS = 400
+
+
+def precise_rate(policy, episodes: int) -> float:
+    """Share of the validation episodes ending within 1 mm and 0.1 deg."""
+    kwargs = env_kwargs(load_recipe("residual", ENV))
+    kwargs.pop("image_size")  # the env's own images, as the leaderboard's
+    env = gym.make(ENV, **{**kwargs, "max_episode_steps": STEPS})
+    hits = 0
+    for i in range(episodes):
+        observation, info = env.reset(seed=SEED + i)
+        policy.reset(observation, info)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            observation, _, terminated, truncated, info = env.step(policy.act(observation, info))
+        hits += (
+            info["failure"] is None
+            and info["translation_error"] < 1e-3
+            and info["rotation_error"] < 0.1
+        )
+    return hits / episodes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--dead-zone", type=float, default=None)
+    parser.add_argument("--episodes", type=int, default=30)
+    args = parser.parse_args()
+    _common.one_core()
+    rates = {"smm": precise_rate(make_controller("smm"), args.episodes)}
+    for run in args.runs:
+        policy = ResidualPolicy(run / "model.zip")
+        if args.dead_zone is not None:
+            policy.gate = ResidualGate(policy.gate.full_scale, args.dead_zone)
+        rates[str(run)] = precise_rate(policy, args.episodes)
+    print(f"{'controller':<40} {'precise':>8}")
+    for name, rate in rates.items():
+        print(f"{name:<40} {100 * rate:>7.0f}%")
+    print(
+        json.dumps(
+            {
+                "benchmark": "residual_validation",
+                "versions": _common.versions(),
+                "episodes": args.episodes,
+                "dead_zone": args.dead_zone,
+                "precise": rates,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
