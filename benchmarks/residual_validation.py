@@ -5,47 +5,55 @@ Usage: python benchmarks/residual_validation.py RUN [RUN ...] [--dead-zone Z] [-
 
 Each RUN is a residual run directory (``model.zip``, ``model.json``); ``--dead-zone`` replaces
 the deployed gate's dead zone (grey levels), as for version 2's models deployed as version 4.
-Starts: FreeCamera6DoF-v0 sampled by the env from the residual recipe's training range, seeds
-3,000,000 + i; 400 steps; precise = 1 mm and 0.1 deg. ``smm`` runs on the same starts.
+Starts: the harness's ``random`` scenario on FreeCamera6DoF-v0 (the env's sampler over the
+residual recipe's training range), seeds 3,000,000 + i; 400 steps; precise = 1 mm and 0.1 deg.
+``smm`` runs on the same starts.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
 import _common
-import gymnasium as gym
 
 from smm_gym.baselines.common import env_kwargs, load_recipe
 from smm_gym.baselines.residual import ResidualGate
 from smm_gym.baselines.sb3_policy import ResidualPolicy
-from smm_gym.controllers.registry import make_controller
+from smm_gym.benchmark.evaluation import evaluate
 
 ENV = "smm_gym/FreeCamera6DoF-v0"
 SEED = 3_000_000
 STEPS = 400
 
 
-def precise_rate(policy, episodes: int) -> float:
-    """Share of the validation episodes ending within 1 mm and 0.1 deg."""
+def residual(path: Path, dead_zone: float | None) -> ResidualPolicy:
+    """The run's residual policy, its deployed dead zone replaced if ``dead_zone`` is given."""
+    policy = ResidualPolicy(path)
+    if dead_zone is not None:
+        policy.gate = ResidualGate(policy.gate.full_scale, dead_zone)
+    return policy
+
+
+def precise_rate(controller, episodes: int) -> float:
+    """Share of the validation episodes (the ``random`` scenario: the env's own sampler from
+    the recipe's training range) ending within 1 mm and 0.1 deg."""
     kwargs = env_kwargs(load_recipe("residual", ENV))
     kwargs.pop("image_size")  # the env's own images, as the leaderboard's
-    env = gym.make(ENV, **{**kwargs, "max_episode_steps": STEPS})
-    hits = 0
-    for i in range(episodes):
-        observation, info = env.reset(seed=SEED + i)
-        policy.reset(observation, info)
-        terminated = truncated = False
-        while not (terminated or truncated):
-            observation, _, terminated, truncated, info = env.step(policy.act(observation, info))
-        hits += (
-            info["failure"] is None
-            and info["translation_error"] < 1e-3
-            and info["rotation_error"] < 0.1
-        )
-    return hits / episodes
+    kwargs.pop("max_episode_steps")
+    records = evaluate(
+        controller,
+        ENV,
+        "random",
+        episodes=episodes,
+        seed=SEED,
+        max_steps=STEPS,
+        env_kwargs=kwargs,
+        trajectories=False,
+    )
+    return sum(r["success"] for r in records) / len(records)
 
 
 def main() -> None:
@@ -55,12 +63,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     args = parser.parse_args()
     _common.one_core()
-    rates = {"smm": precise_rate(make_controller("smm"), args.episodes)}
+    rates = {"smm": precise_rate("smm", args.episodes)}
     for run in args.runs:
-        policy = ResidualPolicy(run / "model.zip")
-        if args.dead_zone is not None:
-            policy.gate = ResidualGate(policy.gate.full_scale, args.dead_zone)
-        rates[str(run)] = precise_rate(policy, args.episodes)
+        factory = functools.partial(residual, run / "model.zip", args.dead_zone)
+        rates[str(run)] = precise_rate(factory, args.episodes)
     print(f"{'controller':<40} {'precise':>8}")
     for name, rate in rates.items():
         print(f"{name:<40} {100 * rate:>7.0f}%")
