@@ -26,6 +26,7 @@ SUITE_KEYS = (
     "timesteps",
     "policy",
     "image_size",
+    "render_size",
     "max_episode_steps",
     "n_envs",
     "env_kwargs",
@@ -59,14 +60,21 @@ def load_recipe(algo: str, env_id: str) -> dict[str, Any]:
 
 
 def env_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:
-    """Arguments of the training envs: image size, time limit and the recipe's env_kwargs."""
+    """Arguments of the training envs: the size they render at (the recipe's ``render_size``,
+    else its ``image_size``), time limit and the recipe's env_kwargs."""
     kwargs = {
-        "image_size": tuple(recipe["image_size"]),
+        "image_size": tuple(recipe.get("render_size", recipe["image_size"])),
         "max_episode_steps": recipe["max_episode_steps"],
     }
     for key, value in recipe.get("env_kwargs", {}).items():
         kwargs[key] = tuple(value) if isinstance(value, list) else value
     return kwargs
+
+
+def training_env_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:
+    """Arguments of ``make_training_env``: the env's (``env_kwargs``) and the learning image
+    size ``size`` (the recipe's ``image_size``)."""
+    return {**env_kwargs(recipe), "size": tuple(recipe["image_size"])}
 
 
 def algo_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from smm_gym.baselines.common import (
     env_kwargs,
     learning_curve,
     load_recipe,
+    training_env_kwargs,
     versions,
     write_json,
 )
@@ -65,7 +66,7 @@ class Student:
             make_training_env,
             n_envs=1,
             seed=seed,
-            env_kwargs={"env_id": env_id, **env_kwargs(recipe)},
+            env_kwargs={"env_id": env_id, **training_env_kwargs(recipe)},
         )
         self.model = PPO(
             recipe["policy"], venv, seed=seed, device="cpu", verbose=0, **algo_kwargs(recipe)

@@ -17,9 +17,9 @@ from typing import Any
 from smm_gym.baselines.common import (
     EVAL_SEED,
     algo_kwargs,
-    env_kwargs,
     learning_curve,
     load_recipe,
+    training_env_kwargs,
     versions,
     write_json,
 )
@@ -57,7 +57,7 @@ def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subpro
         seed=seed,
         vec_env_cls=vec_cls,
         vec_env_kwargs={"start_method": "spawn"} if vec_cls is SubprocVecEnv else None,
-        env_kwargs={"env_id": env_id, **env_kwargs(recipe)},
+        env_kwargs={"env_id": env_id, **training_env_kwargs(recipe)},
     )
 
 

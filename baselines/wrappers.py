@@ -43,12 +43,19 @@ def servo_images(observation: dict[str, np.ndarray], size: tuple[int, int] | Non
     return np.concatenate([current, desired, difference.astype(np.uint8)], axis=-1)
 
 
-def make_training_env(env_id: str, seed: int | None = None, **env_kwargs: Any) -> gym.Env:
-    """The env as the RL baselines see it: actions in [-1, 1], ``ServoImages`` observations."""
+def make_training_env(
+    env_id: str,
+    seed: int | None = None,
+    size: tuple[int, int] | None = None,
+    **env_kwargs: Any,
+) -> gym.Env:
+    """The env as the RL baselines see it: actions in [-1, 1], ``ServoImages`` observations
+    resized to ``size = (H, W)`` if given (a model then trains on the pipeline it is evaluated
+    on: the env's renders, area-resized)."""
     env = gym.make(env_id, **env_kwargs)
     ones = np.ones(env.action_space.shape, np.float32)
     env = RescaleAction(env, min_action=-ones, max_action=ones)
-    env = ServoImages(env)
+    env = ServoImages(env, size)
     if seed is not None:
         env.reset(seed=seed)
     return env

@@ -52,6 +52,7 @@ def zoo_hyperparams(algo: str) -> dict[str, dict[str, Any]]:
         make_kwargs = {
             k: list(v) if isinstance(v, tuple) else v for k, v in env_kwargs(recipe).items()
         }
+        size = list(recipe["image_size"])
         entry: dict[str, Any] = {
             "n_envs": recipe["n_envs"],
             "n_timesteps": recipe["timesteps"],
@@ -59,13 +60,13 @@ def zoo_hyperparams(algo: str) -> dict[str, dict[str, Any]]:
             "env_kwargs": make_kwargs,
             "env_wrapper": [
                 {"gymnasium.wrappers.RescaleAction": {"min_action": -1.0, "max_action": 1.0}},
-                "smm_gym.baselines.wrappers.ServoImages",
+                {"smm_gym.baselines.wrappers.ServoImages": {"size": size}},
             ],
             "callback": [
                 {
                     "smm_gym.baselines.zoo.ZooCurriculum": {
                         "env_id": env_id,
-                        "env_kwargs": make_kwargs,
+                        "env_kwargs": {**make_kwargs, "size": size},
                         "eval_freq": recipe["eval_freq"],
                         "n_eval_episodes": recipe["eval_episodes"],
                         **recipe.get("curriculum", {}),
