@@ -14,7 +14,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.env_checker import check_env
 
-from smm_gym.baselines.common import load_recipe
+from smm_gym.baselines.common import load_recipe, training_env_kwargs
 from smm_gym.baselines.dagger import make_teacher
 from smm_gym.baselines.residual import (
     ResidualAction,
@@ -24,7 +24,7 @@ from smm_gym.baselines.residual import (
 )
 from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
 from smm_gym.baselines.train import train
-from smm_gym.baselines.wrappers import make_training_env
+from smm_gym.baselines.wrappers import make_training_env, servo_images
 from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
 
 TINY = {
@@ -44,6 +44,10 @@ def test_training_wrappers_pass_sb3_check_env(env_id):
     check_env(env, warn=True)
     assert env.observation_space.shape == (36, 36, 3)  # current, desired, difference
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    resized = make_training_env(env_id, size=(36, 36), image_size=(40, 48))
+    check_env(resized, warn=True)
+    assert resized.observation_space.shape == (36, 36, 3)
+    assert resized.unwrapped.observation_space["image"].shape[:2] == (40, 48)
     residual = make_residual_env(
         env_id, "pbvs", 0.3, ResidualGate(8.0), (36, 36), image_size=(40, 48)
     )
@@ -65,6 +69,21 @@ def tiny_model(tmp_path_factory):
         progress_bar=False,
         overrides=overrides,
     )
+
+
+def test_a_recipe_trains_on_the_pipeline_it_is_evaluated_on():
+    """``render_size``: the training envs render at the leaderboard's size and the learning
+    images are area-resized from those renders, exactly as ``SB3Policy`` does at test time."""
+    recipe = load_recipe("ppo", "FreeCamera6DoF-v0")
+    kwargs = training_env_kwargs(recipe)
+    assert kwargs["image_size"] == tuple(recipe["render_size"]) == (100, 100)
+    assert kwargs["size"] == tuple(recipe["image_size"])
+    observation, _ = make_training_env("smm_gym/FreeCamera6DoF-v0", **kwargs).reset(seed=4)
+    kwargs.pop("size")
+    render, _ = gym.make("smm_gym/FreeCamera6DoF-v0", **kwargs).reset(seed=4)
+    assert render["image"].shape[:2] == (100, 100)
+    assert observation.shape == (*recipe["image_size"], 3)
+    np.testing.assert_array_equal(observation, servo_images(render, tuple(recipe["image_size"])))
 
 
 def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
@@ -281,6 +300,9 @@ def test_rl_zoo_trains_the_same_agent(tmp_path):
     hyper = zoo_hyperparams("ppo")
     hyper["smm_gym/Planar3DoF-v0"].update(n_envs=2, n_steps=64, batch_size=64)
     hyper["smm_gym/Planar3DoF-v0"]["env_kwargs"]["image_size"] = [36, 36]
+    hyper["smm_gym/Planar3DoF-v0"]["env_wrapper"][1] = {
+        "smm_gym.baselines.wrappers.ServoImages": {"size": [36, 36]}
+    }
     conf.write_text(json.dumps(hyper))
     command = [sys.executable, "-m", "rl_zoo3.train", "--gym-packages", "smm_gym", "--algo"]
     command += ["ppo", "--env", "smm_gym/Planar3DoF-v0", "--conf-file", str(conf), "-n", "128"]
