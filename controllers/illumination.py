@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.linalg import block_diag
 
 from smm_gym.controllers.normalization import AffineNormalization
@@ -62,6 +63,54 @@ def membrane(nodes: int) -> np.ndarray:
     line = step.T @ step
     eye = np.eye(nodes)
     return (np.kron(eye, line) + np.kron(line, eye)) / (nodes * nodes)
+
+
+class SplitDesign:
+    """A design matrix ``X = [D | S]`` (n, k + m), ``D`` dense (n, k) and ``S`` sparse with a
+    few nonzeros per row (tent bases: 4 per bilinear tent, 1 per global column), its columns
+    scaled to unit norm (``scale``). ``X v``, ``X^T r`` and the weighted Gram ``X^T diag(w) X``
+    without forming ``X``: on 240x320 images with 7x7 bias nodes the dense ``X`` is 34 MB, and
+    passes over it were most of the field's time. The Gram's sparse block is one product
+    ``P w``, ``P`` (m^2, n) holding each row's pairwise products over its nonzero columns."""
+
+    def __init__(self, dense: np.ndarray, sparse: sp.csr_matrix) -> None:
+        norms = np.concatenate(
+            [np.linalg.norm(dense, axis=0), np.sqrt(np.asarray(sparse.power(2).sum(axis=0)))[0]]
+        )
+        self.scale = 1.0 / np.maximum(norms, 1e-12)
+        self.k, self.m = dense.shape[1], sparse.shape[1]
+        self.dense = dense * self.scale[: self.k]
+        self.sparse = (sparse @ sp.diags(self.scale[self.k :])).tocsr()
+        self.sparse_t = self.sparse.T.tocsr()
+        n = dense.shape[0]
+        counts = np.diff(self.sparse.indptr)
+        rows = np.repeat(np.arange(n), counts)
+        slots = np.arange(self.sparse.nnz) - self.sparse.indptr[rows]
+        c = int(counts.max(initial=1))
+        columns, values = np.zeros((n, c), np.int64), np.zeros((n, c))
+        columns[rows, slots], values[rows, slots] = self.sparse.indices, self.sparse.data
+        pairs = columns[:, :, None] * self.m + columns[:, None, :]
+        products = values[:, :, None] * values[:, None, :]
+        pixels = np.repeat(np.arange(n), c * c)
+        self._pairs = sp.csr_matrix(
+            (products.ravel(), (pairs.ravel(), pixels)), shape=(self.m**2, n)
+        )
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """``X x`` (n,)."""
+        return self.dense @ x[: self.k] + self.sparse @ x[self.k :]
+
+    def rmatvec(self, r: np.ndarray) -> np.ndarray:
+        """``X^T r`` (k + m,)."""
+        return np.concatenate([self.dense.T @ r, self.sparse_t @ r])
+
+    def gram(self, weights: np.ndarray | None) -> np.ndarray:
+        """``X^T diag(w) X`` (k + m, k + m); ``None``: all weights 1."""
+        w = np.ones(self.dense.shape[0]) if weights is None else weights
+        weighted = self.dense * w[:, None]
+        cross = self.sparse_t @ weighted  # (m, k)
+        tent = (self._pairs @ w).reshape(self.m, self.m)
+        return np.block([[weighted.T @ self.dense, cross.T], [cross, tent]])
 
 
 @dataclass
@@ -104,16 +153,16 @@ class IlluminationField:
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
         interaction ``interaction`` (n, k) of the desired image."""
-        self._gain_basis = tent_basis(mask, self.gain_nodes) if self.gain_nodes else None
-        self._bias_basis = tent_basis(mask, self.bias_nodes) if self.bias_nodes else None
-        blocks = [interaction]
-        if self._gain_basis is not None:
-            blocks.append(self._gain_basis * desired[:, None])
-        if self._bias_basis is not None:
+        self._gain_basis = self._bias_basis = None
+        blocks = []
+        if self.gain_nodes:
+            self._gain_basis = sp.csr_matrix(tent_basis(mask, self.gain_nodes))
+            blocks.append(sp.diags(desired) @ self._gain_basis)
+        if self.bias_nodes:
+            self._bias_basis = sp.csr_matrix(tent_basis(mask, self.bias_nodes))
             blocks.append(self._bias_basis)
-        design = np.hstack(blocks)
-        self._scale = 1.0 / np.maximum(np.linalg.norm(design, axis=0), 1e-12)
-        self._design = design * self._scale
+        self._design = SplitDesign(interaction, sp.hstack(blocks, format="csr"))
+        self._scale = self._design.scale
         self._k = interaction.shape[1]
         n = desired.size
         blocks = [np.zeros((self._k, self._k))]
@@ -122,7 +171,7 @@ class IlluminationField:
         if self._bias_basis is not None:
             blocks.append(membrane(self.bias_nodes))
         prior = self.smoothness * n * block_diag(*blocks)
-        prior[self._k :, self._k :] += self.ridge * np.eye(design.shape[1] - self._k)
+        prior[self._k :, self._k :] += self.ridge * np.eye(self._design.m)
         self._prior = prior * np.outer(self._scale, self._scale)
         self._first_cost, self.engaged = None, False
         self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
@@ -131,10 +180,9 @@ class IlluminationField:
     def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
         """Estimate ``a`` and ``b`` from ``I - I*`` (n,) over the mask, with pixel ``weights``;
         returns the joint model's residual (n,)."""
-        A = self._design if weights is None else self._design * weights[:, None]
-        normal = A.T @ self._design + self._prior
-        solution = np.linalg.solve(normal, A.T @ difference)
-        residual = difference - self._design @ solution
+        rhs = self._design.rmatvec(difference if weights is None else weights * difference)
+        solution = np.linalg.solve(self._design.gram(weights) + self._prior, rhs)
+        residual = difference - self._design.matvec(solution)
         theta = (solution * self._scale)[self._k :]
         if self._gain_basis is not None:
             g = self.gain_nodes**2

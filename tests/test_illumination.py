@@ -3,9 +3,10 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
-from smm_gym.controllers.illumination import IlluminationField, tent_basis
+from smm_gym.controllers.illumination import IlluminationField, SplitDesign, tent_basis
 from smm_gym.controllers.robust import RobustWeights
 
 
@@ -32,6 +33,29 @@ def test_tent_basis_interpolates_bilinearly():
     nodes = np.array([f(r, c) for r in r_nodes for c in c_nodes])
     np.testing.assert_allclose(basis @ nodes, f(rows, cols), atol=1e-9)
     assert tent_basis(mask, 1).shape == (mask.sum(), 1)
+
+
+@pytest.mark.parametrize("gain_nodes", [1, 3])
+def test_split_design_products_are_the_dense_matrixs(gain_nodes):
+    """``X v``, ``X^T r`` and ``X^T diag(w) X`` of the split design against the dense ``X``,
+    on a mask with a hole (an occluder's pixels leave it)."""
+    rng = np.random.default_rng(1)
+    mask = np.ones((36, 48), bool)
+    mask[10:20, 5:30] = False
+    n = mask.sum()
+    dense = rng.normal(size=(n, 6)) * rng.uniform(1, 50, 6)
+    desired = rng.uniform(0, 255, n)
+    gain = sp.csr_matrix(tent_basis(mask, gain_nodes)).multiply(desired[:, None])
+    sparse = sp.hstack([gain, sp.csr_matrix(tent_basis(mask, 5))], format="csr")
+    design = SplitDesign(dense, sparse)
+    full = np.hstack([dense, sparse.toarray()])
+    X = full / np.linalg.norm(full, axis=0)
+    np.testing.assert_allclose(design.scale * np.linalg.norm(full, axis=0), 1.0)
+    x, r, w = rng.normal(size=X.shape[1]), rng.normal(size=n), rng.uniform(size=n)
+    np.testing.assert_allclose(design.matvec(x), X @ x, atol=1e-12)
+    np.testing.assert_allclose(design.rmatvec(r), X.T @ r, atol=1e-12)
+    np.testing.assert_allclose(design.gram(w), X.T @ (X * w[:, None]), atol=1e-12)
+    np.testing.assert_allclose(design.gram(None), X.T @ X, atol=1e-12)
 
 
 @pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
