@@ -12,6 +12,7 @@ models it ships in ``baselines/models``.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import time
@@ -66,6 +67,23 @@ def _metadata(path: Path) -> dict[str, Any]:
         raise ValueError(f"{str(sidecar)!r} is not valid JSON model metadata: {exc}") from None
 
 
+@functools.lru_cache(maxsize=8)
+def _load_model(path: str, mtime_ns: int, size: int, algo: str | None):
+    """The SB3 model saved at ``path``, loaded once per process and file version (``mtime_ns``
+    and ``size`` key the cache: a replaced file is loaded again); evaluation only predicts, so
+    every policy of the same file shares it."""
+    from stable_baselines3 import PPO, SAC
+
+    candidates = [SAC] if algo == "sac" else [PPO] if algo else [PPO, SAC]
+    errors = []
+    for cls in candidates:
+        try:
+            return cls.load(path, device="cpu")
+        except Exception as exc:  # not this algorithm's zip, or a damaged file
+            errors.append(f"{cls.__name__}: {exc}")
+    raise ValueError(f"{path!r} is not a loadable PPO or SAC model ({'; '.join(errors)})")
+
+
 class SB3Policy:
     """Acts with a saved PPO or SAC model on the suite's observations.
 
@@ -79,25 +97,14 @@ class SB3Policy:
     privileged = False
 
     def __init__(self, path: str | Path, name: str | None = None, deterministic: bool = True):
-        from stable_baselines3 import PPO, SAC
-
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no saved model at {str(path)!r}")
         self.metadata = _metadata(path)
-        algo = self.metadata.get("algo")
-        candidates = [SAC] if algo == "sac" else [PPO] if algo else [PPO, SAC]
-        errors = []
-        for cls in candidates:
-            try:
-                self.model = cls.load(path, device="cpu")
-                break
-            except Exception as exc:  # not this algorithm's zip, or a damaged file
-                errors.append(f"{cls.__name__}: {exc}")
-        else:
-            raise ValueError(
-                f"{str(path)!r} is not a loadable PPO or SAC model ({'; '.join(errors)})"
-            )
+        stat = path.stat()
+        self.model = _load_model(
+            str(path.resolve()), stat.st_mtime_ns, stat.st_size, self.metadata.get("algo")
+        )
         shape = self.model.observation_space.shape
         # SB3 stores image spaces channel-first once transposed; 2 or 6 channels: 0.1's layout
         first = shape[0] in _CHANNELS

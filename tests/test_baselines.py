@@ -158,6 +158,33 @@ def test_a_replaced_model_is_never_served_its_predecessors_stored_episodes(tiny_
     assert len(records) == 2 and records[0]["config"] != records[1]["config"]
 
 
+def test_a_model_file_loads_once_per_process_until_it_is_replaced(tmp_path, tiny_model):
+    """Episodes of the same file share one loaded model; a file replaced in place is reloaded."""
+    import os
+
+    path = tmp_path / "model.zip"
+    path.write_bytes(tiny_model.read_bytes())
+    first, second = load(path), load(path)
+    assert first.model is second.model
+    other = train(
+        "ppo",
+        "Planar3DoF-v0",
+        64,
+        seed=5,
+        n_envs=1,
+        out_dir=tmp_path / "b",
+        progress_bar=False,
+        overrides={**TINY, "n_steps": 64},
+    )
+    path.write_bytes(other.read_bytes())
+    os.utime(path, ns=(1, 1))  # a new version even where the clock does not move
+    replaced = load(path)
+    assert replaced.model is not first.model
+    weights = [p.detach().numpy() for p in replaced.model.policy.parameters()]
+    before = [p.detach().numpy() for p in first.model.policy.parameters()]
+    assert any(not np.array_equal(a, b) for a, b in zip(weights, before, strict=True))
+
+
 def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
     def run():
         return evaluate(f"sb3:{tiny_model}", "Planar3DoF-v0", "paper-table1", max_steps=15)
