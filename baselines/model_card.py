@@ -58,6 +58,9 @@ RELATIVE_TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
     "smm-residual": (("FreeCamera6DoF-v0/shells", "precise", 0.10),),
 }
 NEVER_BELOW_REFERENCE = ("smm-residual",)
+#: Learned models another must match within 1 cm and 1 deg on their shared cells (seeds'
+#: means), read from the peer's shipped card.
+PEERS = {"student-smm": "ppo-6dof"}
 
 
 #: Step limit of the held-out episodes.
@@ -132,14 +135,34 @@ def _verdict(got: float, least: float) -> str:
     return "met" if got >= least - 1e-9 else f"missed by {100 * (least - got):.0f} points"
 
 
+def peer_summary(name: str) -> dict[str, Any]:
+    """The held-out summary of a shipped model's card (``baselines/models/<file>.json``)."""
+    path = (MODELS / SHIPPED[name][0]).with_suffix(".json")
+    try:
+        return json.loads(path.read_text())["held_out"]["summary"]
+    except (OSError, KeyError, json.JSONDecodeError) as exc:
+        raise ValueError(
+            f"no held-out results in {str(path)!r} ({exc}): ship {name} first"
+        ) from None
+
+
 def _targets(name: str, summary, reference: dict[str, Any] | None) -> list[str]:
-    """The card's target lines: absolute, relative to the reference, never below it."""
+    """The card's target lines: absolute, relative to a learned peer, relative to the
+    reference, never below it."""
     lines = []
     for cell, key, least in TARGETS.get(name, ()):
         got = summary[cell][key]["mean"]
         lines.append(
             f"- {cell} {key} >= {100 * least:.0f} %: {100 * got:.0f} %, {_verdict(got, least)}."
         )
+    if name in PEERS:
+        peer = peer_summary(PEERS[name])
+        for cell in (c for c in summary if c in peer):
+            got, least = summary[cell]["within_1cm"]["mean"], peer[cell]["within_1cm"]["mean"]
+            lines.append(
+                f"- {cell} within_1cm >= `{PEERS[name]}`'s ({100 * least:.0f} %): "
+                f"{100 * got:.0f} %, {_verdict(got, least)}."
+            )
     if reference is None:
         return lines
     for cell, key, margin in RELATIVE_TARGETS.get(name, ()):

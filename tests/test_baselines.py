@@ -369,3 +369,24 @@ def test_model_card_reports_spread_targets_and_reference():
     # precise 0 % against smm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
     assert "precise >= `smm` + 10 points (90 %): 0 %, missed by 90 points." in text
     assert "within_1cm never below `smm` (90 %): 40 %, missed by 50 points." in text
+
+
+def test_student_card_checks_the_shipped_ppo_6dof_on_shared_cells(monkeypatch):
+    from smm_gym.baselines import model_card
+
+    shipped = model_card.peer_summary("ppo-6dof")  # the shipped card's held-out summary
+    assert {"FreeCamera6DoF-v0/paper-table2", "FreeCamera6DoF-v0/shells"} <= set(shipped)
+    cell = "FreeCamera6DoF-v0/shells"
+    peer = {cell: {"within_1cm": {"mean": 0.9, "min": 0.8, "max": 1.0}}}
+    monkeypatch.setattr(model_card, "peer_summary", lambda name: peer)
+    per_seed = {s: {cell: {"episodes": 48, "precise": 0.1, "within_1cm": 0.8}} for s in (0, 1)}
+    meta = {
+        "algo": "dagger",
+        "env": "smm_gym/FreeCamera6DoF-v0",
+        "recipe": {"version": 1},
+        "timesteps": 1000,
+        "wall_time_s": 60.0,
+        "env_steps_per_s": 20.0,
+    }
+    text = model_card.card("student-smm", meta, per_seed, model_card.summarise(per_seed), 0)
+    assert "shells within_1cm >= `ppo-6dof`'s (90 %): 80 %, missed by 10 points." in text
