@@ -2,9 +2,9 @@
 
 - ``*-robust``: the plain servo with IRLS weights (Huber, then Tukey once the cost has fallen to
   a tenth), against occluders; no photometric normalisation. ``smm-robust`` keeps the weights
-  at 1 until the cost has fallen to 0.3 of its first value, then Tukey: Huber's early
+  at 1 until the cost has fallen to 0.5 of its first value, then Tukey: Huber's early
   reweighting, which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts
-  (docs/controllers.md).
+  (docs/controllers.md). ``smm-illum`` switches at 0.3 (measured there; 0.5 was not).
 - ``*-illum``: the same weights and an ``IlluminationField`` (a global gain and bias far from
   the goal, then a smooth gain and bias estimated jointly with the motion), against lighting.
 
@@ -52,7 +52,7 @@ def _variant(
 
 photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0})
 pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
-smm_robust = _variant(smm, "smm-robust", {}, robust_on="pixels", early="l2", switch_ratio=0.3)
+smm_robust = _variant(smm, "smm-robust", {}, robust_on="pixels", early="l2", switch_ratio=0.5)
 photometric_illum = _variant(
     photometric, "photometric-illum", {"gain": 20.0}, normalization="field"
 )
