@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, shipped
+from smm_gym.benchmark.fingerprint import parameters_digest
 from smm_gym.benchmark.policy import Policy
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
@@ -49,14 +50,16 @@ for _name, (_file, _text) in SHIPPED.items():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
-def controller_fingerprint(name: str) -> str | None:
-    """What identifies a controller's behaviour beyond the suite's version: the digest of the
-    model file of a learned controller (shipped or ``sb3:PATH``), None for the others."""
+def controller_fingerprint(name: str, **overrides: Any) -> str:
+    """What identifies a controller's behaviour beyond the suite's version: the digest of its
+    built configuration (defaults included: a changed default never reuses stored episodes)
+    and, for a learned controller (shipped or ``sb3:PATH``), of its model file."""
+    parts = [parameters_digest(make_controller(name, **overrides))]
     if name.startswith("sb3:"):
-        return model_digest(name[4:])
-    if name in SHIPPED:
-        return model_digest(MODELS / SHIPPED[name][0])
-    return None
+        parts.append(model_digest(name[4:]))
+    elif name in SHIPPED:
+        parts.append(model_digest(MODELS / SHIPPED[name][0]))
+    return "-".join(parts)
 
 
 def make_controller(name: str, **overrides: Any) -> Policy:

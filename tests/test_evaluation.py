@@ -57,6 +57,39 @@ def test_rerun_skips_stored_episodes(tmp_path):
     assert len(more) == 5 and len(read_records(out)) == 5
 
 
+def test_a_changed_default_never_reuses_stored_episodes(tmp_path, monkeypatch):
+    """The store keys episodes by the built controller's configuration, defaults included."""
+    import functools
+
+    from smm_gym.controllers import registry
+    from smm_gym.controllers.robust_servos import smm_robust
+
+    out = tmp_path / "r.jsonl"
+    kwargs = {"episodes": 1, "output": out, **FAST, "max_steps": 3}
+    evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
+    evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
+    assert len(read_records(out)) == 1  # unchanged: resumed
+    old = (functools.partial(smm_robust, switch_ratio=0.3), "an older default")
+    monkeypatch.setitem(registry.CONTROLLERS, "smm-robust", old)
+    evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
+    first, second = read_records(out)
+    assert first["config"] != second["config"]
+
+
+def test_parameters_digest_reads_values_arrays_and_nested_objects():
+    from smm_gym.benchmark.fingerprint import describe, parameters_digest
+
+    class Law:
+        def __init__(self, gain, kernel):
+            self.gain, self.kernel, self.me = gain, kernel, self
+
+    a, b = Law(1.0, np.arange(4.0)), Law(1.0, np.arange(4.0))
+    assert parameters_digest(a) == parameters_digest(b)  # by value, not identity; cycle ends
+    assert parameters_digest(Law(2.0, np.arange(4.0))) != parameters_digest(a)
+    assert parameters_digest(Law(1.0, np.arange(4.0) + 1)) != parameters_digest(a)
+    assert "0x" not in describe(a)
+
+
 def test_malformed_lines_are_reported_and_skipped(tmp_path):
     out = tmp_path / "r.jsonl"
     evaluate("pbvs", "Planar3DoF-v0", "paper-table1", episodes=1, output=out, **FAST)

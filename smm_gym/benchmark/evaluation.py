@@ -151,15 +151,20 @@ def tasks_for(
     spec.check_env(env_id)
     env_kwargs = {**spec.env_kwargs, **(env_kwargs or {})}
     controller_kwargs = dict(controller_kwargs or {})
-    # a learned controller's model file: a retrained model never reuses stored episodes
-    model = controller_fingerprint(controller) if isinstance(controller, str) else None
+    # the built controller (and a learned one's model file): a changed default or a retrained
+    # model never reuses stored episodes
+    built = (
+        controller_fingerprint(controller, **controller_kwargs)
+        if isinstance(controller, str)
+        else None
+    )
     config = config_digest(
         env_kwargs=env_kwargs,
         controller_kwargs=controller_kwargs,
         max_steps=max_steps,
         scenario_version=spec.version,
         suite=smm_gym.__version__,
-        **({"model": model} if model is not None else {}),
+        **({"controller": built} if built is not None else {}),
     )
     return [
         Task(
