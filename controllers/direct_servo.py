@@ -121,7 +121,11 @@ class DirectServo:
             H = L.T @ L
         g = L.T @ error
         if self.robust is not None and self.robust_on == "feature":
-            weights = self.robust(error)
+            # per-pixel features (photometric): the weights sit on the feature's mask's pixels
+            pixels = getattr(self.feature, "mask", None)
+            if pixels is not None and pixels.sum() != error.shape[0]:
+                pixels = None
+            weights = self.robust(error, mask=pixels)
             weighted = L * weights[:, None]
             H, g = L.T @ weighted, weighted.T @ error
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
@@ -154,7 +158,7 @@ class DirectServo:
             current, extra = self.normalization.normalize(current, desired, self.robust)
             grey[self._mask] = current
         if pixel_robust:
-            weights = self.robust(current - desired)
+            weights = self.robust(current - desired, mask=self._mask)
             grey[self._mask] = weights * current + (1.0 - weights) * desired
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
         repaired = np.clip(np.rint(grey), 0, 255).astype(np.uint8)

@@ -28,6 +28,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from smm_gym.controllers.illumination import IlluminationField
@@ -86,16 +87,32 @@ def m_weights(residual: np.ndarray, estimator: str, sigma: float) -> np.ndarray:
     return function(np.asarray(residual, dtype=np.float64) / (c * sigma))
 
 
+def erode_weights(weights: np.ndarray, mask: np.ndarray, radius: int) -> np.ndarray:
+    """The least weight over each pixel's (2 radius + 1)-pixel square within ``mask`` (pixels
+    outside it count as 1); ``weights`` (n,) sit on ``mask``'s pixels in row-major order."""
+    if weights.shape != (int(mask.sum()),):
+        raise ValueError(f"{weights.shape[0]} weights for a mask of {int(mask.sum())} pixels")
+    image = np.ones(mask.shape, np.float32)
+    image[mask] = weights
+    kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
+    return cv2.erode(image, kernel, borderValue=1.0)[mask].astype(weights.dtype)
+
+
 @dataclass
 class RobustWeights:
     """IRLS weights of the feature residual, with a guard against rejecting inliers early:
     ``early`` until the weighted cost falls below ``switch_ratio`` of its first value, then
-    ``estimator``. ``scale_floor`` is in the feature's units."""
+    ``estimator``. ``scale_floor`` is in the feature's units. ``erosion`` r > 0 takes, for
+    weights given with the pixel ``mask`` they sit on, the least weight over each pixel's
+    (2r + 1)-pixel square (a grey erosion): an occluder is spatially coherent, and the pixels
+    along its blurred edge, which mix it with the scene, leave residuals an M-estimator keeps.
+    The switch is counted on the weights before erosion."""
 
     estimator: str = "tukey"
     early: str = "huber"
     switch_ratio: float = 0.1
     scale_floor: float = 2.0
+    erosion: int = 0
     _first_cost: float | None = field(default=None, init=False, repr=False)
     _switched: bool = field(default=False, init=False, repr=False)
 
@@ -106,6 +123,10 @@ class RobustWeights:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if isinstance(self.erosion, bool) or not isinstance(self.erosion, int) or self.erosion < 0:
+            raise ValueError(
+                f"erosion must be a non-negative integer (pixels), got {self.erosion!r}"
+            )
 
     def reset(self) -> None:
         self._first_cost, self._switched = None, False
@@ -116,20 +137,26 @@ class RobustWeights:
         return self.estimator if self._switched else self.early
 
     def __call__(
-        self, residual: np.ndarray, update: bool = True, estimator: str | None = None
+        self,
+        residual: np.ndarray,
+        update: bool = True,
+        estimator: str | None = None,
+        mask: np.ndarray | None = None,
     ) -> np.ndarray:
         """Weights of ``residual`` (under ``estimator`` instead of the active one if given);
-        ``update`` lets this call count towards the switch."""
+        ``update`` lets this call count towards the switch; ``mask``: the image pixels the
+        residual's components are, in row-major order (for ``erosion``)."""
         sigma = robust_scale(residual, self.scale_floor)
         weights = m_weights(residual, estimator or self.active, sigma)
-        if not update:
-            return weights
-        cost = float(weights @ (residual * residual))
-        if self._first_cost is None:
-            self._first_cost = cost
-        elif not self._switched and cost < self.switch_ratio * self._first_cost:
-            self._switched = True
-        self.sigma = sigma
+        if update:
+            cost = float(weights @ (residual * residual))
+            if self._first_cost is None:
+                self._first_cost = cost
+            elif not self._switched and cost < self.switch_ratio * self._first_cost:
+                self._switched = True
+            self.sigma = sigma
+        if self.erosion and mask is not None:
+            weights = erode_weights(weights, mask, self.erosion)
         return weights
 
     def state(self) -> dict[str, float | str]:
@@ -163,6 +190,7 @@ def make_robust(
     scale_floor: float = 2.0,
     robust_on: str = "feature",
     normalization: str = "none",
+    erosion: int = 0,
 ):
     """``servo`` (a DirectServo) with robust weights and photometric normalisation attached,
     renamed ``name``."""
@@ -171,7 +199,7 @@ def make_robust(
     if robust_on not in ROBUST_TARGETS:
         raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {robust_on!r}")
     servo.name = name
-    servo.robust = RobustWeights(estimator, early, switch_ratio, scale_floor)
+    servo.robust = RobustWeights(estimator, early, switch_ratio, scale_floor, erosion)
     servo.robust_on = robust_on
     servo.normalization = make_normalization(normalization)
     return servo

@@ -1,7 +1,9 @@
 """The robust variants of the direct controllers (``smm_gym.controllers.robust``).
 
 - ``*-robust``: the plain servo with IRLS weights (Huber, then Tukey once the cost has fallen to
-  a tenth), against occluders; no photometric normalisation. ``smm-robust`` keeps the weights
+  a tenth), against occluders; no photometric normalisation. ``photometric-robust`` erodes its
+  per-pixel weights over 3x3 pixels (``erosion=1``): the occluder's blurred edge is distrusted
+  too. ``smm-robust`` keeps the weights
   at 1 until the cost has fallen to 0.5 of its first value, then Tukey: Huber's early
   reweighting, which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts
   (docs/controllers.md). ``smm-illum`` switches at 0.3 (measured there; 0.5 was not).
@@ -34,6 +36,7 @@ ROBUST_ARGUMENTS = (
     "scale_floor",
     "robust_on",
     "normalization",
+    "erosion",
 )
 
 
@@ -50,7 +53,7 @@ def _variant(
     return factory
 
 
-photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0})
+photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0}, erosion=1)
 pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
 smm_robust = _variant(smm, "smm-robust", {}, robust_on="pixels", early="l2", switch_ratio=0.5)
 photometric_illum = _variant(

@@ -98,3 +98,32 @@ def test_bad_normalisation_and_targets():
         make_controller("pgm-robust", robust_on="mixture")
     with pytest.raises(ValueError, match="max_gain must be a number above 1"):
         AffineNormalization(max_gain=0.5)
+
+
+def test_eroded_weights_distrust_the_neighbours_of_a_rejected_pixel():
+    from smm_gym.controllers.robust import erode_weights
+
+    mask = np.zeros((8, 9), bool)
+    mask[1:7, 1:8] = True
+    weights = np.ones(mask.sum())
+    image = np.ones(mask.shape)
+    image[3, 4] = 0.0  # one rejected pixel
+    image[1, 1] = 0.5
+    out = np.ones(mask.shape)
+    out[mask] = erode_weights(image[mask], mask, 1)
+    # by hand: the least weight over each pixel's 3x3 square, pixels outside the mask at 1
+    expected = np.ones(mask.shape)
+    expected[2:5, 3:6] = 0.0
+    expected[1:3, 1:3] = 0.5
+    np.testing.assert_array_equal(out[mask], expected[mask])
+    np.testing.assert_array_equal(erode_weights(weights, mask, 2), weights)
+    with pytest.raises(ValueError, match="5 weights for a mask of 42 pixels"):
+        erode_weights(np.ones(5), mask, 1)
+    with pytest.raises(ValueError, match="erosion must be a non-negative integer"):
+        RobustWeights(erosion=-1)
+    # the switch is counted before erosion; the eroded weights are returned
+    robust = RobustWeights(estimator="tukey", early="tukey", erosion=1)
+    residual = np.zeros(mask.sum())
+    residual[np.flatnonzero(image[mask] == 0.0)] = 1e3
+    eroded = robust(residual, mask=mask)
+    assert eroded.sum() == mask.sum() - 9 and robust(residual).sum() == mask.sum() - 1
