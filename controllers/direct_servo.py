@@ -96,6 +96,10 @@ class DirectServo:
             interaction = dense_interaction(du, dv, self.camera, self.depth, self._mask)
             self.normalization.setup(self._mask, self._desired_grey, interaction[:, self.columns])
         self._prepare_desired()
+        # per-pixel features (photometric): their components sit on the feature's mask
+        pixels = getattr(self.feature, "mask", None)
+        size = self._desired_features.shape[0]
+        self._feature_pixels = pixels if pixels is not None and pixels.sum() == size else None
         self.iteration = 0
         self.diagnostics = {}
 
@@ -121,11 +125,7 @@ class DirectServo:
             H = L.T @ L
         g = L.T @ error
         if self.robust is not None and self.robust_on == "feature":
-            # per-pixel features (photometric): the weights sit on the feature's mask's pixels
-            pixels = getattr(self.feature, "mask", None)
-            if pixels is not None and pixels.sum() != error.shape[0]:
-                pixels = None
-            weights = self.robust(error, mask=pixels)
+            weights = self.robust(error, mask=self._feature_pixels)
             weighted = L * weights[:, None]
             H, g = L.T @ weighted, weighted.T @ error
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))

@@ -7,8 +7,9 @@
   at 1 until the cost has fallen to 0.5 of its first value, then Tukey: Huber's early
   reweighting, which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts
   (docs/controllers.md). ``smm-illum`` switches at 0.3 (measured there; 0.5 was not).
-- ``*-illum``: the same weights and an ``IlluminationField`` (a global gain and bias far from
-  the goal, then a smooth gain and bias estimated jointly with the motion), against lighting.
+- ``*-illum``: the same estimators and guard (no erosion) and an ``IlluminationField`` (a
+  global gain and bias far from the goal, then a smooth gain and bias estimated jointly with
+  the motion), against lighting.
 
 The photometric feature's residual is per pixel, so its weights act there; the mixtures'
 components each mix many pixels, so theirs act on the pixels before the mixture
