@@ -38,6 +38,7 @@ SUITE_KEYS = (
     "rounds",
     "epochs",
     "student_learning_rate",
+    "finetune_timesteps",
     "base",
     "residual_scale",
     "residual_gate",
@@ -75,6 +76,21 @@ def training_env_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:
     """Arguments of ``make_training_env``: the env's (``env_kwargs``) and the learning image
     size ``size`` (the recipe's ``image_size``)."""
     return {**env_kwargs(recipe), "size": tuple(recipe["image_size"])}
+
+
+def policy_class(name: str):
+    """A recipe's ``policy``: an SB3 alias (``CnnPolicy``) as is, a dotted name
+    (``smm_gym.baselines.goal_policy.GoalCentredCnnPolicy``, as rl-baselines3-zoo reads it)
+    imported."""
+    if "." not in name:
+        return name
+    import importlib
+
+    module, _, attr = name.rpartition(".")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"recipe policy {name!r} cannot be imported: {err}") from err
 
 
 def algo_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from smm_gym.baselines.common import (
     env_kwargs,
     learning_curve,
     load_recipe,
+    policy_class,
     training_env_kwargs,
     versions,
     write_json,
@@ -62,14 +63,19 @@ class Student:
         from stable_baselines3 import PPO
         from stable_baselines3.common.env_util import make_vec_env
 
-        venv = make_vec_env(
+        venv = make_vec_env(  # spaces only (PPO's n_envs: no batch-size warning)
             make_training_env,
-            n_envs=1,
+            n_envs=int(recipe.get("n_envs", 1)),
             seed=seed,
             env_kwargs={"env_id": env_id, **training_env_kwargs(recipe)},
         )
         self.model = PPO(
-            recipe["policy"], venv, seed=seed, device="cpu", verbose=0, **algo_kwargs(recipe)
+            policy_class(recipe["policy"]),
+            venv,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+            **algo_kwargs(recipe),
         )
         self.size = tuple(recipe["image_size"])
         self.optimizer = torch.optim.Adam(self.model.policy.parameters(), lr=learning_rate)
@@ -80,10 +86,8 @@ class Student:
         return np.ascontiguousarray(servo_images(observation, self.size).transpose(2, 0, 1))
 
     def _mean(self, images: np.ndarray):
-        policy = self.model.policy
-        obs = self._torch.as_tensor(images, device="cpu")
-        features = policy.extract_features(obs.float(), policy.pi_features_extractor)
-        return policy.action_net(policy.mlp_extractor.forward_actor(features))
+        obs = self._torch.as_tensor(images, device="cpu").float()
+        return self.model.policy.get_distribution(obs).distribution.mean
 
     def act(self, image: np.ndarray) -> np.ndarray:
         with self._torch.no_grad():
@@ -205,15 +209,19 @@ def train_dagger(
                 "scale": 1.0,
             }
         )
+    title = f"DAgger ({teacher} teacher) on {env_id}"
+    metadata = {"algo": "dagger", "teacher": teacher, "env": env_id, "seed": seed}
+    finetune = int(recipe.get("finetune_timesteps", 0))
+    if finetune > 0:
+        return finetune_with_ppo(
+            student, env_id, recipe, finetune, seed, out, metadata, history, progress_bar
+        )
     wall = time.perf_counter() - start
     student.model.save(out / "model.zip")
     write_json(
         out / "model.json",
         {
-            "algo": "dagger",
-            "teacher": teacher,
-            "env": env_id,
-            "seed": seed,
+            **metadata,
             "timesteps": rounds * per_round,
             "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(rounds * per_round / wall, 1),
@@ -222,5 +230,43 @@ def train_dagger(
             "versions": versions(),
         },
     )
-    learning_curve(history, out / "learning_curve.png", f"DAgger ({teacher} teacher) on {env_id}")
+    learning_curve(history, out / "learning_curve.png", title)
     return out / "model.zip"
+
+
+def finetune_with_ppo(
+    student: Student,
+    env_id: str,
+    recipe: dict[str, Any],
+    timesteps: int,
+    seed: int,
+    out: Path,
+    metadata: dict[str, Any],
+    history: list[dict[str, Any]],
+    progress_bar: bool,
+) -> Path:
+    """``timesteps`` of PPO from the student's weights (the recipe's PPO keys, the env's
+    progress reward, the full start range, rewards normalised as ``ppo``'s): the student
+    learns where its teacher fails. The learning curve continues the DAgger rounds'."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecTransposeImage
+
+    from smm_gym.baselines.rl import learn_and_save, make_vec, new_model, normalize_rewards
+
+    venv = normalize_rewards(make_vec(env_id, recipe, int(recipe["n_envs"]), seed, False), recipe)
+    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
+    model = new_model(PPO, recipe, venv, seed, out)
+    model.policy.load_state_dict(student.model.policy.state_dict())
+    limits = eval_env.get_attr("unwrapped")[0].action_space.high.tolist()
+    return learn_and_save(
+        model,
+        venv,
+        eval_env,
+        recipe,
+        timesteps,
+        out,
+        {**metadata, "dagger_timesteps": history[-1]["timesteps"], "velocity_limits": limits},
+        f"DAgger ({metadata['teacher']} teacher) + PPO on {env_id}",
+        progress_bar,
+        before=history,
+    )

@@ -19,6 +19,7 @@ from smm_gym.baselines.common import (
     algo_kwargs,
     learning_curve,
     load_recipe,
+    policy_class,
     training_env_kwargs,
     versions,
     write_json,
@@ -107,7 +108,7 @@ def train_rl(
 def new_model(cls, recipe: dict[str, Any], venv, seed: int, out: Path):
     """An SB3 model of ``cls`` on the recipe's policy and arguments, logging to TensorBoard."""
     return cls(
-        recipe["policy"],
+        policy_class(recipe["policy"]),
         venv,
         seed=seed,
         verbose=0,
@@ -127,10 +128,13 @@ def learn_and_save(
     metadata: dict[str, Any],
     title: str,
     progress_bar: bool,
+    before: list[dict[str, Any]] | None = None,
 ) -> Path:
     """Learn under the recipe's start-range curriculum, then save ``model.zip``,
     ``model.json`` (``metadata`` plus steps, wall time, recipe, curriculum history, versions)
-    and ``learning_curve.png``; the path of ``model.zip``."""
+    and ``learning_curve.png``; the path of ``model.zip``. ``before``: the learning curve of
+    an earlier stage of the same model (a DAgger student's rounds), which this run's steps and
+    wall time continue."""
     curriculum = StartCurriculum(
         eval_env,
         eval_freq=recipe["eval_freq"],
@@ -143,18 +147,24 @@ def learn_and_save(
     model.save(out / "model.zip")
     venv.close()
     eval_env.close()
+    before = before or []
+    steps0, wall0 = (before[-1]["timesteps"], before[-1]["wall_s"]) if before else (0, 0.0)
+    history = before + [
+        {**h, "timesteps": steps0 + h["timesteps"], "wall_s": round(wall0 + h["wall_s"], 1)}
+        for h in curriculum.history
+    ]
     write_json(
         out / "model.json",
         {
             **metadata,
-            "timesteps": timesteps,
-            "wall_time_s": round(wall, 1),
-            "env_steps_per_s": round(timesteps / wall, 1),
+            "timesteps": steps0 + timesteps,
+            "wall_time_s": round(wall0 + wall, 1),
+            "env_steps_per_s": round((steps0 + timesteps) / (wall0 + wall), 1),
             "recipe": recipe,
-            "curriculum": curriculum.history,
+            "curriculum": history,
             "versions": versions(),
         },
     )
-    if curriculum.history:
-        learning_curve(curriculum.history, out / "learning_curve.png", title)
+    if history:
+        learning_curve(history, out / "learning_curve.png", title)
     return out / "model.zip"

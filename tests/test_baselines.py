@@ -14,7 +14,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.env_checker import check_env
 
-from smm_gym.baselines.common import load_recipe, training_env_kwargs
+from smm_gym.baselines.common import load_recipe, policy_class, training_env_kwargs
 from smm_gym.baselines.dagger import make_teacher
 from smm_gym.baselines.residual import (
     ResidualAction,
@@ -84,6 +84,39 @@ def test_a_recipe_trains_on_the_pipeline_it_is_evaluated_on():
     assert render["image"].shape[:2] == (100, 100)
     assert observation.shape == (*recipe["image_size"], 3)
     np.testing.assert_array_equal(observation, servo_images(render, tuple(recipe["image_size"])))
+
+
+def test_goal_centred_policy_stops_exactly_at_the_goal_after_training(tmp_path):
+    """``GoalCentredCnnPolicy``: after PPO updates (weights, biases and all moved) the
+    deterministic action at the goal view is zero, elsewhere not; it saves and reloads."""
+    from stable_baselines3 import PPO
+
+    from smm_gym.baselines.goal_policy import goal_observation
+
+    path = train(
+        "ppo",
+        "Planar3DoF-v0",
+        128,
+        seed=1,
+        n_envs=2,
+        out_dir=tmp_path,
+        progress_bar=False,
+        overrides={**TINY, "policy": "smm_gym.baselines.goal_policy.GoalCentredCnnPolicy"},
+    )
+    model = PPO.load(path, device="cpu")
+    assert type(model.policy).__name__ == "GoalCentredCnnPolicy"
+    env = make_training_env("smm_gym/Planar3DoF-v0", image_size=(36, 36))
+    observation, _ = env.reset(seed=2)
+    off_goal = observation.transpose(2, 0, 1)[None]
+    import torch
+
+    at_goal = goal_observation(torch.as_tensor(off_goal)).numpy()
+    assert not np.array_equal(at_goal, off_goal)
+    assert np.abs(model.predict(off_goal, deterministic=True)[0]).max() > 1e-6
+    with torch.no_grad():  # any head: the zero is by construction, not by initialisation
+        model.policy.action_net.bias.fill_(0.3)
+        model.policy.action_net.weight.add_(0.1)
+    assert np.all(model.predict(at_goal, deterministic=True)[0] == 0.0)
 
 
 def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
@@ -199,7 +232,7 @@ def test_saved_model_is_evaluated_by_the_harness_deterministically(tiny_model):
 
 def test_dagger_student_learns_the_teachers_actions(tmp_path):
     short = {"rounds": 2, "epochs": 20, "eval_episodes": 1, "max_episode_steps": 20}
-    short["image_size"] = [36, 36]
+    short.update(image_size=[36, 36], finetune_timesteps=0)
     path = train(
         "dagger",
         "FreeCamera6DoF-v0",
@@ -217,6 +250,33 @@ def test_dagger_student_learns_the_teachers_actions(tmp_path):
     assert isinstance(student, SB3Policy) and not isinstance(student, ResidualPolicy)
     records = evaluate(f"sb3:{path}", "FreeCamera6DoF-v0", "paper-table2", episodes=1, max_steps=5)
     assert records[0]["iterations"] == 5
+
+
+def test_ppo_fine_tuning_starts_from_the_dagger_student_and_continues_its_curve(tmp_path):
+    """With a zero learning rate the fine-tuned model acts exactly as the DAgger student of the
+    same seed (the weights are carried over); the learning curve continues the rounds'."""
+    short = {"rounds": 2, "epochs": 2, "eval_episodes": 1, "max_episode_steps": 20}
+    short.update(image_size=[36, 36], n_envs=2, n_steps=32, batch_size=64, eval_freq=64)
+    runs = {}
+    for finetune in (0, 128):
+        out = tmp_path / str(finetune)
+        overrides = {**short, "finetune_timesteps": finetune, "learning_rate": 0.0}
+        runs[finetune] = train(
+            "dagger", "FreeCamera6DoF-v0", 60, out_dir=out, progress_bar=False, overrides=overrides
+        )
+    metadata = json.loads((tmp_path / "128" / "model.json").read_text())
+    assert metadata["dagger_timesteps"] == 60 and metadata["timesteps"] == 60 + 128
+    steps = [h["timesteps"] for h in metadata["curriculum"]]
+    assert steps[:2] == [30, 60] and len(steps) > 2 and steps == sorted(steps)
+    env = gym.make("smm_gym/FreeCamera6DoF-v0")
+    observation, info = env.reset(seed=7)
+    actions = []
+    for path in runs.values():
+        policy = load(path)
+        policy.reset(observation, info)
+        actions.append(policy.act(observation, info))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    assert np.abs(actions[0]).max() > 0
 
 
 def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
@@ -299,6 +359,18 @@ def test_bad_input_gets_clear_errors(tiny_model, tmp_path):
         ResidualAction(env, "nope", 0.3, ResidualGate(8.0))
     with pytest.raises(ValueError, match="residual_scale must be in"):
         ResidualAction(env, "smm", 2.0, ResidualGate(8.0))
+    with pytest.raises(
+        ValueError, match=r"recipe policy 'smm_gym\.nope\.Policy' cannot be imported"
+    ):
+        policy_class("smm_gym.nope.Policy")
+    from stable_baselines3 import PPO
+
+    from smm_gym.baselines.goal_policy import GoalCentredCnnPolicy
+
+    with pytest.raises(ValueError, match=r"reads ServoImages observations .* got 2 channels"):
+        two = gym.spaces.Box(0, 255, (36, 36, 2), np.uint8)  # current and desired only
+        planar = make_training_env("smm_gym/Planar3DoF-v0", image_size=(36, 36))
+        PPO(GoalCentredCnnPolicy, gym.wrappers.TransformObservation(planar, lambda o: o, two))
     with pytest.raises(FileNotFoundError, match="no saved model"):
         load(tmp_path / "missing.zip")
     corrupt = tmp_path / "corrupt.zip"
