@@ -32,6 +32,7 @@ SUITE_KEYS = (
     "env_kwargs",
     "normalize_reward",
     "curriculum",
+    "keep_best",
     "eval_freq",
     "eval_episodes",
     "teacher",

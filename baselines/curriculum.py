@@ -7,13 +7,17 @@ the vector env (``env_method("set_start_scale", s)``), never rebuilding an env. 
 the current scale; when the share ending within ``success_translation`` and
 ``success_rotation_deg`` (1 cm, 1 deg) reaches ``threshold``, the next scale of ``scales``
 applies to both envs. The scale and the held-out success are logged (TensorBoard
-``curriculum/scale``, ``curriculum/success``) and kept in ``history``.
+``curriculum/scale``, ``curriculum/success``) and kept in ``history``. With ``best_path`` the
+callback also saves the model at the best evaluation at the full start range (the latest of
+equals; SB3's ``EvalCallback`` best model, on the evaluation env's seeds, never the
+leaderboard's starts).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,6 +38,7 @@ class StartCurriculum(BaseCallback):
         n_eval_episodes: int = 20,
         success_translation: float = 0.01,
         success_rotation_deg: float = 1.0,
+        best_path: str | Path | None = None,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
@@ -49,6 +54,9 @@ class StartCurriculum(BaseCallback):
         self.success_rotation_deg = float(success_rotation_deg)
         self.level = 0
         self.history: list[dict[str, Any]] = []
+        self.best_path = None if best_path is None else Path(best_path)
+        #: the evaluation row of the checkpoint saved at ``best_path``
+        self.best: dict[str, Any] | None = None
 
     @property
     def scale(self) -> float:
@@ -98,7 +106,17 @@ class StartCurriculum(BaseCallback):
         )
         self.logger.record("curriculum/scale", self.scale)
         self.logger.record("curriculum/success", success)
+        self._keep_if_best(self.history[-1])
         if success >= self.threshold and self.level < len(self.scales) - 1:
             self.level += 1
             self._apply()
         return True
+
+    def _keep_if_best(self, row: dict[str, Any]) -> None:
+        """With ``best_path``: save the model whenever an evaluation at the full start range
+        does at least as well as every earlier one there (the latest of equals)."""
+        if self.best_path is None or row["scale"] < self.scales[-1]:
+            return
+        if self.best is None or row["success"] >= self.best["success"]:
+            self.model.save(self.best_path)
+            self.best = dict(row)

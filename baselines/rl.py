@@ -139,12 +139,18 @@ def learn_and_save(
         eval_env,
         eval_freq=recipe["eval_freq"],
         n_eval_episodes=recipe["eval_episodes"],
+        best_path=out / "best.zip" if recipe.get("keep_best") else None,
         **recipe.get("curriculum", {"scales": (1.0,)}),
     )
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=curriculum, progress_bar=progress_bar)
     wall = time.perf_counter() - start
-    model.save(out / "model.zip")
+    if curriculum.best is not None:  # the recipe's keep_best: the final model kept beside it
+        model.save(out / "final.zip")
+        (out / "best.zip").replace(out / "model.zip")
+        metadata = {**metadata, "checkpoint": curriculum.best}
+    else:
+        model.save(out / "model.zip")
     venv.close()
     eval_env.close()
     before = before or []

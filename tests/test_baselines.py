@@ -131,6 +131,31 @@ def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
     assert (out / "tensorboard").is_dir()
 
 
+def test_keep_best_ships_the_best_full_range_evaluation(tmp_path):
+    """``keep_best``: model.zip is the checkpoint of the best evaluation at the full start
+    range (the latest of equals), the final model beside it."""
+    overrides = {**TINY, "eval_freq": 64, "keep_best": True}
+    overrides["curriculum"] = {"scales": [0.5, 1.0], "threshold": 0.0}
+    path = train(
+        "ppo",
+        "Planar3DoF-v0",
+        384,
+        seed=2,
+        n_envs=2,
+        out_dir=tmp_path,
+        progress_bar=False,
+        overrides=overrides,
+    )
+    metadata = json.loads((tmp_path / "model.json").read_text())
+    full = [h for h in metadata["curriculum"] if h["scale"] == 1.0]
+    assert len(full) >= 3
+    best = max(h["success"] for h in full)
+    latest = [h for h in full if h["success"] == best][-1]
+    assert metadata["checkpoint"] == latest
+    assert (tmp_path / "final.zip").is_file() and not (tmp_path / "best.zip").exists()
+    assert load(path).metadata["checkpoint"]["timesteps"] == latest["timesteps"]
+
+
 def test_sac_trains_on_normalised_rewards_and_its_model_servos_in_the_harness(tmp_path):
     """SAC stores VecNormalize's original observations in its replay buffer: they must already
     be channels-first (a layout mismatch failed the first transition)."""
