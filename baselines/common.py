@@ -40,6 +40,8 @@ SUITE_KEYS = (
     "epochs",
     "student_learning_rate",
     "finetune_timesteps",
+    "finetune_log_std",
+    "critic_warmup_timesteps",
     "base",
     "residual_scale",
     "residual_gate",

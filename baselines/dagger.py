@@ -15,6 +15,7 @@ stable-baselines3 2.2 and gymnasium 0.29.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -171,10 +172,13 @@ def train_dagger(
     teacher: str | None = None,
     progress_bar: bool = True,
     overrides: dict[str, Any] | None = None,
+    from_student: str | Path | None = None,
     **_: Any,
 ) -> Path:
-    """Train a student for ``timesteps`` labelled states over the recipe's rounds; returns the
-    path of ``model.zip``."""
+    """Train a student for ``timesteps`` labelled states over the recipe's rounds, then the
+    recipe's PPO fine-tuning if any; returns the path of ``model.zip``. ``from_student``: a
+    run directory whose saved student (and DAgger learning curve) the fine-tuning starts from,
+    the rounds skipped."""
     from tqdm import tqdm
 
     env_id = full_env_id(env_id)
@@ -182,6 +186,8 @@ def train_dagger(
     teacher = teacher or recipe["teacher"]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if from_student is not None:
+        return _finetune_saved(Path(from_student), env_id, recipe, seed, out, progress_bar)
     rng = np.random.default_rng(seed)
     student = Student(env_id, recipe, seed, recipe["student_learning_rate"])
     env = gym.make(env_id, **_teacher_env_kwargs(recipe))
@@ -214,7 +220,15 @@ def train_dagger(
     finetune = int(recipe.get("finetune_timesteps", 0))
     if finetune > 0:
         return finetune_with_ppo(
-            student, env_id, recipe, finetune, seed, out, metadata, history, progress_bar
+            student.model.policy,
+            env_id,
+            recipe,
+            finetune,
+            seed,
+            out,
+            metadata,
+            history,
+            progress_bar,
         )
     wall = time.perf_counter() - start
     student.model.save(out / "model.zip")
@@ -234,8 +248,48 @@ def train_dagger(
     return out / "model.zip"
 
 
+def _finetune_saved(
+    run: Path, env_id: str, recipe: dict[str, Any], seed: int, out: Path, progress_bar: bool
+) -> Path:
+    """The recipe's fine-tuning from the DAgger student saved in ``run``."""
+    from stable_baselines3 import PPO
+
+    finetune = int(recipe.get("finetune_timesteps", 0))
+    if finetune <= 0:
+        raise ValueError(f"from_student needs a recipe with finetune_timesteps > 0, got {finetune}")
+    if not (run / "model.zip").is_file() or not (run / "model.json").is_file():
+        raise FileNotFoundError(
+            f"no saved student in {str(run)!r}: expected model.zip and model.json"
+        )
+    saved = json.loads((run / "model.json").read_text())
+    if saved.get("algo") != "dagger" or saved.get("env") != env_id or saved.get("seed") != seed:
+        raise ValueError(
+            f"{str(run)!r} holds {saved.get('algo')!r} on {saved.get('env')!r} seed "
+            f"{saved.get('seed')!r}: expected a dagger student on {env_id!r} seed {seed}"
+        )
+    student = PPO.load(run / "model.zip", device="cpu")
+    metadata = {
+        "algo": "dagger",
+        "teacher": saved["teacher"],
+        "env": env_id,
+        "seed": seed,
+        "from_student": {"run": str(run), "recipe_version": saved["recipe"].get("version")},
+    }
+    return finetune_with_ppo(
+        student.policy,
+        env_id,
+        recipe,
+        finetune,
+        seed,
+        out,
+        metadata,
+        saved["curriculum"],
+        progress_bar,
+    )
+
+
 def finetune_with_ppo(
-    student: Student,
+    student_policy,
     env_id: str,
     recipe: dict[str, Any],
     timesteps: int,
@@ -247,16 +301,59 @@ def finetune_with_ppo(
 ) -> Path:
     """``timesteps`` of PPO from the student's weights (the recipe's PPO keys, the env's
     progress reward, the full start range, rewards normalised as ``ppo``'s): the student
-    learns where its teacher fails. The learning curve continues the DAgger rounds'."""
+    learns where its teacher fails. The value function gets a CNN of its own, a copy of the
+    student's (the actor's, where the student kept two), and ``critic_warmup_timesteps`` of
+    training with the actor frozen before the policy moves; exploration std
+    ``exp(finetune_log_std)``. The learning curve continues the DAgger rounds'. No shipped
+    recipe uses it yet (docs/baselines.md: two tries, neither beat its student)."""
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecTransposeImage
 
     from smm_gym.baselines.rl import learn_and_save, make_vec, new_model, normalize_rewards
 
+    recipe = {
+        **recipe,
+        "policy_kwargs": {**recipe.get("policy_kwargs", {}), "share_features_extractor": False},
+    }
     venv = normalize_rewards(make_vec(env_id, recipe, int(recipe["n_envs"]), seed, False), recipe)
     eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
     model = new_model(PPO, recipe, venv, seed, out)
-    model.policy.load_state_dict(student.model.policy.state_dict())
+    weights = {}
+    for key, value in student_policy.state_dict().items():
+        if key.startswith("features_extractor."):  # a shared CNN: the actor's and the critic's
+            for part in ("features_extractor.", "pi_features_extractor.", "vf_features_extractor."):
+                weights[part + key.removeprefix("features_extractor.")] = value.clone()
+        else:
+            weights[key] = value
+    model.policy.load_state_dict(weights)
+    actor = [
+        *model.policy.pi_features_extractor.parameters(),
+        *model.policy.mlp_extractor.policy_net.parameters(),
+        *model.policy.action_net.parameters(),
+        model.policy.log_std,
+    ]
+    with torch.no_grad():
+        model.policy.log_std.fill_(float(recipe.get("finetune_log_std", 0.0)))
+    dagger_steps = history[-1]["timesteps"]
+    warmup = int(recipe.get("critic_warmup_timesteps", 0))
+    if warmup > 0:
+        start = time.perf_counter()
+        for parameter in actor:
+            parameter.requires_grad_(False)
+        model.learn(warmup, progress_bar=False)
+        for parameter in actor:
+            parameter.requires_grad_(True)
+        last = history[-1]  # the policy has not moved: the rounds' last success stands
+        history = [
+            *history,
+            {
+                **last,
+                "timesteps": last["timesteps"] + warmup,
+                "wall_s": round(last["wall_s"] + time.perf_counter() - start, 1),
+                "stage": "critic warm-up",
+            },
+        ]
     limits = eval_env.get_attr("unwrapped")[0].action_space.high.tolist()
     return learn_and_save(
         model,
@@ -265,7 +362,7 @@ def finetune_with_ppo(
         recipe,
         timesteps,
         out,
-        {**metadata, "dagger_timesteps": history[-1]["timesteps"], "velocity_limits": limits},
+        {**metadata, "dagger_timesteps": dagger_steps, "velocity_limits": limits},
         f"DAgger ({metadata['teacher']} teacher) + PPO on {env_id}",
         progress_bar,
         before=history,

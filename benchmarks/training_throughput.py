@@ -7,9 +7,10 @@ Rows: the bare training env (``make_training_env``, random actions); PPO on Plan
 (48x48, DummyVecEnv x4 and SubprocVecEnv x4); PPO on FreeCamera6DoF-v0 as its recipe trains
 (DummyVecEnv x8); SAC on Planar3DoF-v0; DAgger with the ``smm`` teacher on FreeCamera6DoF-v0
 (labelled states per second, fits included); the ``smm`` residual with PPO on
-FreeCamera6DoF-v0 (the base controller runs in every env step). Evaluations are cut to one
-episode so the figures are the training loop's. Where a row is a shipped recipe's setting, the
-last column is that recipe's training length at this rate, against the 30-minute budget.
+FreeCamera6DoF-v0 (the base controller runs in every env step).
+Evaluations are cut to one episode so the figures are the training loop's. Where a row is a
+shipped recipe's setting, the last column is that recipe's training length at this rate,
+against the 30-minute budget.
 """
 
 from __future__ import annotations
@@ -74,7 +75,12 @@ def main() -> None:
         # learning_starts cut to 64 so that (nearly) every step trains, as in a long run
         "SAC": (steps_per_second("sac", PLANAR, n // 4, overrides={"learning_starts": 64}), None),
         "DAgger, smm teacher": (
-            steps_per_second("dagger", FREE, n // 4, overrides={"rounds": 2, "epochs": 2}),
+            steps_per_second(
+                "dagger",
+                FREE,
+                n // 4,
+                overrides={"rounds": 2, "epochs": 2, "finetune_timesteps": 0},
+            ),
             "dagger",
         ),
         "residual PPO on smm x4": (

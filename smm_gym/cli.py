@@ -135,7 +135,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
         out_dir=out,
         progress_bar=not args.no_progress,
         subprocess=args.subproc,
-        **{k: v for k, v in (("teacher", args.teacher), ("base", args.base)) if v},
+        **{
+            k: v
+            for k, v in (
+                ("teacher", args.teacher),
+                ("base", args.base),
+                ("from_student", args.from_student),
+            )
+            if v
+        },
     )
     print(
         f"saved {path}; evaluate it with: smm-gym run --env {args.env} "
@@ -240,6 +248,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--subproc", action="store_true", help="step them in SubprocVecEnv workers")
     tr.add_argument("--teacher", help="dagger: the teaching controller (default: the recipe's)")
     tr.add_argument("--base", help="residual: the base controller (default: the recipe's)")
+    tr.add_argument(
+        "--from-student",
+        metavar="RUN",
+        help="dagger: fine-tune the student saved in RUN (its model.zip and model.json) "
+        "instead of running the DAgger rounds again",
+    )
     tr.add_argument("--out", help="run directory (default runs/ALGO_ENV_SEED)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)

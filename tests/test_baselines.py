@@ -279,20 +279,34 @@ def test_dagger_student_learns_the_teachers_actions(tmp_path):
 
 def test_ppo_fine_tuning_starts_from_the_dagger_student_and_continues_its_curve(tmp_path):
     """With a zero learning rate the fine-tuned model acts exactly as the DAgger student of the
-    same seed (the weights are carried over); the learning curve continues the rounds'."""
+    same seed (the weights are carried over, the shared CNN copied to the critic), whether the
+    rounds run first or a saved student is read; the learning curve continues the rounds'
+    through the critic's warm-up."""
     short = {"rounds": 2, "epochs": 2, "eval_episodes": 1, "max_episode_steps": 20}
     short.update(image_size=[36, 36], n_envs=2, n_steps=32, batch_size=64, eval_freq=64)
+    short.update(learning_rate=0.0, critic_warmup_timesteps=64)
     runs = {}
-    for finetune in (0, 128):
-        out = tmp_path / str(finetune)
-        overrides = {**short, "finetune_timesteps": finetune, "learning_rate": 0.0}
-        runs[finetune] = train(
-            "dagger", "FreeCamera6DoF-v0", 60, out_dir=out, progress_bar=False, overrides=overrides
+    for name, finetune, source in (
+        ("dagger", 0, None),
+        ("both", 128, None),
+        ("saved", 128, "dagger"),
+    ):
+        runs[name] = train(
+            "dagger",
+            "FreeCamera6DoF-v0",
+            60,
+            out_dir=tmp_path / name,
+            progress_bar=False,
+            overrides={**short, "finetune_timesteps": finetune},
+            **({"from_student": tmp_path / source} if source else {}),
         )
-    metadata = json.loads((tmp_path / "128" / "model.json").read_text())
-    assert metadata["dagger_timesteps"] == 60 and metadata["timesteps"] == 60 + 128
-    steps = [h["timesteps"] for h in metadata["curriculum"]]
-    assert steps[:2] == [30, 60] and len(steps) > 2 and steps == sorted(steps)
+    for name in ("both", "saved"):
+        metadata = json.loads((tmp_path / name / "model.json").read_text())
+        assert metadata["dagger_timesteps"] == 60 and metadata["timesteps"] == 60 + 64 + 128
+        steps = [h["timesteps"] for h in metadata["curriculum"]]
+        assert steps[:3] == [30, 60, 124] and len(steps) > 3 and steps == sorted(steps)
+        assert metadata["curriculum"][2]["stage"] == "critic warm-up"
+    assert json.loads((tmp_path / "saved" / "model.json").read_text())["from_student"]["run"]
     env = gym.make("smm_gym/FreeCamera6DoF-v0")
     observation, info = env.reset(seed=7)
     actions = []
@@ -301,7 +315,16 @@ def test_ppo_fine_tuning_starts_from_the_dagger_student_and_continues_its_curve(
         policy.reset(observation, info)
         actions.append(policy.act(observation, info))
     np.testing.assert_array_equal(actions[0], actions[1])
+    np.testing.assert_array_equal(actions[0], actions[2])
     assert np.abs(actions[0]).max() > 0
+    again = functools.partial(train, "dagger", "FreeCamera6DoF-v0", 60, out_dir=tmp_path / "x")
+    tuned = {**short, "finetune_timesteps": 128}
+    with pytest.raises(ValueError, match=r"expected a dagger student on .* seed 1"):
+        again(seed=1, overrides=tuned, from_student=tmp_path / "dagger")
+    with pytest.raises(FileNotFoundError, match="no saved student in"):
+        again(overrides=tuned, from_student=tmp_path / "none")
+    with pytest.raises(ValueError, match="from_student needs a recipe with finetune_timesteps"):
+        again(overrides={**short, "finetune_timesteps": 0}, from_student=tmp_path / "dagger")
 
 
 def test_untrained_residual_acts_exactly_as_its_base(tmp_path):
