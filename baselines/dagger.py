@@ -220,15 +220,7 @@ def train_dagger(
     finetune = int(recipe.get("finetune_timesteps", 0))
     if finetune > 0:
         return finetune_with_ppo(
-            student.model.policy,
-            env_id,
-            recipe,
-            finetune,
-            seed,
-            out,
-            metadata,
-            history,
-            progress_bar,
+            student.model.policy, env_id, recipe, seed, out, metadata, history, progress_bar
         )
     wall = time.perf_counter() - start
     student.model.save(out / "model.zip")
@@ -276,15 +268,7 @@ def _finetune_saved(
         "from_student": {"run": str(run), "recipe_version": saved["recipe"].get("version")},
     }
     return finetune_with_ppo(
-        student.policy,
-        env_id,
-        recipe,
-        finetune,
-        seed,
-        out,
-        metadata,
-        saved["curriculum"],
-        progress_bar,
+        student.policy, env_id, recipe, seed, out, metadata, saved["curriculum"], progress_bar
     )
 
 
@@ -292,25 +276,31 @@ def finetune_with_ppo(
     student_policy,
     env_id: str,
     recipe: dict[str, Any],
-    timesteps: int,
     seed: int,
     out: Path,
     metadata: dict[str, Any],
     history: list[dict[str, Any]],
     progress_bar: bool,
 ) -> Path:
-    """``timesteps`` of PPO from the student's weights (the recipe's PPO keys, the env's
-    progress reward, the full start range, rewards normalised as ``ppo``'s): the student
-    learns where its teacher fails. The value function gets a CNN of its own, a copy of the
-    student's (the actor's, where the student kept two), and ``critic_warmup_timesteps`` of
-    training with the actor frozen before the policy moves; exploration std
-    ``exp(finetune_log_std)``. The learning curve continues the DAgger rounds'. No shipped
-    recipe uses it yet (docs/baselines.md: two tries, neither beat its student)."""
+    """The recipe's ``finetune_timesteps`` of PPO from the student's weights (the recipe's PPO
+    keys, the env's progress reward, the full start range, rewards normalised as ``ppo``'s):
+    the student learns where its teacher fails. The value function gets a CNN of its own, a
+    copy of the student's (the actor's, where the student kept two), and
+    ``critic_warmup_timesteps`` of training with the actor frozen before the policy moves;
+    exploration std ``exp(finetune_log_std)``. The learning curve continues the DAgger
+    rounds'. No shipped recipe uses it yet (docs/baselines.md: two tries, neither beat its
+    student)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecTransposeImage
 
-    from smm_gym.baselines.rl import learn_and_save, make_vec, new_model, normalize_rewards
+    from smm_gym.baselines.rl import (
+        learn_and_save,
+        make_vec,
+        new_model,
+        normalize_rewards,
+        velocity_limits,
+    )
 
     recipe = {
         **recipe,
@@ -354,15 +344,18 @@ def finetune_with_ppo(
                 "stage": "critic warm-up",
             },
         ]
-    limits = eval_env.get_attr("unwrapped")[0].action_space.high.tolist()
     return learn_and_save(
         model,
         venv,
         eval_env,
         recipe,
-        timesteps,
+        int(recipe["finetune_timesteps"]),
         out,
-        {**metadata, "dagger_timesteps": dagger_steps, "velocity_limits": limits},
+        {
+            **metadata,
+            "dagger_timesteps": dagger_steps,
+            "velocity_limits": velocity_limits(eval_env),
+        },
         f"DAgger ({metadata['teacher']} teacher) + PPO on {env_id}",
         progress_bar,
         before=history,

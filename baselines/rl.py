@@ -97,12 +97,17 @@ def train_rl(
             "env": env_id,
             "seed": seed,
             "n_envs": n_envs,
-            # what an action of 1 meant in training (the recipe may lower the env's limits)
-            "velocity_limits": eval_env.get_attr("unwrapped")[0].action_space.high.tolist(),
+            "velocity_limits": velocity_limits(eval_env),
         },
         f"{algo.upper()} on {env_id}",
         progress_bar,
     )
+
+
+def velocity_limits(eval_env) -> list[float]:
+    """What an action of 1 meant in training: the training env's velocity limits (the recipe
+    may lower the env's), for ``model.json``."""
+    return eval_env.get_attr("unwrapped")[0].action_space.high.tolist()
 
 
 def new_model(cls, recipe: dict[str, Any], venv, seed: int, out: Path):
