@@ -78,6 +78,7 @@ class DirectServo:
             raise ValueError(f"{self.name}: desired_depth must be positive (m), got {self.depth!r}")
         self.columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
         self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
+        self.law.reset(info.get("dt"))
         self._shape = (self.camera.height, self.camera.width)
         desired = observation.get("desired_image") if isinstance(observation, dict) else None
         if desired is None:
@@ -101,6 +102,7 @@ class DirectServo:
         size = self._desired_features.shape[0]
         self._feature_pixels = pixels if pixels is not None and pixels.sum() == size else None
         self.iteration = 0
+        self._applied = np.zeros(len(self.columns))
         self.diagnostics = {}
 
     def _prepare_desired(self) -> None:
@@ -129,8 +131,11 @@ class DirectServo:
             weighted = L * weights[:, None]
             H, g = L.T @ weighted, weighted.T @ error
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
-        velocity = saturate(self.law.velocity(H, g, self.iteration), self.limits)
         cost = float(error @ error)
+        if self.law.review(cost):
+            velocity = saturate(self.law.velocity(H, g, self.iteration), self.limits)
+        else:  # the law rejected the last step: undo it (a constant twist, reversed)
+            velocity, H, g = -self._applied, None, None
         self.diagnostics = {
             "iteration": self.iteration,
             "feature_error_norm": cost**0.5,
@@ -141,6 +146,9 @@ class DirectServo:
             self.diagnostics.update(self.schedule.state())
             if self.schedule.update(self.feature, cost):
                 self._prepare_desired()
+                H = g = None  # the next cost is of another scale: nothing to compare it with
+        self.law.taken(velocity, H, g)
+        self._applied = velocity
         self.diagnostics["compute_ms"] = 1e3 * (time.perf_counter() - start)
         self.iteration += 1
         return velocity

@@ -4,7 +4,10 @@ With ``H = L^T L`` and ``g = L^T e`` (k x k and k, k the number of controlled tw
 
 - Gauss-Newton: ``v = -gain L^+ e = -gain H^+ g`` (seed paper eq:vs_controller);
 - Levenberg-Marquardt: ``v = -gain (H + mu diag(H))^-1 g`` (REFERENCES.md s. 2), with ``mu``
-  switching from ``mu`` to ``mu_final`` after ``mu_switch_iteration`` iterations (ViSP).
+  switching from ``mu`` to ``mu_final`` after ``mu_switch_iteration`` iterations (ViSP);
+- adaptive Levenberg-Marquardt: the same step with ``mu`` set by Nielsen's rule from the cost
+  the last step actually reached against the decrease its linear model predicted, and a step
+  that raised the cost rejected (the servo undoes it) as in ViSP's ``vpMbTracker``.
 
 Gains are per second: the env applies ``v`` for ``dt`` seconds.
 """
@@ -19,25 +22,37 @@ import numpy as np
 
 
 class ControlLaw(Protocol):
-    """Maps the normal equations ``(H, g)`` of iteration ``k`` to a twist."""
+    """Maps the normal equations ``(H, g)`` of iteration ``k`` to a twist. The servo calls
+    ``reset`` at the start of an episode, ``review`` with each iteration's cost ``e^T e``
+    before asking for a twist (False: undo the last step instead), and ``taken`` with the twist
+    it applied (after saturation; ``H = g = None`` for an undo)."""
+
+    def reset(self, dt: float | None) -> None: ...
+
+    def review(self, cost: float) -> bool: ...
 
     def velocity(self, H: np.ndarray, g: np.ndarray, iteration: int) -> np.ndarray: ...
+
+    def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None: ...
 
     def state(self, iteration: int) -> dict[str, float]:
         """Current gain and damping, for per-step diagnostics."""
 
 
-LAWS = ("gn", "lm")
+LAWS = ("gn", "lm", "adaptive-lm")
 
 
 def make_law(
     name: str, gain: float, mu: float = 0.01, mu_final: float = 1e-4, mu_switch_iteration: int = 90
 ) -> ControlLaw:
-    """``"gn"`` (Gauss-Newton) or ``"lm"`` (Levenberg-Marquardt with the two-stage mu)."""
+    """``"gn"`` (Gauss-Newton), ``"lm"`` (Levenberg-Marquardt with the two-stage mu) or
+    ``"adaptive-lm"`` (Nielsen's rule from ``mu``; ``mu_final`` and the switch unused)."""
     if name == "gn":
         return GaussNewton(gain)
     if name == "lm":
         return LevenbergMarquardt(gain, mu, mu_final, mu_switch_iteration)
+    if name == "adaptive-lm":
+        return AdaptiveLevenbergMarquardt(gain, mu)
     raise ValueError(f"law must be one of {LAWS}, got {name!r}")
 
 
@@ -53,8 +68,21 @@ def _check_gain(gain: float) -> None:
         raise ValueError(f"gain must be a positive number (1/s), got {gain!r}")
 
 
+class _FixedLaw:
+    """A law that ignores the costs it reached: it accepts every step."""
+
+    def reset(self, dt: float | None) -> None:
+        pass
+
+    def review(self, cost: float) -> bool:
+        return True
+
+    def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None:
+        pass
+
+
 @dataclass
-class GaussNewton:
+class GaussNewton(_FixedLaw):
     """``v = -gain H^+ g``."""
 
     gain: float = 1.0
@@ -70,7 +98,7 @@ class GaussNewton:
 
 
 @dataclass
-class LevenbergMarquardt:
+class LevenbergMarquardt(_FixedLaw):
     """``v = -gain (H + mu diag(H))^-1 g`` with a two-stage ``mu`` schedule."""
 
     gain: float = 30.0
@@ -94,3 +122,71 @@ class LevenbergMarquardt:
 
     def state(self, iteration: int) -> dict[str, float]:
         return {"gain": self.gain, "mu": self.damping(iteration)}
+
+
+@dataclass
+class AdaptiveLevenbergMarquardt:
+    """``v = -gain (H + mu diag(H))^-1 g`` with ``mu`` adapted by Nielsen's rule (Madsen,
+    Nielsen and Tingleff 2004, "Methods for non-linear least squares problems", eq. 3.14-3.16).
+
+    After a step ``d = v dt`` (m, rad) the gain ratio is ``rho = (F_prev - F) / (-(2 g^T d +
+    d^T H d))``, actual over predicted decrease of ``F = e^T e``. ``rho > 0``: accepted,
+    ``mu *= max(1/3, 1 - (2 rho - 1)^3)``, ``nu = 2``; else rejected: ``mu *= nu``,
+    ``nu *= 2`` and the servo undoes the step (the env applies a constant twist for ``dt``, and
+    ``exp(-xi) = exp(xi)^-1``), so the next step starts from the pose the rejected one left.
+    ``mu`` stays in ``[mu_min, mu_max]``.
+    """
+
+    gain: float = 30.0
+    mu: float = 0.01
+    mu_min: float = 1e-6
+    mu_max: float = 1e4
+
+    def __post_init__(self) -> None:
+        _check_gain(self.gain)
+        if not (math.isfinite(self.mu_max) and 0 < self.mu_min <= self.mu <= self.mu_max):
+            raise ValueError(
+                f"need 0 < mu_min <= mu <= mu_max (finite dampings), got mu_min={self.mu_min!r}, "
+                f"mu={self.mu!r}, mu_max={self.mu_max!r}"
+            )
+        self.reset(0.04)
+
+    def reset(self, dt: float | None) -> None:
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ValueError(
+                f"the adaptive law needs the env's time step dt (s, info['dt'] at reset), "
+                f"got {dt!r}"
+            )
+        self.dt, self.damping, self.nu = float(dt), self.mu, 2.0
+        self.rejections = 0
+        self._cost: float | None = None  # this iteration's cost, awaiting its step
+        self._pending: tuple[float, float] | None = None  # (cost before, predicted decrease)
+
+    def review(self, cost: float) -> bool:
+        self._cost = cost
+        if self._pending is None:
+            return True
+        before, predicted = self._pending
+        self._pending = None
+        rho = (before - cost) / predicted if predicted > 0 else (1.0 if cost < before else -1.0)
+        if rho > 0:
+            self.damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            self.damping, self.nu = max(self.damping, self.mu_min), 2.0
+            return True
+        self.damping, self.nu = min(self.damping * self.nu, self.mu_max), 2.0 * self.nu
+        self.rejections += 1
+        return False
+
+    def velocity(self, H: np.ndarray, g: np.ndarray, iteration: int) -> np.ndarray:
+        damped = H + self.damping * np.diag(np.diag(H))
+        return -self.gain * (np.linalg.pinv(damped) @ g)
+
+    def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None:
+        if H is None or g is None or self._cost is None:  # an undo: no prediction to test
+            self._pending = None
+            return
+        step = np.asarray(velocity, dtype=np.float64) * self.dt
+        self._pending = (self._cost, -(2.0 * float(g @ step) + float(step @ H @ step)))
+
+    def state(self, iteration: int) -> dict[str, float]:
+        return {"gain": self.gain, "mu": self.damping, "rejections": self.rejections}

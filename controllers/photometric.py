@@ -16,7 +16,7 @@ from smm_gym.controllers.feature import (
     image_gradient,
     to_grey,
 )
-from smm_gym.controllers.laws import LevenbergMarquardt
+from smm_gym.controllers.laws import make_law
 
 
 class PhotometricFeature:
@@ -56,14 +56,13 @@ def photometric(
     mu_switch_iteration: int = 90,
     interaction: str = "desired",
     border: int | None = None,
+    law: str = "lm",
 ) -> DirectServo:
     """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
-    after 90 iterations, L at the desired image)."""
+    after 90 iterations, L at the desired image); ``law`` as ``controllers.laws.make_law``."""
     return DirectServo(
         name="photometric",
         feature=PhotometricFeature(border),
-        law=LevenbergMarquardt(
-            gain=gain, mu=mu, mu_final=mu_final, mu_switch_iteration=mu_switch_iteration
-        ),
+        law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
         interaction=interaction,
     )

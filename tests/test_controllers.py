@@ -10,7 +10,6 @@ from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
 from smm_gym.controllers.feature import DERIVATIVE_KERNEL
-from smm_gym.controllers.laws import GaussNewton, LevenbergMarquardt
 from smm_gym.controllers.pgm import PGMFeature
 from smm_gym.controllers.photometric import PhotometricFeature, photometric
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
@@ -93,20 +92,6 @@ def test_interaction_matrices_match_finite_differences(case, smooth_texture):
         fd = (plus - minus) / (2 * h)
         error = np.linalg.norm(L[:, k] - fd) / np.linalg.norm(fd)
         assert error < tolerances[k], (k, error)
-
-
-def test_laws_on_a_linear_problem():
-    rng = np.random.default_rng(0)
-    L, e = rng.normal(size=(50, 6)), rng.normal(size=50)
-    H, g = L.T @ L, L.T @ e
-    np.testing.assert_allclose(
-        GaussNewton(2.0).velocity(H, g, 0), -2.0 * np.linalg.lstsq(L, e, rcond=None)[0], rtol=1e-10
-    )
-    lm = LevenbergMarquardt(gain=1.0, mu=0.5, mu_final=0.0, mu_switch_iteration=3)
-    np.testing.assert_allclose(lm.velocity(H, g, 5), GaussNewton(1.0).velocity(H, g, 0))
-    damped = lm.velocity(H, g, 0)
-    np.testing.assert_allclose((H + 0.5 * np.diag(np.diag(H))) @ damped, -g, rtol=1e-10)
-    assert lm.state(0)["mu"] == 0.5 and lm.state(3)["mu"] == 0.0
 
 
 def run(env_id, controller, scenario, max_steps=600, **env_kwargs):

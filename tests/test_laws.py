@@ -1,0 +1,113 @@
+"""Control laws: Gauss-Newton, two-stage and adaptive Levenberg-Marquardt."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smm_gym.benchmark.harness import make_env
+from smm_gym.benchmark.scenarios import get_scenario
+from smm_gym.controllers.laws import (
+    AdaptiveLevenbergMarquardt,
+    GaussNewton,
+    LevenbergMarquardt,
+    make_law,
+)
+from smm_gym.controllers.photometric import photometric
+
+
+def test_laws_on_a_linear_problem():
+    rng = np.random.default_rng(0)
+    L, e = rng.normal(size=(50, 6)), rng.normal(size=50)
+    H, g = L.T @ L, L.T @ e
+    np.testing.assert_allclose(
+        GaussNewton(2.0).velocity(H, g, 0), -2.0 * np.linalg.lstsq(L, e, rcond=None)[0], rtol=1e-10
+    )
+    lm = LevenbergMarquardt(gain=1.0, mu=0.5, mu_final=0.0, mu_switch_iteration=3)
+    np.testing.assert_allclose(lm.velocity(H, g, 5), GaussNewton(1.0).velocity(H, g, 0))
+    damped = lm.velocity(H, g, 0)
+    np.testing.assert_allclose((H + 0.5 * np.diag(np.diag(H))) @ damped, -g, rtol=1e-10)
+    assert lm.state(0)["mu"] == 0.5 and lm.state(3)["mu"] == 0.0
+
+
+def servo(law, residual, jacobian, x, steps, dt=0.04):
+    """The servo loop of ``DirectServo`` on a residual of the pose ``x``: a rejected step is
+    undone. Returns the costs before each step."""
+    law.reset(dt)
+    applied, costs = np.zeros_like(x), []
+    for k in range(steps):
+        e, L = residual(x), jacobian(x)
+        costs.append(float(e @ e))
+        if law.review(costs[-1]):
+            H, g = L.T @ L, L.T @ e
+            applied = law.velocity(H, g, k)
+            law.taken(applied, H, g)
+        else:
+            applied = -applied
+            law.taken(applied, None, None)
+        x = x + applied * dt
+    return np.array(costs)
+
+
+def test_adaptive_lm_accepts_exact_predictions_and_lowers_its_damping():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(40, 6))
+    law = AdaptiveLevenbergMarquardt(gain=20.0, mu=0.01)
+    costs = servo(law, lambda x: A @ x, lambda x: A, rng.normal(size=6), 3)
+    # a linear residual: each decrease is the predicted one (rho = 1): mu / 3 per reviewed step
+    assert law.damping == pytest.approx(0.01 / 9) and law.rejections == 0
+    costs = servo(law, lambda x: A @ x, lambda x: A, rng.normal(size=6), 80)
+    assert costs[-1] < 1e-12 * costs[0] and law.damping == law.mu_min
+
+
+def test_adaptive_lm_rejects_a_step_that_raised_the_cost_and_raises_its_damping():
+    # gain * dt = 3: the undamped step overshoots to -2 x, four times the cost
+    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01)
+    law.reset(0.04)
+    H, g = np.eye(2), np.array([1.0, -1.0])
+    law.review(2.0)
+    law.taken(law.velocity(H, g, 0), H, g)
+    assert not law.review(8.0)
+    assert law.damping == pytest.approx(0.02) and law.rejections == 1
+    law.taken(np.zeros(2), None, None)  # the undo: nothing to review after it
+    assert law.review(2.0) and law.damping == pytest.approx(0.02)
+    law.taken(law.velocity(H, g, 1), H, g)
+    assert not law.review(7.0) and law.damping == pytest.approx(0.08)  # nu doubled
+    costs = servo(law, lambda x: x, lambda x: np.eye(2), np.array([1.0, -1.0]), 200)
+    assert costs[-1] < 1e-10 * costs[0] and law.rejections > 2
+    # Gauss-Newton at the same gain diverges
+    gn = servo(GaussNewton(75.0), lambda x: x, lambda x: np.eye(2), np.array([1.0, -1.0]), 20)
+    assert gn[-1] > gn[0]
+
+
+def test_a_servo_undoes_a_rejected_step_back_to_the_same_pose():
+    """Through DirectServo and the env: the step after a rejection returns the camera to the
+    pose the rejected step started from."""
+    spec = get_scenario("paper-table1").episodes()[0]
+    env = make_env("Planar3DoF-v0", 60)
+    observation, info = env.reset(
+        seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+    )
+    controller = photometric(gain=150.0, law="adaptive-lm")  # overshoots: steps get rejected
+    controller.reset(observation, info)
+    poses, rejections = [info["camera_pose"]], []
+    for _ in range(40):
+        action = controller.act(observation, info)
+        observation, _, terminated, truncated, info = env.step(action)
+        poses.append(info["camera_pose"])
+        rejections.append(controller.diagnostics["rejections"])
+        if terminated or truncated:
+            break
+    undone = [k for k in range(1, len(rejections)) if rejections[k] > rejections[k - 1]]
+    assert undone, "no step was rejected"
+    for k in undone:  # act k undid act k - 1: pose k + 1 is pose k - 1
+        np.testing.assert_allclose(poses[k + 1], poses[k - 1], atol=1e-9)
+
+
+def test_law_errors_name_the_value():
+    with pytest.raises(ValueError, match="adaptive-lm"):
+        make_law("nielsen", 30.0)
+    with pytest.raises(ValueError, match="mu=0"):
+        AdaptiveLevenbergMarquardt(mu=0.0)
+    with pytest.raises(ValueError, match="info\\['dt'\\]"):
+        AdaptiveLevenbergMarquardt().reset(None)
