@@ -134,13 +134,21 @@ class AdaptiveLevenbergMarquardt:
     ``mu *= max(1/3, 1 - (2 rho - 1)^3)``, ``nu = 2``; else rejected: ``mu *= nu``,
     ``nu *= 2`` and the servo undoes the step (the env applies a constant twist for ``dt``, and
     ``exp(-xi) = exp(xi)^-1``), so the next step starts from the pose the rejected one left.
-    ``mu`` stays in ``[mu_min, mu_max]``.
+    ``mu`` stays in ``[mu_min, mu_max]``. The rule starts once the cost has fallen to
+    ``release_ratio`` of its first value; until then the law is Levenberg-Marquardt at ``mu``,
+    every step accepted. Far from the goal ``L^T e`` with ``L`` at the desired image is not the
+    cost's gradient, so the step need not descend: Nielsen's rule there rejects every step and
+    stalls, and a small damping sends the servo out of its basin (measured, docs/controllers.md);
+    near the goal the undamped step crosses the ill-conditioned valleys of smooth features at
+    Gauss-Newton speed, and the rejections absorb 8-bit noise. ``release_ratio = 1``: Nielsen's
+    rule from the first step.
     """
 
     gain: float = 30.0
     mu: float = 0.01
     mu_min: float = 1e-6
     mu_max: float = 1e4
+    release_ratio: float = 0.01
 
     def __post_init__(self) -> None:
         _check_gain(self.gain)
@@ -149,6 +157,8 @@ class AdaptiveLevenbergMarquardt:
                 f"need 0 < mu_min <= mu <= mu_max (finite dampings), got mu_min={self.mu_min!r}, "
                 f"mu={self.mu!r}, mu_max={self.mu_max!r}"
             )
+        if not 0 < self.release_ratio <= 1:
+            raise ValueError(f"release_ratio must be in (0, 1], got {self.release_ratio!r}")
         self.reset(0.04)
 
     def reset(self, dt: float | None) -> None:
@@ -159,15 +169,19 @@ class AdaptiveLevenbergMarquardt:
             )
         self.dt, self.damping, self.nu = float(dt), self.mu, 2.0
         self.rejections = 0
+        self._first: float | None = None  # the episode's first cost
+        self.released = False  # Nielsen's rule on (the cost has fallen to release_ratio)
         self._cost: float | None = None  # this iteration's cost, awaiting its step
         self._pending: tuple[float, float] | None = None  # (cost before, predicted decrease)
 
     def review(self, cost: float) -> bool:
         self._cost = cost
-        if self._pending is None:
+        self._first = cost if self._first is None else self._first
+        self.released = self.released or cost <= self.release_ratio * self._first
+        pending, self._pending = self._pending, None
+        if pending is None or not self.released:
             return True
-        before, predicted = self._pending
-        self._pending = None
+        before, predicted = pending
         rho = (before - cost) / predicted if predicted > 0 else (1.0 if cost < before else -1.0)
         if rho > 0:
             self.damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
@@ -189,4 +203,9 @@ class AdaptiveLevenbergMarquardt:
         self._pending = (self._cost, -(2.0 * float(g @ step) + float(step @ H @ step)))
 
     def state(self, iteration: int) -> dict[str, float]:
-        return {"gain": self.gain, "mu": self.damping, "rejections": self.rejections}
+        return {
+            "gain": self.gain,
+            "mu": self.damping,
+            "rejections": self.rejections,
+            "released": float(self.released),
+        }

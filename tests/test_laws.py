@@ -52,7 +52,7 @@ def servo(law, residual, jacobian, x, steps, dt=0.04):
 def test_adaptive_lm_accepts_exact_predictions_and_lowers_its_damping():
     rng = np.random.default_rng(1)
     A = rng.normal(size=(40, 6))
-    law = AdaptiveLevenbergMarquardt(gain=20.0, mu=0.01)
+    law = AdaptiveLevenbergMarquardt(gain=20.0, mu=0.01, release_ratio=1.0)
     costs = servo(law, lambda x: A @ x, lambda x: A, rng.normal(size=6), 3)
     # a linear residual: each decrease is the predicted one (rho = 1): mu / 3 per reviewed step
     assert law.damping == pytest.approx(0.01 / 9) and law.rejections == 0
@@ -62,7 +62,7 @@ def test_adaptive_lm_accepts_exact_predictions_and_lowers_its_damping():
 
 def test_adaptive_lm_rejects_a_step_that_raised_the_cost_and_raises_its_damping():
     # gain * dt = 3: the undamped step overshoots to -2 x, four times the cost
-    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01)
+    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01, release_ratio=1.0)
     law.reset(0.04)
     H, g = np.eye(2), np.array([1.0, -1.0])
     law.review(2.0)
@@ -80,6 +80,23 @@ def test_adaptive_lm_rejects_a_step_that_raised_the_cost_and_raises_its_damping(
     assert gn[-1] > gn[0]
 
 
+def test_adaptive_lm_is_plain_lm_until_the_cost_has_fallen():
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(40, 6))
+    law = AdaptiveLevenbergMarquardt(gain=5.0, mu=0.01, release_ratio=0.01)
+    costs = servo(law, lambda x: A @ x, lambda x: A, rng.normal(size=6), 5)
+    assert costs[-1] > 0.01 * costs[0] and law.damping == 0.01 and not law.released
+    costs = servo(law, lambda x: A @ x, lambda x: A, rng.normal(size=6), 60)
+    assert costs[-1] < 1e-4 * costs[0] and law.released and law.damping < 1e-4
+    # before the release a step that raised the cost is taken, not undone
+    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01, release_ratio=0.01)
+    law.reset(0.04)
+    H, g = np.eye(2), np.array([1.0, -1.0])
+    law.review(2.0)
+    law.taken(law.velocity(H, g, 0), H, g)
+    assert law.review(8.0) and law.damping == 0.01 and law.rejections == 0
+
+
 def test_a_servo_undoes_a_rejected_step_back_to_the_same_pose():
     """Through DirectServo and the env: the step after a rejection returns the camera to the
     pose the rejected step started from."""
@@ -88,7 +105,9 @@ def test_a_servo_undoes_a_rejected_step_back_to_the_same_pose():
     observation, info = env.reset(
         seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
     )
-    controller = photometric(gain=150.0, law="adaptive-lm")  # overshoots: steps get rejected
+    controller = photometric(law="adaptive-lm")
+    # overshooting from the first step: steps get rejected
+    controller.law = AdaptiveLevenbergMarquardt(gain=150.0, release_ratio=1.0)
     controller.reset(observation, info)
     poses, rejections = [info["camera_pose"]], []
     for _ in range(40):
@@ -109,5 +128,7 @@ def test_law_errors_name_the_value():
         make_law("nielsen", 30.0)
     with pytest.raises(ValueError, match="mu=0"):
         AdaptiveLevenbergMarquardt(mu=0.0)
+    with pytest.raises(ValueError, match="release_ratio must be in"):
+        AdaptiveLevenbergMarquardt(release_ratio=0.0)
     with pytest.raises(ValueError, match="info\\['dt'\\]"):
         AdaptiveLevenbergMarquardt().reset(None)
