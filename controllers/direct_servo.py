@@ -41,6 +41,9 @@ class DirectServo:
     maps the current image to the desired image's lighting before the feature:
     ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep)
     or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion).
+    The law reviews each iteration's cost ``e^T e``; when it rejects the last step (the
+    adaptive Levenberg-Marquardt law) the servo commands that step's twist reversed, which
+    returns the camera to where the step started.
     """
 
     privileged = False
