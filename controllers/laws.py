@@ -159,7 +159,8 @@ class AdaptiveLevenbergMarquardt:
             )
         if not 0 < self.release_ratio <= 1:
             raise ValueError(f"release_ratio must be in (0, 1], got {self.release_ratio!r}")
-        self.reset(0.04)
+        self.dt: float | None = None  # set by reset
+        self._start()
 
     def reset(self, dt: float | None) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
@@ -167,7 +168,12 @@ class AdaptiveLevenbergMarquardt:
                 f"the adaptive law needs the env's time step dt (s, info['dt'] at reset), "
                 f"got {dt!r}"
             )
-        self.dt, self.damping, self.nu = float(dt), self.mu, 2.0
+        self.dt = float(dt)
+        self._start()
+
+    def _start(self) -> None:
+        """The state of an episode's start."""
+        self.damping, self.nu = self.mu, 2.0
         self.rejections = 0
         self._first: float | None = None  # the episode's first cost
         self.released = False  # Nielsen's rule on (the cost has fallen to release_ratio)
@@ -196,6 +202,8 @@ class AdaptiveLevenbergMarquardt:
         return -self.gain * (np.linalg.pinv(damped) @ g)
 
     def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None:
+        if self.dt is None:
+            raise RuntimeError("call reset(dt) before the first step")
         if H is None or g is None or self._cost is None:  # an undo: no prediction to test
             self._pending = None
             return

@@ -130,5 +130,7 @@ def test_law_errors_name_the_value():
         AdaptiveLevenbergMarquardt(mu=0.0)
     with pytest.raises(ValueError, match="release_ratio must be in"):
         AdaptiveLevenbergMarquardt(release_ratio=0.0)
+    with pytest.raises(RuntimeError, match="reset"):
+        AdaptiveLevenbergMarquardt().taken(np.zeros(2), np.eye(2), np.zeros(2))
     with pytest.raises(ValueError, match="info\\['dt'\\]"):
         AdaptiveLevenbergMarquardt().reset(None)
