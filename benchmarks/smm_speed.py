@@ -5,7 +5,8 @@ Usage: python benchmarks/smm_speed.py [--repeats N]
 Images are desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
 50x50, 100x100 (direct and fast) and 320x240 (fast only). The full iteration (render, features,
 control law) runs the SMM controller on the ViSP scene (320x240, px = 870) from ViSP's start,
-next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3).
+next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3), and at 100x100 from
+the third start of the paper's Table 2 next to PGM's (the issue's 1.5x target).
 """
 
 from __future__ import annotations
@@ -34,12 +35,17 @@ def desired_image(texture: str, shape: tuple[int, int]) -> np.ndarray:
     return to_grey_u8(obs["desired_image"])
 
 
-def servo_iteration_ms(controller: str, steps: int, **overrides) -> float:
-    scenario = get_scenario("visp")
+SCENES = {"100x100": ("paper-table2", 2), "320x240": ("visp", 0)}
+
+
+def servo_iteration_ms(controller: str, scene: str, steps: int) -> float:
+    """Mean ms of a servo iteration (render, features, law) from the scene's start."""
+    scenario_name, index = SCENES[scene]
+    scenario = get_scenario(scenario_name)
     env = make_env("FreeCamera6DoF-v0", steps + 1, **scenario.env_kwargs)
-    (spec,) = scenario.episodes()
+    spec = scenario.episodes()[index]
     obs, info = env.reset(seed=0, options=spec.reset_options(env.unwrapped.default_desired_pose))
-    policy = make_controller(controller, **overrides)
+    policy = make_controller(controller)
     policy.reset(obs, info)
     start = time.perf_counter()
     for _ in range(steps):
@@ -96,24 +102,28 @@ def main() -> None:
             f"{r['fast_ms']:>9.2f} {speedup:>9} {diff:>13} {bound:>9}"
         )
 
-    iterations = {}
-    for label, name, overrides in (
-        ("smm (exact)", "smm", {}),
-        ("smm-fast (float32, tol 1e-4, 64 px tails)", "smm-fast", {}),
-        ("photometric", "photometric", {}),
-    ):
-        servo_iteration_ms(name, 3, **overrides)  # builds the evaluator cache
-        iterations[label] = round(servo_iteration_ms(name, 60, **overrides), 2)
-    print("\nfull servo iteration at 320x240 (render + features + law), one core:")
-    for label, ms in iterations.items():
-        print(f"  {label:<44} {ms:7.2f} ms   ({VISP_MS / ms:.2f}x ViSP's {VISP_MS} ms)")
+    iterations: dict[str, dict[str, float]] = {}
+    for scene in SCENES:
+        for name in ("smm", "smm-fast", "pgm", "photometric"):
+            servo_iteration_ms(name, scene, 3)  # builds the evaluator cache
+            iterations.setdefault(scene, {})[name] = round(servo_iteration_ms(name, scene, 60), 2)
+    print("\nfull servo iteration (render + features + law), one core, ms:")
+    print(f"{'controller':>12} {'100x100':>9} {'/ pgm':>7} {'320x240':>9} {'/ ViSP':>7}")
+    small, large = iterations["100x100"], iterations["320x240"]
+    for name in small:
+        print(
+            f"{name:>12} {small[name]:>9.2f} {small[name] / small['pgm']:>6.1f}x "
+            f"{large[name]:>9.2f} {large[name] / VISP_MS:>6.1f}x"
+        )
+    print(f"(ViSP's photometric iteration at 320x240: {VISP_MS} ms, one core, C++ -O3)")
     print(
         json.dumps(
             {
                 "benchmark": "smm_speed",
                 "versions": _common.versions(),
                 "features": rows,
-                "iteration_ms_320x240": iterations,
+                "iteration_ms": iterations,
+                "smm_over_pgm_100x100": round(small["smm"] / small["pgm"], 2),
                 "visp_photometric_ms": VISP_MS,
             }
         )

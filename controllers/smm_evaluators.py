@@ -72,9 +72,9 @@ class ComponentBank:
         return 1.0 / (self.dof * self.scale), (self.dof + 2) / 2
 
 
-def _spectrum(kernel: NDArray[np.float64]) -> NDArray[np.complex128]:
-    """2-D real DFT of kernel(s), the layout ``_convolve`` uses (half spectrum along x)."""
-    return scipy.fft.rfft2(kernel)
+def _spectrum(kernel: NDArray[np.float64], dtype: type) -> NDArray[np.floating]:
+    """OpenCV's 2-D DFT of a real kernel, CCS-packed (the layout ``cv2.mulSpectrums`` takes)."""
+    return cv2.dft(np.ascontiguousarray(kernel, dtype=dtype))
 
 
 def direct_mixture(
@@ -114,11 +114,11 @@ def direct_mixture(
 
 @dataclass(frozen=True)
 class _Factors:
-    """Grey-level factors ``a`` (r, 256) and the real (value) or imaginary (gradient) part of
-    the kernels' spectra (r, ...)."""
+    """Grey-level factors ``a`` (r, 256) and the kernels' CCS-packed spectra: (r, ny, nx) for
+    the value, (r, 2, ny, nx) for the gradient (u then v)."""
 
     levels: NDArray[np.float64]
-    spectra: NDArray[np.float64]
+    spectra: NDArray[np.floating]
     residual: float
 
 
@@ -157,8 +157,8 @@ class LowRankMixture:
         )
         # circular size N >= H + reach: offsets |d| <= reach never alias with |x - i| < H
         self._fft_shape = (
-            scipy.fft.next_fast_len(h + reach[0], real=True),
-            scipy.fft.next_fast_len(w + reach[1], real=True),
+            cv2.getOptimalDFTSize(h + reach[0]),
+            cv2.getOptimalDFTSize(w + reach[1]),
         )
         ny, nx = self._fft_shape
         dy = np.arange(ny)
@@ -216,37 +216,39 @@ class LowRankMixture:
             kernel = np.zeros(self._fft_shape)
             kernel[self._inside] = b[self._rho_index]
             if kind is None:
-                spectra.append(_spectrum(kernel))
+                spectra.append(_spectrum(kernel, self.dtype))
             else:  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
-                spectra.append(_spectrum(np.stack([2 * self._dx * kernel, 2 * self._dy * kernel])))
-        # even kernels have real spectra, the odd gradient kernels imaginary ones: keep the one
-        # non-zero part, so each product is complex x real
-        spectra = np.array(spectra)
-        part, other = (spectra.real, spectra.imag) if kind is None else (spectra.imag, spectra.real)
-        if np.abs(other).max() > 1e-9 * np.abs(part).max():
-            raise AssertionError("kernel spectra lost their symmetry")
+                spectra.append(
+                    [_spectrum(2 * d * kernel, self.dtype) for d in (self._dx, self._dy)]
+                )
         return _Factors(
-            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
-            np.ascontiguousarray(part, dtype=self.dtype),
-            residual,
+            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype), np.array(spectra), residual
         )
 
     def _convolve(self, image: NDArray[np.uint8], factors: _Factors) -> NDArray[np.float64]:
-        """Linear convolutions of the r level images with their kernels, summed; the FFTs skip
-        the zero padding (rows first over the image's rows only, columns back over them)."""
+        """Linear convolutions of the r level images ``a_k[I]`` with their kernels, summed in
+        the frequency domain: r forward DFTs that skip the zero rows, one inverse per output
+        that computes the image's rows only."""
         h, w = self.shape
-        ny, nx = self._fft_shape
-        levels = np.stack([cv2.LUT(image, lut) for lut in factors.levels])  # a_k[I], (r, h, w)
-        spectrum = scipy.fft.rfft(levels, n=nx, axis=-1, workers=1)
-        spectrum = scipy.fft.fft(spectrum, n=ny, axis=-2, workers=1)
-        gradient = factors.spectra.ndim == 4  # i x (r, 2, ny, nx/2 + 1) real spectra
-        total = np.zeros(factors.spectra.shape[1:], spectrum.dtype)
-        for k in range(len(spectrum)):  # complex x real products, accumulated in place
-            total += (spectrum[k][None] if gradient else spectrum[k]) * factors.spectra[k]
-        if gradient:
-            total *= 1j
-        rows = scipy.fft.ifft(total, axis=-2, workers=1)[..., :h, :]
-        return scipy.fft.irfft(rows, n=nx, axis=-1, workers=1)[..., :w]
+        padded = np.zeros(self._fft_shape, self.dtype)
+        outputs = factors.spectra.shape[1:-2]  # () for the value, (2,) for the gradient
+        total = np.zeros(outputs + self._fft_shape, self.dtype)
+        for lut, spectra in zip(factors.levels, factors.spectra, strict=True):
+            padded[:h, :w] = cv2.LUT(image, lut)
+            spectrum = cv2.dft(padded, nonzeroRows=h)
+            for out, kernel in zip(
+                total.reshape(-1, *self._fft_shape),
+                spectra.reshape(-1, *self._fft_shape),
+                strict=True,
+            ):
+                out += cv2.mulSpectrums(spectrum, kernel, 0)
+        flags = cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
+        return np.stack(
+            [
+                cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w]
+                for t in total.reshape(-1, *self._fft_shape)
+            ]
+        ).reshape(outputs + (h, w))
 
     def _check(self, image: NDArray[np.uint8]) -> float:
         if image.shape != self.shape or image.dtype != np.uint8:
