@@ -248,7 +248,7 @@ class LowRankMixture:
                 cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w]
                 for t in total.reshape(-1, *self._fft_shape)
             ]
-        ).reshape(outputs + (h, w))
+        ).reshape((*outputs, h, w))
 
     def _check(self, image: NDArray[np.uint8]) -> float:
         if image.shape != self.shape or image.dtype != np.uint8:
