@@ -50,7 +50,7 @@ for _name, (_file, _text) in SHIPPED.items():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
-def controller_fingerprint(name: str, **overrides: Any) -> str:
+def controller_fingerprint(name: str, /, **overrides: Any) -> str:
     """What identifies a controller's behaviour beyond the suite's version: the digest of its
     built configuration (defaults included: a changed default never reuses stored episodes)
     and, for a learned controller (shipped or ``sb3:PATH``), of its model file."""
@@ -62,7 +62,7 @@ def controller_fingerprint(name: str, **overrides: Any) -> str:
     return "-".join(parts)
 
 
-def make_controller(name: str, **overrides: Any) -> Policy:
+def make_controller(name: str, /, **overrides: Any) -> Policy:
     """Build a controller by name, with keyword overrides of its parameters.
 
     ``sb3:PATH`` loads a saved stable-baselines3 model (code execution: load only files you

@@ -13,6 +13,7 @@ The paper leaves gaps (REFERENCES.md s. 1); ``SMMModel`` resolves each one expli
    "scaled"`` (default) maps the intensity to ``sigma_i = 1 + variance_gain I_i / 255`` (dark
    pixels near-Gaussian, bright ones heavy-tailed, ``nu >= 2 (1 + g) / g``, 3 for the default
    gain 2); ``"raw"`` takes ``sigma_i = I_i`` as the text says, floored at ``1 + 1e-3``.
+   ``dof=nu`` fixes every component's dof instead (a study variant; 1e6 is the Gaussian limit).
 3. The mixing proportions: ``weights="intensity"`` (default) ``pi_i ~ I_i`` (as PGM weights
    its Gaussians); ``"uniform"`` ``pi_i = 1/n``.
 4. "Covariance proportional to intensity" needs a pixel bandwidth ``h``: ``Sigma_i = h^2 c_i I``
@@ -53,6 +54,7 @@ class SMMModel:
     variance_gain: float = 2.0
     covariance: str = "variance"
     max_dof: float = 1e6
+    dof: float | None = None
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -66,6 +68,10 @@ class SMMModel:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+        if self.dof is not None and not (np.isfinite(self.dof) and 0 < self.dof <= self.max_dof):
+            raise ValueError(
+                f"dof must be None (nu from sigma) or in (0, {self.max_dof:g}], got {self.dof!r}"
+            )
 
     @classmethod
     def paper(cls, bandwidth: float = 2.0) -> SMMModel:
@@ -81,7 +87,7 @@ class SMMModel:
             sigma = np.maximum(g, 1.0 + 1e-3)
         excess = sigma - 1.0
         dof = np.where(excess > 0, 2.0 * sigma / np.where(excess > 0, excess, 1.0), np.inf)
-        dof = np.minimum(dof, self.max_dof)
+        dof = np.minimum(dof, self.max_dof) if self.dof is None else np.full(LEVELS, self.dof)
         c = sigma if self.covariance == "variance" else np.maximum(g, 1.0) / 255.0
         weight = g if self.weights == "intensity" else np.ones(LEVELS)
         return ComponentBank(weight=weight, scale=self.bandwidth**2 * c, dof=dof)
@@ -153,6 +159,7 @@ def smm(
     variance: str = "scaled",
     variance_gain: float = 2.0,
     covariance: str = "variance",
+    dof: float | None = None,
     border: int | None = None,
     tolerance: float = 1e-7,
     single: bool = False,
@@ -174,6 +181,7 @@ def smm(
         variance=variance,
         variance_gain=variance_gain,
         covariance=covariance,
+        dof=dof,
     )
     control = make_law(law, gain, mu, mu_final, mu_switch_iteration)
     schedule = (

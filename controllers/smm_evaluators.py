@@ -184,7 +184,9 @@ class LowRankMixture:
         """Rank-r factors with ``max |bank - a b| / column max <= tolerance``: the grey-level
         factors come from the SVD of a sample of columns (dense near zero distance, log-spaced
         beyond), the kernels by projecting every column, and the residual is checked on all."""
+        # distances at which every component underflows to 0 (light tails, e.g. nu ~ 1e6) stay 0
         column_max = np.abs(bank).max(axis=0)
+        column_max = np.where(column_max > 0, column_max, 1.0)
         relative = bank / column_max
         n = relative.shape[1]
         sample = np.unique(

@@ -261,3 +261,6 @@ def test_registry():
     with pytest.raises(ValueError, match="bad parameters"):
         make_controller("pbvs", speed=1)
     assert math.isfinite(make_controller("photometric", gain=10.0).law.gain)
+    # a variant may be renamed: the controller's own ``name`` is an override like any other
+    variant = make_controller("smm", name="smm-nu3", dof=3.0)
+    assert variant.name == "smm-nu3" and np.all(variant.feature.model.bank().dof == 3.0)

@@ -14,7 +14,9 @@ def real_image(name: str, shape: tuple[int, int]) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "model", [SMMModel(), SMMModel.paper(), SMMModel(bandwidth=1.0)], ids=["default", "paper", "h1"]
+    "model",
+    [SMMModel(), SMMModel.paper(), SMMModel(bandwidth=1.0), SMMModel(dof=1e6)],
+    ids=["default", "paper", "h1", "gaussian-limit"],
 )
 @pytest.mark.parametrize("texture", ["camera", "coffee"])
 def test_fast_matches_direct_at_50x50(model, texture):
@@ -71,6 +73,9 @@ def test_gap_resolutions():
     assert np.all(paper.weight == 1.0)
     assert np.all(paper.dof > 2.0) and paper.dof[255] == pytest.approx(2 * 255 / 254)
     np.testing.assert_allclose(paper.scale[1:], 4.0 * g[1:] / 255)
+    fixed = SMMModel(dof=3.0).bank()  # the study's fixed-dof variant: nu no longer from sigma
+    assert np.all(fixed.dof == 3.0)
+    np.testing.assert_allclose(fixed.scale, default.scale)
 
 
 @pytest.mark.parametrize(
@@ -80,6 +85,9 @@ def test_gap_resolutions():
         ({"variance": "log"}, "variance"),
         ({"bandwidth": 0.0}, "bandwidth"),
         ({"covariance": "x"}, "covariance"),
+        ({"dof": 0.0}, "dof must be None"),
+        ({"dof": float("inf")}, "dof must be None"),
+        ({"dof": 2e6}, "dof must be None"),
     ],
 )
 def test_bad_model_parameters(kwargs, message):

@@ -1,0 +1,115 @@
+"""Is SMM precise wherever the photometric servo is? Start by start, texture by texture.
+
+Usage: python benchmarks/smm_precision.py [--controller smm] [--workers N] [--out DIR]
+
+Both controllers run on FreeCamera6DoF-v0 from every start of ``paper-table1`` (5),
+``paper-table2`` (10) and ``shells`` (48) on the default texture (``camera``), four other
+textures of the suite (astronaut, coffee, brick, moon) and two photographs passed as user image
+files (scikit-image's ``immunohistochemistry`` and ``retina``, written to ``DIR/photos``), plus
+the ``visp`` scene; 800 iterations at most. For each cell the table gives the starts on which
+``photometric`` is precise (1 mm, 0.1 deg), how many of those the controller is precise on,
+and the ones it misses. Episodes are stored in ``DIR/records.jsonl`` (a rerun resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import _common
+import cv2
+import skimage.data
+
+from smm_gym.benchmark.evaluation import evaluate
+
+TEXTURES = ("camera", "astronaut", "coffee", "brick", "moon")
+PHOTOS = ("immunohistochemistry", "retina")
+SCENARIOS = ("paper-table1", "paper-table2", "shells")
+REFERENCE = "photometric"
+
+
+def photo_files(folder: Path) -> list[str]:
+    """The photographs as PNG files, written atomically once."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in PHOTOS:
+        path = folder / f"{name}.png"
+        if not path.exists():
+            rgb = getattr(skimage.data, name)()
+            partial = path.with_suffix(".tmp.png")
+            cv2.imwrite(str(partial), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            partial.replace(path)
+        paths.append(str(path))
+    return paths
+
+
+def cells(photos: list[str]) -> list[tuple[str, str | None]]:
+    """(scenario, texture) pairs; ``None`` keeps the scenario's own scene (visp)."""
+    return [("visp", None)] + [(s, t) for t in (*TEXTURES, *photos) for s in SCENARIOS]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--controller", default="smm")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("results/smm_precision"))
+    args = parser.parse_args()
+    photos = photo_files(args.out / "photos")
+    rows, total_ref, total_hit = [], 0, 0
+    for scenario, texture in cells(photos):
+        precise = {}
+        for controller in (REFERENCE, args.controller):
+            records = evaluate(
+                controller,
+                "FreeCamera6DoF-v0",
+                scenario,
+                env_kwargs={} if texture is None else {"texture": texture},
+                output=args.out / "records.jsonl",
+                workers=args.workers,
+                trajectories=False,
+            )
+            precise[controller] = {r["episode"] for r in records if r["success"]}
+            starts = len(records)
+        reference = precise[REFERENCE]
+        missed = sorted(reference - precise[args.controller])
+        label = "visp scene" if texture is None else Path(texture).stem
+        rows.append(
+            {
+                "scenario": scenario,
+                "texture": label,
+                "starts": starts,
+                REFERENCE: len(reference),
+                args.controller: len(precise[args.controller]),
+                "both": len(reference) - len(missed),
+                "missed": missed,
+            }
+        )
+        total_ref += len(reference)
+        total_hit += len(reference) - len(missed)
+    name = args.controller
+    print(
+        f"{'texture':<22} {'scenario':<13} {'starts':>6} {REFERENCE:>11} {name:>11} "
+        f"{'where ' + REFERENCE + ' is':>18}  missed starts"
+    )
+    for r in rows:
+        print(
+            f"{r['texture']:<22} {r['scenario']:<13} {r['starts']:>6} {r[REFERENCE]:>11} "
+            f"{r[name]:>11} {r['both']:>14}/{r[REFERENCE]:<3}  {r['missed'] or ''}"
+        )
+    print(f"\n{name} precise on {total_hit} of the {total_ref} starts where {REFERENCE} is.")
+    print(
+        json.dumps(
+            {
+                "benchmark": "smm_precision",
+                "versions": _common.versions(),
+                "controller": name,
+                "precise_where_reference": [total_hit, total_ref],
+                "cells": rows,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""Does the heavy tail widen the basin? SMM variants against photometric and PGM servoing.
+
+Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR]
+
+Every variant changes one choice of the study's base, ``smm`` with the adaptive
+Levenberg-Marquardt law (``law="adaptive-lm"``): the mixing weights, the dof (from sigma, fixed
+at 3, or the Gaussian limit 1e6), the bandwidth (1-8 px, and coarse to fine from 8 px), the law
+(Gauss-Newton, ViSP's LM schedule) and the interaction matrix (desired, mean, current). Each runs
+on FreeCamera6DoF-v0 over the 48 starts of ``shells`` and the first N (100) of the Inria
+``lookat`` set, the default texture, 800 iterations at most. Success is the precise criterion
+(1 mm, 0.1 deg) with Wilson 95 % intervals. Episodes are stored in ``DIR/records.jsonl`` (a
+rerun resumes); the figure is ``DIR/success_vs_displacement.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import _common
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.metrics import wilson_interval
+
+BASE = {"law": "adaptive-lm"}
+#: variant name -> (registry controller, keyword overrides); one choice changed from ``BASE``.
+VARIANTS: dict[str, tuple[str, dict]] = {
+    "smm-alm": ("smm", BASE),
+    "smm-uniform": ("smm", {**BASE, "weights": "uniform"}),
+    "smm-nu3": ("smm", {**BASE, "dof": 3.0}),
+    "smm-gauss": ("smm", {**BASE, "dof": 1e6}),
+    "smm-h1": ("smm", {**BASE, "bandwidth": 1.0}),
+    "smm-h4": ("smm", {**BASE, "bandwidth": 4.0}),
+    "smm-h8": ("smm", {**BASE, "bandwidth": 8.0}),
+    "smm-c2f": ("smm", {**BASE, "coarse_to_fine": 8.0}),
+    "smm-gn": ("smm", {**BASE, "law": "gn"}),
+    "smm-lm": ("smm", {**BASE, "law": "lm"}),
+    "smm-mean": ("smm", {**BASE, "interaction": "mean"}),
+    "smm-current": ("smm", {**BASE, "interaction": "current"}),
+    "photometric": ("photometric", {}),
+    "pgm": ("pgm", {}),
+}
+GROUPS = {
+    "model": ("smm-alm", "smm-uniform", "smm-nu3", "smm-gauss", "photometric", "pgm"),
+    "bandwidth": ("smm-alm", "smm-h1", "smm-h4", "smm-h8", "smm-c2f"),
+    "law and interaction": ("smm-alm", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
+}
+CELLS = ("shells", "lookat")
+BINS = {"shells": (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.55), "lookat": (0.0, 0.2, 0.4, 0.6, 0.9)}
+
+
+def run(out: Path, workers: int, lookat: int) -> dict[str, dict[str, list[dict]]]:
+    """Every variant's records per scenario (resumed from ``out/records.jsonl``)."""
+    records: dict[str, dict[str, list[dict]]] = {}
+    for name, (controller, overrides) in VARIANTS.items():
+        kwargs = {**overrides, "name": name} if controller == "smm" else overrides
+        for scenario in CELLS:
+            records.setdefault(name, {})[scenario] = evaluate(
+                controller,
+                "FreeCamera6DoF-v0",
+                scenario,
+                episodes=lookat if scenario == "lookat" else None,
+                controller_kwargs=kwargs,
+                output=out / "records.jsonl",
+                workers=workers,
+                trajectories=False,
+            )
+    return records
+
+
+def rate(rows: list[dict]) -> tuple[int, int, float, float]:
+    """Successes, valid starts and the Wilson 95 % interval."""
+    valid = [r for r in rows if np.isfinite(r["initial_translation_error"])]
+    k = sum(bool(r["success"]) for r in valid)
+    return (k, len(valid), *wilson_interval(k, len(valid)))
+
+
+def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
+    """Success against initial translation error, one row per group, one column per set."""
+    fig, axes = plt.subplots(len(GROUPS), len(CELLS), figsize=(11, 10), dpi=100, squeeze=False)
+    for row, (group, names) in enumerate(GROUPS.items()):
+        for col, scenario in enumerate(CELLS):
+            ax, edges = axes[row, col], np.asarray(BINS[scenario])
+            centres = 0.5 * (edges[1:] + edges[:-1])
+            for rank, name in enumerate(names):
+                rows = [
+                    r
+                    for r in records[name][scenario]
+                    if np.isfinite(r["initial_translation_error"])
+                ]
+                index = np.digitize([r["initial_translation_error"] for r in rows], edges[1:-1])
+                xs, ys, lo, hi = [], [], [], []
+                for b, centre in enumerate(centres):
+                    chosen = [r for r, i in zip(rows, index, strict=True) if i == b]
+                    if not chosen:
+                        continue
+                    k, n, low, high = rate(chosen)
+                    xs.append(centre + (rank - len(names) / 2) * 0.006)
+                    ys.append(k / n)
+                    lo.append(max(k / n - low, 0.0))
+                    hi.append(max(high - k / n, 0.0))
+                ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", ms=3, capsize=2, label=name)
+            ax.set(ylim=(-0.05, 1.05), title=f"{group}: {scenario}")
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel("precise (1 mm, 0.1 deg)")
+            if row == len(GROUPS) - 1:
+                ax.set_xlabel("initial translation error (m)")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--lookat", type=int, default=100, help="lookat starts (of 500)")
+    parser.add_argument("--out", type=Path, default=Path("results/smm_study"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    records = run(args.out, args.workers, args.lookat)
+    figure(records, args.out / "success_vs_displacement.png")
+    summary = {}
+    print(f"{'variant':<13} {'shells precise':>22} {'lookat precise':>22} {'median it.':>10}")
+    for name in VARIANTS:
+        cells = {}
+        for scenario in CELLS:
+            k, n, low, high = rate(records[name][scenario])
+            cells[scenario] = {"successes": k, "starts": n, "wilson_95": [low, high]}
+        its = [r["iterations"] for s in records[name].values() for r in s if r["success"]]
+        median = float(np.median(its)) if its else None
+        summary[name] = {**cells, "median_iterations": median}
+        text = [
+            f"{c['successes']:>3}/{c['starts']:<3} [{low:.2f}, {high:.2f}]"
+            for c in cells.values()
+            for low, high in [c["wilson_95"]]
+        ]
+        print(f"{name:<13} {text[0]:>22} {text[1]:>22} {median if median else '-':>10}")
+    print(json.dumps({"benchmark": "smm_study", "versions": _common.versions(), **summary}))
+
+
+if __name__ == "__main__":
+    main()
