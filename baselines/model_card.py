@@ -51,7 +51,7 @@ TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
     "ppo-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),),
 }
 #: The classical controller each learned model is compared with on the same cells.
-REFERENCE = {"student-smm": "smm", "smm-residual": "smm"}
+REFERENCE = {"student-smm": "smm-lm", "smm-residual": "smm-lm"}
 #: Targets relative to the reference: (cell, rate, least margin over the reference's rate),
 #: checked against the seeds' mean; and whether the model may fall below it on any cell.
 RELATIVE_TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {

@@ -2,13 +2,14 @@
 
 Usage: python benchmarks/smm_precision.py [--controller smm] [--workers N] [--out DIR]
 
-Both controllers run on FreeCamera6DoF-v0 from every start of ``paper-table1`` (5),
-``paper-table2`` (10) and ``shells`` (48) on the default texture (``camera``), four other
-textures of the suite (astronaut, coffee, brick, moon) and two photographs passed as user image
-files (scikit-image's ``immunohistochemistry`` and ``retina``, written to ``DIR/photos``), plus
-the ``visp`` scene; 800 iterations at most. For each cell the table gives the starts on which
-``photometric`` is precise (1 mm, 0.1 deg), how many of those the controller is precise on,
-and the ones it misses. Episodes are stored in ``DIR/records.jsonl`` (a rerun resumes).
+Both controllers run from every start of ``paper-table1`` (5) and ``shells`` (48) on
+Planar3DoF-v0 and FreeCamera6DoF-v0 and of ``paper-table2`` (10) on FreeCamera6DoF-v0, on the
+default texture (``camera``), four other textures of the suite (astronaut, coffee, brick, moon)
+and two photographs passed as user image files (scikit-image's ``immunohistochemistry`` and
+``retina``, written to ``DIR/photos``), plus the ``visp`` scene; 800 iterations at most. For
+each cell the table gives the starts on which ``photometric`` is precise (1 mm, 0.1 deg), how
+many of those the controller is precise on, and the ones it misses. Episodes are stored in
+``DIR/records.jsonl`` (a rerun resumes).
 """
 
 from __future__ import annotations
@@ -25,7 +26,14 @@ from smm_gym.benchmark.evaluation import evaluate
 
 TEXTURES = ("camera", "astronaut", "coffee", "brick", "moon")
 PHOTOS = ("immunohistochemistry", "retina")
-SCENARIOS = ("paper-table1", "paper-table2", "shells")
+#: (env, scenario) pairs run on every texture
+CELLS = (
+    ("Planar3DoF-v0", "paper-table1"),
+    ("Planar3DoF-v0", "shells"),
+    ("FreeCamera6DoF-v0", "paper-table1"),
+    ("FreeCamera6DoF-v0", "paper-table2"),
+    ("FreeCamera6DoF-v0", "shells"),
+)
 REFERENCE = "photometric"
 
 
@@ -44,9 +52,10 @@ def photo_files(folder: Path) -> list[str]:
     return paths
 
 
-def cells(photos: list[str]) -> list[tuple[str, str | None]]:
-    """(scenario, texture) pairs; ``None`` keeps the scenario's own scene (visp)."""
-    return [("visp", None)] + [(s, t) for t in (*TEXTURES, *photos) for s in SCENARIOS]
+def cells(photos: list[str]) -> list[tuple[str, str, str | None]]:
+    """(env, scenario, texture) triples; ``None`` keeps the scenario's own scene (visp)."""
+    textured = [(e, s, t) for t in (*TEXTURES, *photos) for e, s in CELLS]
+    return [("FreeCamera6DoF-v0", "visp", None), *textured]
 
 
 def main() -> None:
@@ -57,12 +66,12 @@ def main() -> None:
     args = parser.parse_args()
     photos = photo_files(args.out / "photos")
     rows, total_ref, total_hit = [], 0, 0
-    for scenario, texture in cells(photos):
+    for env, scenario, texture in cells(photos):
         precise = {}
         for controller in (REFERENCE, args.controller):
             records = evaluate(
                 controller,
-                "FreeCamera6DoF-v0",
+                env,
                 scenario,
                 env_kwargs={} if texture is None else {"texture": texture},
                 output=args.out / "records.jsonl",
@@ -76,6 +85,7 @@ def main() -> None:
         label = "visp scene" if texture is None else Path(texture).stem
         rows.append(
             {
+                "env": env.removesuffix("-v0"),
                 "scenario": scenario,
                 "texture": label,
                 "starts": starts,
@@ -89,13 +99,14 @@ def main() -> None:
         total_hit += len(reference) - len(missed)
     name = args.controller
     print(
-        f"{'texture':<22} {'scenario':<13} {'starts':>6} {REFERENCE:>11} {name:>11} "
+        f"{'texture':<21} {'env':<15} {'scenario':<13} {'starts':>6} {REFERENCE:>11} {name:>11} "
         f"{'where ' + REFERENCE + ' is':>18}  missed starts"
     )
     for r in rows:
         print(
-            f"{r['texture']:<22} {r['scenario']:<13} {r['starts']:>6} {r[REFERENCE]:>11} "
-            f"{r[name]:>11} {r['both']:>14}/{r[REFERENCE]:<3}  {r['missed'] or ''}"
+            f"{r['texture']:<21} {r['env']:<15} {r['scenario']:<13} {r['starts']:>6} "
+            f"{r[REFERENCE]:>11} {r[name]:>11} {r['both']:>14}/{r[REFERENCE]:<3}  "
+            f"{r['missed'] or ''}"
         )
     print(f"\n{name} precise on {total_hit} of the {total_ref} starts where {REFERENCE} is.")
     print(

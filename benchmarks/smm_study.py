@@ -3,13 +3,16 @@
 Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR]
 
 Every variant changes one choice of the study's base, ``smm`` with the adaptive
-Levenberg-Marquardt law (``law="adaptive-lm"``): the mixing weights, the dof (from sigma, fixed
-at 3, or the Gaussian limit 1e6), the bandwidth (1-8 px, and coarse to fine from 8 px), the law
-(Gauss-Newton, ViSP's LM schedule) and the interaction matrix (desired, mean, current). Each runs
-on FreeCamera6DoF-v0 over the 48 starts of ``shells`` and the first N (100) of the Inria
-``lookat`` set, the default texture, 800 iterations at most. Success is the precise criterion
-(1 mm, 0.1 deg) with Wilson 95 % intervals. Episodes are stored in ``DIR/records.jsonl`` (a
-rerun resumes); the figure is ``DIR/success_vs_displacement.png``.
+Levenberg-Marquardt law and L at the desired image (``law="adaptive-lm", interaction=
+"desired"``; today's default ``smm`` is the base with the mean interaction, ``smm-mean``): the
+mixing weights, the dof (from sigma, fixed at 3, or the Gaussian limit 1e6), the bandwidth
+(1-8 px, and coarse to fine from 8 px), the law (Gauss-Newton, constant-mu LM) and the
+interaction matrix (desired, mean, current); photometric and PGM run with their default law
+and with the adaptive one. Each runs on FreeCamera6DoF-v0 over the 48 starts of ``shells`` and
+the first N (100) of the Inria ``lookat`` set, the default texture, 800 iterations at most.
+Success is the precise criterion (1 mm, 0.1 deg), with Wilson 95 % intervals. Episodes are
+stored in ``DIR/records.jsonl`` (a rerun resumes); the figure is
+``DIR/success_vs_displacement.png``.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import numpy as np
 from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.metrics import wilson_interval
 
-BASE = {"law": "adaptive-lm"}
+BASE = {"law": "adaptive-lm", "interaction": "desired"}
 #: variant name -> (registry controller, keyword overrides); one choice changed from ``BASE``.
 VARIANTS: dict[str, tuple[str, dict]] = {
     "smm-alm": ("smm", BASE),
@@ -39,16 +42,20 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "smm-h4": ("smm", {**BASE, "bandwidth": 4.0}),
     "smm-h8": ("smm", {**BASE, "bandwidth": 8.0}),
     "smm-c2f": ("smm", {**BASE, "coarse_to_fine": 8.0}),
+    "smm-c2f-lm": ("smm", {**BASE, "coarse_to_fine": 8.0, "law": "lm"}),
     "smm-gn": ("smm", {**BASE, "law": "gn"}),
     "smm-lm": ("smm", {**BASE, "law": "lm"}),
     "smm-mean": ("smm", {**BASE, "interaction": "mean"}),
     "smm-current": ("smm", {**BASE, "interaction": "current"}),
     "photometric": ("photometric", {}),
+    "photometric-alm": ("photometric", {"law": "adaptive-lm"}),
     "pgm": ("pgm", {}),
+    "pgm-alm": ("pgm", {"law": "adaptive-lm"}),
 }
 GROUPS = {
-    "model": ("smm-alm", "smm-uniform", "smm-nu3", "smm-gauss", "photometric", "pgm"),
-    "bandwidth": ("smm-alm", "smm-h1", "smm-h4", "smm-h8", "smm-c2f"),
+    "model": ("smm-alm", "smm-uniform", "smm-nu3", "smm-gauss"),
+    "feature": ("smm-alm", "smm-mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
+    "bandwidth": ("smm-alm", "smm-h1", "smm-h4", "smm-h8", "smm-c2f", "smm-c2f-lm"),
     "law and interaction": ("smm-alm", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
 }
 CELLS = ("shells", "lookat")
@@ -59,7 +66,7 @@ def run(out: Path, workers: int, lookat: int) -> dict[str, dict[str, list[dict]]
     """Every variant's records per scenario (resumed from ``out/records.jsonl``)."""
     records: dict[str, dict[str, list[dict]]] = {}
     for name, (controller, overrides) in VARIANTS.items():
-        kwargs = {**overrides, "name": name} if controller == "smm" else overrides
+        kwargs = {**overrides, "name": name} if name != controller else overrides
         for scenario in CELLS:
             records.setdefault(name, {})[scenario] = evaluate(
                 controller,
@@ -74,10 +81,11 @@ def run(out: Path, workers: int, lookat: int) -> dict[str, dict[str, list[dict]]
     return records
 
 
-def rate(rows: list[dict]) -> tuple[int, int, float, float]:
-    """Successes, valid starts and the Wilson 95 % interval."""
+def rate(rows: list[dict], key: str = "success") -> tuple[int, int, float, float]:
+    """Successes (``key``: precise, or ``success_1cm``), valid starts, the Wilson 95 %
+    interval."""
     valid = [r for r in rows if np.isfinite(r["initial_translation_error"])]
-    k = sum(bool(r["success"]) for r in valid)
+    k = sum(bool(r[key]) for r in valid)
     return (k, len(valid), *wilson_interval(k, len(valid)))
 
 
@@ -128,21 +136,29 @@ def main() -> None:
     records = run(args.out, args.workers, args.lookat)
     figure(records, args.out / "success_vs_displacement.png")
     summary = {}
-    print(f"{'variant':<13} {'shells precise':>22} {'lookat precise':>22} {'median it.':>10}")
+    print(
+        f"{'variant':<13} {'shells precise':>22} {'shells 1 cm':>8} "
+        f"{'lookat precise':>22} {'lookat 1 cm':>8} {'median it.':>10}"
+    )
     for name in VARIANTS:
-        cells = {}
+        cells, text = {}, []
         for scenario in CELLS:
             k, n, low, high = rate(records[name][scenario])
-            cells[scenario] = {"successes": k, "starts": n, "wilson_95": [low, high]}
+            k_cm = rate(records[name][scenario], "success_1cm")[0]
+            cells[scenario] = {
+                "successes": k,
+                "starts": n,
+                "wilson_95": [low, high],
+                "within_1cm": k_cm,
+            }
+            text += [f"{k:>3}/{n:<3} [{low:.2f}, {high:.2f}]", f"{k_cm:>3}/{n:<3}"]
         its = [r["iterations"] for s in records[name].values() for r in s if r["success"]]
         median = float(np.median(its)) if its else None
         summary[name] = {**cells, "median_iterations": median}
-        text = [
-            f"{c['successes']:>3}/{c['starts']:<3} [{low:.2f}, {high:.2f}]"
-            for c in cells.values()
-            for low, high in [c["wilson_95"]]
-        ]
-        print(f"{name:<13} {text[0]:>22} {text[1]:>22} {median if median else '-':>10}")
+        print(
+            f"{name:<13} {text[0]:>22} {text[1]:>8} {text[2]:>22} {text[3]:>8} "
+            f"{median if median else '-':>10}"
+        )
     print(json.dumps({"benchmark": "smm_study", "versions": _common.versions(), **summary}))
 
 

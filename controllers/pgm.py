@@ -93,6 +93,7 @@ def pgm(
     mu: float = 0.01,
     border: int | None = None,
     border_lambdas: float = 3.0,
+    name: str = "pgm",
 ) -> DirectServo:
     """PGM with the coarse-to-fine ``lambda_g`` schedule (start ``lambda_start`` px, halve
     after at least ``min_iterations`` iterations once the best cost has not dropped by
@@ -107,7 +108,7 @@ def pgm(
     control = make_law(law, gain, mu)
     schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall, patience)
     return DirectServo(
-        name="pgm",
+        name=name,
         feature=PGMFeature(lambda_final, border, border_lambdas=border_lambdas),
         law=control,
         interaction=interaction,

@@ -57,11 +57,12 @@ def photometric(
     interaction: str = "desired",
     border: int | None = None,
     law: str = "lm",
+    name: str = "photometric",
 ) -> DirectServo:
     """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
     after 90 iterations, L at the desired image); ``law`` as ``controllers.laws.make_law``."""
     return DirectServo(
-        name="photometric",
+        name=name,
         feature=PhotometricFeature(border),
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
         interaction=interaction,

@@ -56,11 +56,21 @@ def _variant(
 
 photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0}, erosion=1)
 pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
-smm_robust = _variant(smm, "smm-robust", {}, robust_on="pixels", early="l2", switch_ratio=0.5)
+#: the SMM variants keep the law they were measured with (``smm-lm``'s): the IRLS weights change
+#: the cost from one iteration to the next, which the adaptive law's gain ratio cannot tell
+#: from a failed step
+_SMM_LM = {"law": "lm", "interaction": "desired"}
+smm_robust = _variant(smm, "smm-robust", _SMM_LM, robust_on="pixels", early="l2", switch_ratio=0.5)
 photometric_illum = _variant(
     photometric, "photometric-illum", {"gain": 20.0}, normalization="field"
 )
 pgm_illum = _variant(pgm, "pgm-illum", {}, robust_on="pixels", normalization="field")
 smm_illum = _variant(
-    smm, "smm-illum", {}, robust_on="pixels", early="l2", switch_ratio=0.3, normalization="field"
+    smm,
+    "smm-illum",
+    _SMM_LM,
+    robust_on="pixels",
+    early="l2",
+    switch_ratio=0.3,
+    normalization="field",
 )

@@ -152,8 +152,8 @@ class SMMFeature:
 
 def smm(
     gain: float = 30.0,
-    law: str = "lm",
-    interaction: str = "desired",
+    law: str = "adaptive-lm",
+    interaction: str = "mean",
     bandwidth: float = 2.0,
     weights: str = "intensity",
     variance: str = "scaled",
@@ -170,11 +170,14 @@ def smm(
     coarse_to_fine: float | None = None,
     name: str = "smm",
 ) -> DirectServo:
-    """SMM visual servoing with L at the desired image (as the paper). The default law is
-    Levenberg-Marquardt with ViSP's photometric schedule (gain 30/s, mu 0.01 then 1e-4 after 90
-    iterations): on the 6-DOF starts of the paper's Table 2 the paper's plain Gauss-Newton
-    (``law="gn"``) diverges (docs/controllers.md). ``coarse_to_fine=h0`` starts at bandwidth
-    ``h0`` and halves it on stall down to ``bandwidth``."""
+    """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
+    Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
+    and L at the mean of the desired and current images (ESM-like; the paper uses the desired
+    image, ``interaction="desired"``). ``law="lm"`` is Levenberg-Marquardt at a constant mu
+    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default, the suite's
+    ``smm`` before the study, now ``smm-lm``); the paper's plain Gauss-Newton (``law="gn"``)
+    diverges on the 6-DOF starts of its Table 2 (docs/controllers.md). ``coarse_to_fine=h0``
+    starts at bandwidth ``h0`` and halves it on stall down to ``bandwidth``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -194,6 +197,12 @@ def smm(
         interaction=interaction,
         schedule=schedule,
     )
+
+
+def smm_lm(**kwargs) -> DirectServo:
+    """The suite's ``smm`` before the study: L at the desired image, Levenberg-Marquardt at a
+    constant mu 0.01 (the teacher of ``student-smm`` and the base of ``smm-residual``)."""
+    return smm(**{"law": "lm", "interaction": "desired", "name": "smm-lm", **kwargs})
 
 
 def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:

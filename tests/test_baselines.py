@@ -485,10 +485,10 @@ def test_model_card_reports_spread_targets_and_reference():
     assert "40 % [30, 50]" in text and "missed by 30 points" in text and "seed 0: 20.0 min" in text
     reference = {cell: {"episodes": 48, "precise": 0.8, "within_1cm": 0.9, "near_within_1cm": 1.0}}
     text = card("smm-residual", {**meta, "algo": "residual"}, per_seed, summary, 0, reference)
-    assert "`smm` (reference) | 90 % | 80 % | 100 %" in text
-    # precise 0 % against smm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
-    assert "precise >= `smm` + 10 points (90 %): 0 %, missed by 90 points." in text
-    assert "within_1cm never below `smm` (90 %): 40 %, missed by 50 points." in text
+    assert "`smm-lm` (reference) | 90 % | 80 % | 100 %" in text
+    # precise 0 % against smm-lm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
+    assert "precise >= `smm-lm` + 10 points (90 %): 0 %, missed by 90 points." in text
+    assert "within_1cm never below `smm-lm` (90 %): 40 %, missed by 50 points." in text
 
 
 def test_student_card_checks_the_shipped_ppo_6dof_on_shared_cells(monkeypatch):
