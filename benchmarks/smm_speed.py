@@ -70,7 +70,7 @@ def main() -> None:
             row = {
                 "shape": list(shape),
                 "texture": texture,
-                "rank": fast.rank[0],
+                "rank": fast.rank,
                 "setup_s": round(setup_s, 3),
                 "fast_ms": round(fast_ms, 3),
             }

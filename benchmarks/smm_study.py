@@ -37,7 +37,7 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "smm-alm": ("smm", BASE),
     "smm-uniform": ("smm", {**BASE, "weights": "uniform"}),
     "smm-nu3": ("smm", {**BASE, "dof": 3.0}),
-    "smm-gauss": ("smm", {**BASE, "dof": 1e6}),
+    "smm-gauss": ("smm", {**BASE, "dof": 1e6, "tolerance": 1e-4}),  # rank > 40 at 1e-7
     "smm-h1": ("smm", {**BASE, "bandwidth": 1.0}),
     "smm-h4": ("smm", {**BASE, "bandwidth": 4.0}),
     "smm-h8": ("smm", {**BASE, "bandwidth": 8.0}),
@@ -62,10 +62,11 @@ CELLS = ("shells", "lookat")
 BINS = {"shells": (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.55), "lookat": (0.0, 0.2, 0.4, 0.6, 0.9)}
 
 
-def run(out: Path, workers: int, lookat: int) -> dict[str, dict[str, list[dict]]]:
-    """Every variant's records per scenario (resumed from ``out/records.jsonl``)."""
+def run(out: Path, workers: int, lookat: int, names: list[str]) -> dict[str, dict[str, list[dict]]]:
+    """The variants' records per scenario (resumed from ``out/records.jsonl``)."""
     records: dict[str, dict[str, list[dict]]] = {}
-    for name, (controller, overrides) in VARIANTS.items():
+    for name in names:
+        controller, overrides = VARIANTS[name]
         kwargs = {**overrides, "name": name} if name != controller else overrides
         for scenario in CELLS:
             records.setdefault(name, {})[scenario] = evaluate(
@@ -90,9 +91,12 @@ def rate(rows: list[dict], key: str = "success") -> tuple[int, int, float, float
 
 
 def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
-    """Success against initial translation error, one row per group, one column per set."""
-    fig, axes = plt.subplots(len(GROUPS), len(CELLS), figsize=(11, 10), dpi=100, squeeze=False)
-    for row, (group, names) in enumerate(GROUPS.items()):
+    """Success against initial translation error, one row per group, one column per set (the
+    variants that ran)."""
+    groups = {g: [n for n in names if n in records] for g, names in GROUPS.items()}
+    groups = {g: names for g, names in groups.items() if names}
+    fig, axes = plt.subplots(len(groups), len(CELLS), figsize=(11, 10), dpi=100, squeeze=False)
+    for row, (group, names) in enumerate(groups.items()):
         for col, scenario in enumerate(CELLS):
             ax, edges = axes[row, col], np.asarray(BINS[scenario])
             centres = 0.5 * (edges[1:] + edges[:-1])
@@ -118,7 +122,7 @@ def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel("precise (1 mm, 0.1 deg)")
-            if row == len(GROUPS) - 1:
+            if row == len(groups) - 1:
                 ax.set_xlabel("initial translation error (m)")
             ax.legend(fontsize=7)
     fig.tight_layout()
@@ -131,16 +135,21 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--lookat", type=int, default=100, help="lookat starts (of 500)")
     parser.add_argument("--out", type=Path, default=Path("results/smm_study"))
+    parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset")
     args = parser.parse_args()
+    names = args.variants.split(",")
+    unknown = sorted(set(names) - set(VARIANTS))
+    if unknown:
+        parser.error(f"unknown variants {unknown}: expected some of {', '.join(VARIANTS)}")
     args.out.mkdir(parents=True, exist_ok=True)
-    records = run(args.out, args.workers, args.lookat)
+    records = run(args.out, args.workers, args.lookat, names)
     figure(records, args.out / "success_vs_displacement.png")
     summary = {}
     print(
         f"{'variant':<13} {'shells precise':>22} {'shells 1 cm':>8} "
         f"{'lookat precise':>22} {'lookat 1 cm':>8} {'median it.':>10}"
     )
-    for name in VARIANTS:
+    for name in names:
         cells, text = {}, []
         for scenario in CELLS:
             k, n, low, high = rate(records[name][scenario])

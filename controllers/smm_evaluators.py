@@ -114,12 +114,15 @@ def direct_mixture(
 
 @dataclass(frozen=True)
 class _Factors:
-    """Grey-level factors ``a`` (r, 256) and the kernels' CCS-packed spectra: (r, ny, nx) for
-    the value, (r, 2, ny, nx) for the gradient (u then v)."""
+    """The grey-level factors ``a`` (r, 256) shared by the value and the gradient, the
+    CCS-packed spectra of the value kernels (r, ny, nx) and of the gradient kernels (r, 2, ny,
+    nx: u then v), and the residuals (value, slope) of the bank relative to each column's
+    maximum."""
 
     levels: NDArray[np.float64]
-    spectra: NDArray[np.floating]
-    residual: float
+    value: NDArray[np.floating]
+    gradient: NDArray[np.floating]
+    residual: tuple[float, float]
 
 
 class LowRankMixture:
@@ -172,85 +175,103 @@ class LowRankMixture:
             outside |= rho > float(support_radius) ** 2
         rho_unique, self._rho_index = np.unique(rho[~outside], return_inverse=True)
         self._inside = ~outside
-        self.value = self._factorize(bank.kernel(rho_unique), max_rank, None)
-        self.slope = self._factorize(bank.slope(rho_unique), max_rank, "gradient")
+        self.factors = self._factorize(bank.kernel(rho_unique), bank.slope(rho_unique), max_rank)
+        self._last: tuple[NDArray[np.uint8], list[NDArray[np.floating]]] | None = None
 
     @property
-    def rank(self) -> tuple[int, int]:
-        """Ranks of the value and slope factorizations."""
-        return self.value.levels.shape[0], self.slope.levels.shape[0]
+    def rank(self) -> int:
+        """Rank of the factorization (one forward DFT per level image)."""
+        return self.factors.levels.shape[0]
 
-    def _factorize(self, bank: NDArray[np.float64], max_rank: int, kind: str | None) -> _Factors:
-        """Rank-r factors with ``max |bank - a b| / column max <= tolerance``: the grey-level
-        factors come from the SVD of a sample of columns (dense near zero distance, log-spaced
-        beyond), the kernels by projecting every column, and the residual is checked on all."""
-        # distances at which every component underflows to 0 (light tails, e.g. nu ~ 1e6) stay 0
-        column_max = np.abs(bank).max(axis=0)
-        column_max = np.where(column_max > 0, column_max, 1.0)
-        relative = bank / column_max
-        n = relative.shape[1]
+    def _factorize(
+        self, value: NDArray[np.float64], slope: NDArray[np.float64], max_rank: int
+    ) -> _Factors:
+        """Rank-r factors with ``max |bank - a b| / column max <= tolerance`` for the value
+        bank and the slope bank with the same grey-level factors ``a`` (so that the gradient
+        reuses the value's forward DFTs): ``a`` comes from the SVD of a sample of both banks'
+        columns (dense near zero distance, log-spaced beyond), the kernels by projecting every
+        column, and the residual is checked on all."""
+        relatives, maxima = [], []
+        for bank in (value, slope):
+            # distances where every component underflows to 0 (light tails, nu ~ 1e6) stay 0
+            column_max = np.abs(bank).max(axis=0)
+            maxima.append(np.where(column_max > 0, column_max, 1.0))
+            relatives.append(bank / maxima[-1])
+        n = value.shape[1]
         sample = np.unique(
             np.concatenate([np.arange(min(n, 400)), np.geomspace(1, n - 1, 2000).astype(int)])
         )
-        sampled = relative[:, sample]
+        sampled = np.hstack([r[:, sample] for r in relatives])
         u = np.linalg.svd(sampled, full_matrices=False)[0]
+        top = min(max_rank, u.shape[1])
         first = 1  # the smallest rank that meets the tolerance on the sample, then on all columns
-        while first < min(max_rank, u.shape[1]):
+        while first < top:
             levels = u[:, :first]
             if np.abs(sampled - levels @ (levels.T @ sampled)).max() <= self.tolerance:
                 break
             first += 1
-        residual = np.inf
-        for rank in range(first, min(max_rank, u.shape[1]) + 1):
+        residual = (np.inf, np.inf)
+        for rank in range(first, top + 1):
             levels = u[:, :rank]
-            coefficients = levels.T @ relative
-            residual = float(np.abs(relative - levels @ coefficients).max())
-            if residual <= self.tolerance:
+            coefficients = [levels.T @ r for r in relatives]
+            residual = tuple(
+                float(np.abs(r - levels @ c).max())
+                for r, c in zip(relatives, coefficients, strict=True)
+            )
+            if max(residual) <= self.tolerance:
                 break
         else:
             raise ValueError(
                 f"the component bank needs more than rank {max_rank} for "
-                f"tolerance {self.tolerance:g} (residual {residual:.2e})"
+                f"tolerance {self.tolerance:g} (residual {max(residual):.2e})"
             )
-        basis = coefficients * column_max  # b_k(rho), shape (r, U)
-        spectra = []
-        for b in basis:
-            kernel = np.zeros(self._fft_shape)
-            kernel[self._inside] = b[self._rho_index]
-            if kind is None:
-                spectra.append(_spectrum(kernel, self.dtype))
-            else:  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
-                spectra.append(
-                    [_spectrum(2 * d * kernel, self.dtype) for d in (self._dx, self._dy)]
-                )
+        value_basis, slope_basis = (c * m for c, m in zip(coefficients, maxima, strict=True))
         return _Factors(
-            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype), np.array(spectra), residual
+            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
+            np.array([_spectrum(self._on_grid(b), self.dtype) for b in value_basis]),
+            np.array(  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
+                [
+                    [_spectrum(2 * d * self._on_grid(b), self.dtype) for d in (self._dx, self._dy)]
+                    for b in slope_basis
+                ]
+            ),
+            residual,
         )
 
-    def _convolve(self, image: NDArray[np.uint8], factors: _Factors) -> NDArray[np.float64]:
-        """Linear convolutions of the r level images ``a_k[I]`` with their kernels, summed in
-        the frequency domain: r forward DFTs that skip the zero rows, one inverse per output
-        that computes the image's rows only."""
+    def _on_grid(self, kernel: NDArray[np.float64]) -> NDArray[np.float64]:
+        """A radial kernel given per unique squared distance, on the circular DFT grid."""
+        grid = np.zeros(self._fft_shape)
+        grid[self._inside] = kernel[self._rho_index]
+        return grid
+
+    def _forward(self, image: NDArray[np.uint8]) -> list[NDArray[np.floating]]:
+        """DFTs of the r level images ``a_k[I]`` (skipping the zero rows), kept for the last
+        image: the gradient of the image just evaluated costs its products only."""
+        if self._last is not None and np.array_equal(self._last[0], image):
+            return self._last[1]
         h, w = self.shape
         padded = np.zeros(self._fft_shape, self.dtype)
-        outputs = factors.spectra.shape[1:-2]  # () for the value, (2,) for the gradient
-        total = np.zeros(outputs + self._fft_shape, self.dtype)
-        for lut, spectra in zip(factors.levels, factors.spectra, strict=True):
+        spectra = []
+        for lut in self.factors.levels:
             padded[:h, :w] = cv2.LUT(image, lut)
-            spectrum = cv2.dft(padded, nonzeroRows=h)
-            for out, kernel in zip(
-                total.reshape(-1, *self._fft_shape),
-                spectra.reshape(-1, *self._fft_shape),
-                strict=True,
-            ):
-                out += cv2.mulSpectrums(spectrum, kernel, 0)
+            spectra.append(cv2.dft(padded, nonzeroRows=h))
+        self._last = (image.copy(), spectra)
+        return spectra
+
+    def _convolve(
+        self, image: NDArray[np.uint8], kernels: NDArray[np.floating]
+    ) -> NDArray[np.float64]:
+        """Linear convolutions of the level images with their kernels (r, *outputs, ny, nx),
+        summed in the frequency domain; one inverse per output, over the image's rows only."""
+        h, w = self.shape
+        outputs = kernels.shape[1:-2]  # () for the value, (2,) for the gradient
+        total = np.zeros((*outputs, *self._fft_shape), self.dtype).reshape(-1, *self._fft_shape)
+        for spectrum, kernel in zip(self._forward(image), kernels, strict=True):
+            for out, k in zip(total, kernel.reshape(-1, *self._fft_shape), strict=True):
+                out += cv2.mulSpectrums(spectrum, k, 0)
         flags = cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
-        return np.stack(
-            [
-                cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w]
-                for t in total.reshape(-1, *self._fft_shape)
-            ]
-        ).reshape((*outputs, h, w))
+        inverse = [cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w] for t in total]
+        return np.stack(inverse).reshape((*outputs, h, w))
 
     def _check(self, image: NDArray[np.uint8]) -> float:
         if image.shape != self.shape or image.dtype != np.uint8:
@@ -265,12 +286,12 @@ class LowRankMixture:
     def evaluate(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
         """``S`` (H, W) of a uint8 grey image."""
         total = self._check(image)
-        return self._convolve(image, self.value) / total
+        return self._convolve(image, self.factors.value) / total
 
     def gradient(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], ...]:
         """``(dS/du, dS/dv)`` (each H, W) of a uint8 grey image."""
         total = self._check(image)
-        grad = self._convolve(image, self.slope) / total
+        grad = self._convolve(image, self.factors.gradient) / total
         return grad[0], grad[1]
 
     def error_bound(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
@@ -290,4 +311,4 @@ class LowRankMixture:
             scipy.fft.rfft2(mask) * scipy.fft.rfft2(kernel), s=self._fft_shape
         )[:h, :w]
         total = float(self.bank.weight[image].sum())
-        return self.value.residual * envelope / (total * values)
+        return self.factors.residual[0] * envelope / (total * values)
