@@ -124,6 +124,22 @@ def test_works_at_320x240_within_bounded_memory():
     assert s.shape == (feature.mask.sum(),) and np.all(s > 0)
 
 
+def test_kept_forward_transforms_never_serve_another_image():
+    """The gradient reuses the last evaluated image's DFTs only for that same image."""
+    first, second = real_image("camera", (30, 30)), real_image("astronaut", (30, 30))
+    bank = SMMModel().bank()
+    shared = LowRankMixture(bank, first.shape)
+    shared.evaluate(first)
+    for image in (first, second):
+        fresh = LowRankMixture(bank, image.shape).gradient(image)
+        np.testing.assert_array_equal(shared.gradient(image), fresh)
+    changed = first.copy()
+    changed[3, 4] ^= 1  # one grey level: a different image
+    np.testing.assert_array_equal(
+        shared.gradient(changed), LowRankMixture(bank, first.shape).gradient(changed)
+    )
+
+
 def test_single_precision_is_close():
     image = real_image("camera", (40, 40))
     bank = SMMModel().bank()
