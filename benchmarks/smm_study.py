@@ -1,15 +1,17 @@
 """Does the heavy tail widen the basin? SMM variants against photometric and PGM servoing.
 
-Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR]
+Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR] [--variants A,B]
+                                      [--texture NAME_OR_FILE]
 
-Every variant changes one choice of the study's base, ``smm`` with the adaptive
-Levenberg-Marquardt law and L at the desired image (``law="adaptive-lm", interaction=
-"desired"``; today's default ``smm`` is the base with the mean interaction, ``smm-mean``): the
-mixing weights, the dof (from sigma, fixed at 3, or the Gaussian limit 1e6), the bandwidth
+Every variant is a named SMM preset of the registry (``smm_gym.controllers.smm.SMM_PRESETS``)
+that changes one choice of the study's base ``smm-desired``, the adaptive Levenberg-Marquardt
+law with L at the desired image (the default ``smm`` runs as ``smm-mean``, L at the mean image):
+the mixing weights, the dof (from sigma, fixed at 3, or the Gaussian limit 1e6), the bandwidth
 (1-8 px, and coarse to fine from 8 px), the law (Gauss-Newton, constant-mu LM) and the
 interaction matrix (desired, mean, current); photometric and PGM run with their default law
 and with the adaptive one. Each runs on FreeCamera6DoF-v0 over the 48 starts of ``shells`` and
-the first N (100) of the Inria ``lookat`` set, the default texture, 800 iterations at most.
+the first N (100) of the Inria ``lookat`` set, on the default texture unless ``--texture``,
+800 iterations at most.
 Success is the precise criterion (1 mm, 0.1 deg), with Wilson 95 % intervals. Episodes are
 stored in ``DIR/records.jsonl`` (a rerun resumes); the figure is
 ``DIR/success_vs_displacement.png``.
@@ -30,51 +32,44 @@ import numpy as np
 
 from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.metrics import wilson_interval
+from smm_gym.controllers.smm import SMM_PRESETS
 
-BASE = {"law": "adaptive-lm", "interaction": "desired"}
-#: variant name -> (registry controller, keyword overrides); one choice changed from ``BASE``.
+#: variant name -> (registry controller, keyword overrides): the SMM presets of the registry
+#: (``SMM_PRESETS``, one choice changed from ``smm-desired``), the default ``smm`` (``smm-mean``
+#: here), and photometric and PGM with their default law and with the adaptive one.
 VARIANTS: dict[str, tuple[str, dict]] = {
-    "smm-alm": ("smm", BASE),
-    "smm-uniform": ("smm", {**BASE, "weights": "uniform"}),
-    "smm-nu3": ("smm", {**BASE, "dof": 3.0}),
-    "smm-gauss": ("smm", {**BASE, "dof": 1e6, "tolerance": 1e-4}),  # rank > 40 at 1e-7
-    "smm-h1": ("smm", {**BASE, "bandwidth": 1.0}),
-    "smm-h4": ("smm", {**BASE, "bandwidth": 4.0}),
-    "smm-h8": ("smm", {**BASE, "bandwidth": 8.0}),
-    "smm-c2f": ("smm", {**BASE, "coarse_to_fine": 8.0}),
-    "smm-c2f-lm": ("smm", {**BASE, "coarse_to_fine": 8.0, "law": "lm"}),
-    "smm-gn": ("smm", {**BASE, "law": "gn"}),
-    "smm-lm": ("smm", {**BASE, "law": "lm"}),
-    "smm-mean": ("smm", {**BASE, "interaction": "mean"}),
-    "smm-current": ("smm", {**BASE, "interaction": "current"}),
+    **{name: ("smm", {**overrides, "name": name}) for name, (overrides, _) in SMM_PRESETS.items()},
+    "smm-mean": ("smm", {"law": "adaptive-lm", "interaction": "mean", "name": "smm-mean"}),
     "photometric": ("photometric", {}),
-    "photometric-alm": ("photometric", {"law": "adaptive-lm"}),
+    "photometric-alm": ("photometric", {"law": "adaptive-lm", "name": "photometric-alm"}),
     "pgm": ("pgm", {}),
-    "pgm-alm": ("pgm", {"law": "adaptive-lm"}),
+    "pgm-alm": ("pgm", {"law": "adaptive-lm", "name": "pgm-alm"}),
 }
 GROUPS = {
-    "model": ("smm-alm", "smm-uniform", "smm-nu3", "smm-gauss"),
-    "feature": ("smm-alm", "smm-mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
-    "bandwidth": ("smm-alm", "smm-h1", "smm-h4", "smm-h8", "smm-c2f", "smm-c2f-lm"),
-    "law and interaction": ("smm-alm", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
+    "model": ("smm-desired", "smm-uniform", "smm-nu3", "smm-gauss"),
+    "feature": ("smm-desired", "smm-mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
+    "bandwidth": ("smm-desired", "smm-h1", "smm-h4", "smm-h8", "smm-c2f"),
+    "law and interaction": ("smm-desired", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
 }
 CELLS = ("shells", "lookat")
 BINS = {"shells": (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.55), "lookat": (0.0, 0.2, 0.4, 0.6, 0.9)}
 
 
-def run(out: Path, workers: int, lookat: int, names: list[str]) -> dict[str, dict[str, list[dict]]]:
+def run(
+    out: Path, workers: int, lookat: int, names: list[str], env_kwargs: dict
+) -> dict[str, dict[str, list[dict]]]:
     """The variants' records per scenario (resumed from ``out/records.jsonl``)."""
     records: dict[str, dict[str, list[dict]]] = {}
     for name in names:
         controller, overrides = VARIANTS[name]
-        kwargs = {**overrides, "name": name} if name != controller else overrides
         for scenario in CELLS:
             records.setdefault(name, {})[scenario] = evaluate(
                 controller,
                 "FreeCamera6DoF-v0",
                 scenario,
                 episodes=lookat if scenario == "lookat" else None,
-                controller_kwargs=kwargs,
+                controller_kwargs=overrides,
+                env_kwargs=env_kwargs,
                 output=out / "records.jsonl",
                 workers=workers,
                 trajectories=False,
@@ -136,14 +131,17 @@ def main() -> None:
     parser.add_argument("--lookat", type=int, default=100, help="lookat starts (of 500)")
     parser.add_argument("--out", type=Path, default=Path("results/smm_study"))
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset")
+    parser.add_argument("--texture", help="a texture name or image file (default: the env's)")
     args = parser.parse_args()
     names = args.variants.split(",")
     unknown = sorted(set(names) - set(VARIANTS))
     if unknown:
         parser.error(f"unknown variants {unknown}: expected some of {', '.join(VARIANTS)}")
     args.out.mkdir(parents=True, exist_ok=True)
-    records = run(args.out, args.workers, args.lookat, names)
-    figure(records, args.out / "success_vs_displacement.png")
+    env_kwargs = {} if args.texture is None else {"texture": args.texture}
+    records = run(args.out, args.workers, args.lookat, names, env_kwargs)
+    suffix = "" if args.texture is None else f"_{Path(args.texture).stem}"
+    figure(records, args.out / f"success_vs_displacement{suffix}.png")
     summary = {}
     print(
         f"{'variant':<13} {'shells precise':>22} {'shells 1 cm':>8} "

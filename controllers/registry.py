@@ -21,12 +21,15 @@ from smm_gym.controllers.robust_servos import (
     smm_illum,
     smm_robust,
 )
-from smm_gym.controllers.smm import smm, smm_fast, smm_lm, smm_paper
+from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
 
 #: name -> (factory accepting keyword overrides, one-line description)
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "smm": (smm, "Student's t mixture model VS (seed paper): adaptive LM, mean interaction"),
-    "smm-lm": (smm_lm, "smm before the study: constant-mu LM, L at the desired image"),
+    **{
+        name: (functools.partial(smm_preset, name), summary)
+        for name, (_, summary) in SMM_PRESETS.items()
+    },
     "smm-paper": (smm_paper, "SMM with the paper's literal reading (uniform weights, sigma = I)"),
     "smm-fast": (smm_fast, "SMM in float32 with tails cut at 64 px, for large images"),
     "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),

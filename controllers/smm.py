@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -174,9 +175,10 @@ def smm(
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
     and L at the mean of the desired and current images (ESM-like; the paper uses the desired
     image, ``interaction="desired"``). ``law="lm"`` is Levenberg-Marquardt at a constant mu
-    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default, the suite's
-    ``smm`` before the study, now ``smm-lm``); the paper's plain Gauss-Newton (``law="gn"``)
-    diverges on the 6-DOF starts of its Table 2 (docs/controllers.md). ``coarse_to_fine=h0``
+    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
+    the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the
+    paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
+    (docs/controllers.md). ``coarse_to_fine=h0``
     starts at bandwidth ``h0`` and halves it on stall down to ``bandwidth``."""
     model = SMMModel(
         bandwidth=bandwidth,
@@ -199,10 +201,39 @@ def smm(
     )
 
 
-def smm_lm(**kwargs) -> DirectServo:
-    """The suite's ``smm`` before the study: L at the desired image, Levenberg-Marquardt at a
-    constant mu 0.01 (the teacher of ``student-smm`` and the base of ``smm-residual``)."""
-    return smm(**{"law": "lm", "interaction": "desired", "name": "smm-lm", **kwargs})
+#: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
+_DESIRED = {"law": "adaptive-lm", "interaction": "desired"}
+#: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
+SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
+    "smm-lm": (
+        {**_DESIRED, "law": "lm"},
+        "smm before the study: constant-mu LM, L at I* (student-smm's teacher, smm-residual's "
+        "base)",
+    ),
+    "smm-desired": (_DESIRED, "smm with L at the desired image"),
+    "smm-current": ({**_DESIRED, "interaction": "current"}, "smm-desired, L at the current image"),
+    "smm-gn": ({**_DESIRED, "law": "gn"}, "smm-desired with Gauss-Newton"),
+    "smm-uniform": ({**_DESIRED, "weights": "uniform"}, "smm-desired with uniform weights"),
+    "smm-nu3": ({**_DESIRED, "dof": 3.0}, "smm-desired with every dof at 3 (heavy tails)"),
+    "smm-gauss": (
+        {**_DESIRED, "dof": 1e6, "tolerance": 1e-4},  # the bank needs rank > 40 at 1e-7
+        "smm-desired at the Gaussian limit (dof 1e6, bank tolerance 1e-4)",
+    ),
+    "smm-h1": ({**_DESIRED, "bandwidth": 1.0}, "smm-desired, bandwidth 1 px"),
+    "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
+    "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
+    "smm-c2f": (
+        {**_DESIRED, "coarse_to_fine": 8.0},
+        "smm-desired, bandwidth 8 px halved on stall down to 2",
+    ),
+}
+
+
+def smm_preset(preset: str, /, **kwargs: Any) -> DirectServo:
+    """The ``SMM_PRESETS`` reading ``preset``, with keyword overrides."""
+    if preset not in SMM_PRESETS:
+        raise ValueError(f"unknown SMM preset {preset!r}: expected one of {', '.join(SMM_PRESETS)}")
+    return smm(**{**SMM_PRESETS[preset][0], "name": preset, **kwargs})
 
 
 def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from smm_gym.controllers.smm import SMMFeature, SMMModel, smm, smm_paper
+from smm_gym.controllers.smm import SMMFeature, SMMModel, smm, smm_paper, smm_preset
 from smm_gym.controllers.smm_evaluators import ComponentBank, LowRankMixture, direct_mixture
 from smm_gym.textures import load_texture
 
@@ -151,3 +151,24 @@ def test_single_precision_is_close():
 def test_presets_are_distinct_controllers():
     assert smm().name == "smm" and smm_paper().name == "smm-paper"
     assert smm_paper().feature.model.weights == "uniform"
+
+
+def test_study_presets_are_registered_and_distinct():
+    from smm_gym.benchmark.fingerprint import parameters_digest
+    from smm_gym.controllers.registry import make_controller
+    from smm_gym.controllers.smm import SMM_PRESETS
+
+    default = make_controller("smm")
+    assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
+    assert default.interaction == "mean"
+    digests = {parameters_digest(default)}
+    for name in SMM_PRESETS:
+        preset = make_controller(name)
+        assert preset.name == name
+        digests.add(parameters_digest(preset))
+    assert len(digests) == len(SMM_PRESETS) + 1  # every preset is its own controller
+    old = make_controller("smm-lm")  # the reading the shipped baselines were trained with
+    assert type(old.law).__name__ == "LevenbergMarquardt" and old.interaction == "desired"
+    assert old.law.damping(0) == old.law.damping(500) == 0.01
+    with pytest.raises(ValueError, match="unknown SMM preset 'smm-h3'"):
+        smm_preset("smm-h3")
