@@ -12,6 +12,7 @@ the third start of the paper's Table 2 next to PGM's (the issue's 1.5x target).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 
@@ -66,7 +67,11 @@ def main() -> None:
             tic = time.perf_counter()
             fast = LowRankMixture(bank, shape)
             setup_s = time.perf_counter() - tic
-            fast_ms = _common.median_ms(lambda f=fast, i=image: f.evaluate(i), args.repeats)
+            # two images in turn: the evaluator keeps the last image's DFTs for its gradient
+            other = image.copy()
+            other[0, 0] ^= 1
+            images = itertools.cycle((image, other))
+            fast_ms = _common.median_ms(lambda f=fast, c=images: f.evaluate(next(c)), args.repeats)
             row = {
                 "shape": list(shape),
                 "texture": texture,

@@ -62,7 +62,7 @@ def run(
     records: dict[str, dict[str, list[dict]]] = {}
     for name in names:
         controller, overrides = VARIANTS[name]
-        for scenario in CELLS:
+        for scenario in CELLS if lookat else CELLS[:1]:
             records.setdefault(name, {})[scenario] = evaluate(
                 controller,
                 "FreeCamera6DoF-v0",
@@ -90,9 +90,10 @@ def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
     variants that ran)."""
     groups = {g: [n for n in names if n in records] for g, names in GROUPS.items()}
     groups = {g: names for g, names in groups.items() if names}
-    fig, axes = plt.subplots(len(groups), len(CELLS), figsize=(11, 10), dpi=100, squeeze=False)
+    sets = list(next(iter(records.values())))
+    fig, axes = plt.subplots(len(groups), len(sets), figsize=(11, 10), dpi=100, squeeze=False)
     for row, (group, names) in enumerate(groups.items()):
-        for col, scenario in enumerate(CELLS):
+        for col, scenario in enumerate(sets):
             ax, edges = axes[row, col], np.asarray(BINS[scenario])
             centres = 0.5 * (edges[1:] + edges[:-1])
             for rank, name in enumerate(names):
@@ -128,7 +129,9 @@ def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--lookat", type=int, default=100, help="lookat starts (of 500)")
+    parser.add_argument(
+        "--lookat", type=int, default=100, help="lookat starts (of 500; 0: shells only)"
+    )
     parser.add_argument("--out", type=Path, default=Path("results/smm_study"))
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset")
     parser.add_argument("--texture", help="a texture name or image file (default: the env's)")
@@ -143,13 +146,12 @@ def main() -> None:
     suffix = "" if args.texture is None else f"_{Path(args.texture).stem}"
     figure(records, args.out / f"success_vs_displacement{suffix}.png")
     summary = {}
-    print(
-        f"{'variant':<13} {'shells precise':>22} {'shells 1 cm':>8} "
-        f"{'lookat precise':>22} {'lookat 1 cm':>8} {'median it.':>10}"
-    )
+    sets = list(records[names[0]])
+    header = "".join(f" {s + ' precise':>22} {s + ' 1 cm':>11}" for s in sets)
+    print(f"{'variant':<15}{header} {'median it.':>10}")
     for name in names:
         cells, text = {}, []
-        for scenario in CELLS:
+        for scenario in sets:
             k, n, low, high = rate(records[name][scenario])
             k_cm = rate(records[name][scenario], "success_1cm")[0]
             cells[scenario] = {
@@ -158,14 +160,11 @@ def main() -> None:
                 "wilson_95": [low, high],
                 "within_1cm": k_cm,
             }
-            text += [f"{k:>3}/{n:<3} [{low:.2f}, {high:.2f}]", f"{k_cm:>3}/{n:<3}"]
+            text.append(f" {f'{k:>3}/{n:<3} [{low:.2f}, {high:.2f}]':>22} {f'{k_cm}/{n}':>11}")
         its = [r["iterations"] for s in records[name].values() for r in s if r["success"]]
         median = float(np.median(its)) if its else None
         summary[name] = {**cells, "median_iterations": median}
-        print(
-            f"{name:<13} {text[0]:>22} {text[1]:>8} {text[2]:>22} {text[3]:>8} "
-            f"{median if median else '-':>10}"
-        )
+        print(f"{name:<15}{''.join(text)} {median if median else '-':>10}")
     print(json.dumps({"benchmark": "smm_study", "versions": _common.versions(), **summary}))
 
 
