@@ -43,16 +43,24 @@ LAWS = ("gn", "lm", "adaptive-lm")
 
 
 def make_law(
-    name: str, gain: float, mu: float = 0.01, mu_final: float = 1e-4, mu_switch_iteration: int = 90
+    name: str,
+    gain: float,
+    mu: float = 0.01,
+    mu_final: float = 1e-4,
+    mu_switch_iteration: int = 90,
+    handback: float | None = None,
 ) -> ControlLaw:
     """``"gn"`` (Gauss-Newton), ``"lm"`` (Levenberg-Marquardt with the two-stage mu) or
-    ``"adaptive-lm"`` (Nielsen's rule from ``mu``; ``mu_final`` and the switch unused)."""
+    ``"adaptive-lm"`` (Nielsen's rule from ``mu``, optionally handing back to plain LM at the
+    damping ``handback``; ``mu_final`` and the switch unused)."""
+    if handback is not None and name != "adaptive-lm":
+        raise ValueError(f"handback applies to law='adaptive-lm' only, got law={name!r}")
     if name == "gn":
         return GaussNewton(gain)
     if name == "lm":
         return LevenbergMarquardt(gain, mu, mu_final, mu_switch_iteration)
     if name == "adaptive-lm":
-        return AdaptiveLevenbergMarquardt(gain, mu)
+        return AdaptiveLevenbergMarquardt(gain, mu, handback=handback)
     raise ValueError(f"law must be one of {LAWS}, got {name!r}")
 
 
@@ -142,6 +150,11 @@ class AdaptiveLevenbergMarquardt:
     near the goal the undamped step crosses the ill-conditioned valleys of smooth features at
     Gauss-Newton speed, and the rejections absorb 8-bit noise. ``release_ratio = 1``: Nielsen's
     rule from the first step.
+
+    ``handback``: a step rejected with the damping at or above it hands the servo back to plain
+    LM at ``mu``, the rule re-armed at ``release_ratio`` of that cost: so high a damping means
+    the predicted decrease has drowned in the cost's 8-bit noise, where the constant damping
+    keeps stepping and ends precise (docs/smm-study.md); ``None``: never.
     """
 
     gain: float = 30.0
@@ -149,6 +162,7 @@ class AdaptiveLevenbergMarquardt:
     mu_min: float = 1e-6
     mu_max: float = 1e4
     release_ratio: float = 0.01
+    handback: float | None = None
 
     def __post_init__(self) -> None:
         _check_gain(self.gain)
@@ -159,6 +173,11 @@ class AdaptiveLevenbergMarquardt:
             )
         if not 0 < self.release_ratio <= 1:
             raise ValueError(f"release_ratio must be in (0, 1], got {self.release_ratio!r}")
+        if self.handback is not None and not self.mu < self.handback <= self.mu_max:
+            raise ValueError(
+                f"handback must be None or a damping in (mu, mu_max] = ({self.mu:g}, "
+                f"{self.mu_max:g}], got {self.handback!r}"
+            )
         self.dt: float | None = None  # set by reset
         self._start()
 
@@ -174,7 +193,7 @@ class AdaptiveLevenbergMarquardt:
     def _start(self) -> None:
         """The state of an episode's start."""
         self.damping, self.nu = self.mu, 2.0
-        self.rejections = 0
+        self.rejections = self.handbacks = 0
         self._first: float | None = None  # the episode's first cost
         self.released = False  # Nielsen's rule on (the cost has fallen to release_ratio)
         self._cost: float | None = None  # this iteration's cost, awaiting its step
@@ -195,6 +214,9 @@ class AdaptiveLevenbergMarquardt:
             return True
         self.damping, self.nu = min(self.damping * self.nu, self.mu_max), 2.0 * self.nu
         self.rejections += 1
+        if self.handback is not None and self.damping >= self.handback:
+            self.damping, self.nu, self.released, self._first = self.mu, 2.0, False, cost
+            self.handbacks += 1
         return False
 
     def velocity(self, H: np.ndarray, g: np.ndarray, iteration: int) -> np.ndarray:
@@ -215,5 +237,6 @@ class AdaptiveLevenbergMarquardt:
             "gain": self.gain,
             "mu": self.damping,
             "rejections": self.rejections,
+            "handbacks": self.handbacks,
             "released": float(self.released),
         }

@@ -168,6 +168,7 @@ def smm(
     mu: float = 0.01,
     mu_final: float = 0.01,
     mu_switch_iteration: int = 90,
+    handback: float | None = None,
     coarse_to_fine: float | None = None,
     name: str = "smm",
 ) -> DirectServo:
@@ -178,8 +179,9 @@ def smm(
     (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
     the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the
     paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
-    (docs/controllers.md). ``coarse_to_fine=h0``
-    starts at bandwidth ``h0`` and halves it on stall down to ``bandwidth``."""
+    (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
+    rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
+    ``h0`` and halves it on stall down to ``bandwidth``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -188,7 +190,7 @@ def smm(
         covariance=covariance,
         dof=dof,
     )
-    control = make_law(law, gain, mu, mu_final, mu_switch_iteration)
+    control = make_law(law, gain, mu, mu_final, mu_switch_iteration, handback)
     schedule = (
         None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
     )
@@ -222,6 +224,10 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-h1": ({**_DESIRED, "bandwidth": 1.0}, "smm-desired, bandwidth 1 px"),
     "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
     "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
+    "smm-handback": (
+        {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0},
+        "smm whose adaptive law hands back to constant-mu LM once the damping reaches 1",
+    ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
         "smm-desired, bandwidth 8 px halved on stall down to 2",

@@ -134,3 +134,31 @@ def test_law_errors_name_the_value():
         AdaptiveLevenbergMarquardt().taken(np.zeros(2), np.eye(2), np.zeros(2))
     with pytest.raises(ValueError, match="info\\['dt'\\]"):
         AdaptiveLevenbergMarquardt().reset(None)
+
+
+def test_adaptive_lm_hands_back_to_plain_lm_at_its_handback_damping():
+    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01, release_ratio=1.0, handback=0.05)
+    law.reset(0.04)
+    H, g = np.eye(2), np.array([1.0, -1.0])
+    law.review(2.0)
+    law.taken(law.velocity(H, g, 0), H, g)
+    assert not law.review(8.0) and law.damping == pytest.approx(0.02)  # below the handback
+    law.taken(np.zeros(2), None, None)
+    assert law.review(2.0)
+    law.taken(law.velocity(H, g, 1), H, g)
+    assert not law.review(7.0)  # 0.08 >= 0.05: back to LM at mu, the rule re-armed
+    assert law.damping == 0.01 and not law.released and law.handbacks == 1
+    assert law.state(2)["handbacks"] == 1
+    # the same sequence without a handback keeps the raised damping
+    plain = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01, release_ratio=1.0)
+    plain.reset(0.04)
+    for k, raised in enumerate((8.0, 7.0)):
+        plain.review(2.0)
+        plain.taken(plain.velocity(H, g, k), H, g)
+        plain.review(raised)
+        plain.taken(np.zeros(2), None, None)
+    assert plain.damping == pytest.approx(0.08) and plain.handbacks == 0 and plain.released
+    with pytest.raises(ValueError, match="handback must be None or a damping in"):
+        AdaptiveLevenbergMarquardt(mu=0.01, handback=0.01)
+    with pytest.raises(ValueError, match="handback applies to law='adaptive-lm' only"):
+        make_law("lm", 30.0, handback=1.0)
