@@ -27,7 +27,7 @@ from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
 from smm_gym.controllers.robust import make_robust
-from smm_gym.controllers.smm import smm
+from smm_gym.controllers.smm import SMM_PRESETS, smm
 
 #: Arguments of make_robust that a robust factory accepts beside its plain servo's.
 ROBUST_ARGUMENTS = (
@@ -59,7 +59,7 @@ pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
 #: the SMM variants keep the law they were measured with (``smm-lm``'s): the IRLS weights change
 #: the cost from one iteration to the next, which the adaptive law's gain ratio cannot tell
 #: from a failed step
-_SMM_LM = {"law": "lm", "interaction": "desired"}
+_SMM_LM = SMM_PRESETS["smm-lm"][0]
 smm_robust = _variant(smm, "smm-robust", _SMM_LM, robust_on="pixels", early="l2", switch_ratio=0.5)
 photometric_illum = _variant(
     photometric, "photometric-illum", {"gain": 20.0}, normalization="field"

@@ -103,7 +103,7 @@ def _evaluator(
     support_radius: float | None,
 ) -> LowRankMixture:
     """One evaluator per model and image shape, built once per process (its set-up is the
-    bank factorization: 0.1 s at 100x100, about 1 s at 320x240)."""
+    bank factorization: 0.3 s at 100x100, about 2 s at 320x240)."""
     dtype = np.float32 if single else np.float64
     return LowRankMixture(
         model.bank(), shape, tolerance, dtype=dtype, support_radius=support_radius
@@ -257,8 +257,10 @@ def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectSer
 
 def smm_fast(support_radius: float = 64.0, **kwargs) -> DirectServo:
     """SMM for large images: float32, bank tolerance 1e-4, components cut off at
-    ``support_radius`` px (about 5 ms a feature evaluation at 320x240 against 46 ms exact)."""
+    ``support_radius`` px, L at the desired image (no gradient per iteration); see
+    benchmarks/smm_speed.py for its cost against the exact ``smm``."""
     options = {
+        "interaction": "desired",
         "single": True,
         "tolerance": 1e-4,
         "support_radius": support_radius,

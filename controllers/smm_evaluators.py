@@ -14,7 +14,8 @@ only: the bank ``K[g, rho] = w_g phi_g(rho)`` (rho = squared distance) is numeri
 convolutions with kernels spanning the whole image (exact linear convolution, no truncation).
 The rank is chosen so that the bank is reproduced to ``tolerance`` relative to the largest
 value of each column, and ``error_bound`` turns that into a rigorous per-pixel bound on the
-relative error of ``S``. Gradients use the analytic kernel slope the same way.
+relative error of ``S``. Gradients use the analytic kernel slope, factorized on the same
+grey-level basis so that they reuse the value's forward transforms.
 """
 
 from __future__ import annotations
