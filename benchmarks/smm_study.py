@@ -31,6 +31,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.figures import plot_rates
 from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.controllers.smm import SMM_PRESETS
 
@@ -94,26 +95,9 @@ def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
     fig, axes = plt.subplots(len(groups), len(sets), figsize=(11, 10), dpi=100, squeeze=False)
     for row, (group, names) in enumerate(groups.items()):
         for col, scenario in enumerate(sets):
-            ax, edges = axes[row, col], np.asarray(BINS[scenario])
-            centres = 0.5 * (edges[1:] + edges[:-1])
-            for rank, name in enumerate(names):
-                rows = [
-                    r
-                    for r in records[name][scenario]
-                    if np.isfinite(r["initial_translation_error"])
-                ]
-                index = np.digitize([r["initial_translation_error"] for r in rows], edges[1:-1])
-                xs, ys, lo, hi = [], [], [], []
-                for b, centre in enumerate(centres):
-                    chosen = [r for r, i in zip(rows, index, strict=True) if i == b]
-                    if not chosen:
-                        continue
-                    k, n, low, high = rate(chosen)
-                    xs.append(centre + (rank - len(names) / 2) * 0.006)
-                    ys.append(k / n)
-                    lo.append(max(k / n - low, 0.0))
-                    hi.append(max(high - k / n, 0.0))
-                ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", ms=3, capsize=2, label=name)
+            ax = axes[row, col]
+            rows = {name: records[name][scenario] for name in names}
+            plot_rates(ax, rows, "initial_translation_error", BINS[scenario])
             ax.set(ylim=(-0.05, 1.05), title=f"{group}: {scenario}")
             ax.grid(alpha=0.3)
             if col == 0:

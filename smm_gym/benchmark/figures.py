@@ -34,11 +34,20 @@ def success_curve(
     for r in records:
         by_controller[r["controller"]].append(r)
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    plot_rates(ax, dict(sorted(by_controller.items())), key, bins)
+    return _save_rates(fig, ax, path, xlabel, title)
+
+
+def plot_rates(
+    ax: Any, by_name: dict[str, list[dict[str, Any]]], key: str, bins: tuple[float, ...]
+) -> None:
+    """One line per name on ``ax``: the success rate per bin of ``key`` with Wilson 95 % bars,
+    the lines dodged apart; episodes whose ``key`` is not finite (invalid starts) are left out."""
     edges = np.asarray(bins)
     centres = 0.5 * (edges[1:] + edges[:-1])
-    dodge = 0.15 * np.min(np.diff(edges)) / max(len(by_controller), 1)
-    for rank, (name, rows) in enumerate(sorted(by_controller.items())):
-        rows = [r for r in rows if np.isfinite(r[key])]  # invalid starts have no initial error
+    dodge = 0.15 * np.min(np.diff(edges)) / max(len(by_name), 1)
+    for rank, (name, rows) in enumerate(by_name.items()):
+        rows = [r for r in rows if np.isfinite(r[key])]
         values = np.array([r[key] for r in rows])
         success = np.array([r["success"] for r in rows])
         index = np.digitize(values, edges[1:-1])
@@ -49,12 +58,11 @@ def success_curve(
                 continue
             k = int(np.sum(success[index == b]))
             low, high = wilson_interval(k, n)
-            xs.append(centres[b] + (rank - len(by_controller) / 2) * dodge)
+            xs.append(centres[b] + (rank - len(by_name) / 2) * dodge)
             ys.append(k / n)
             lo.append(max(k / n - low, 0.0))  # Wilson bounds sit at p to rounding when p = 0 or 1
             hi.append(max(high - k / n, 0.0))
         ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
-    return _save_rates(fig, ax, path, xlabel, title)
 
 
 def _save_rates(fig, ax, path: Path, xlabel: str, title: str) -> Path:
