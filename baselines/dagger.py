@@ -51,8 +51,15 @@ def make_teacher(name: str, info: dict[str, Any]):
         if missing:
             raise ValueError(
                 f"teacher {name!r} reads privileged state this env does not provide "
-                f"(missing info keys {missing}); use an image-based teacher such as 'smm'"
+                f"(missing info keys {missing}); use an image-based teacher such as 'smm-lm-mean'"
             )
+    if not getattr(teacher, "memoryless", True):
+        raise ValueError(
+            f"teacher {name!r} remembers its own steps (an adaptive law or a schedule): its "
+            "label for a state the student drove to would answer steps it never took (an undo "
+            "of one); use a memoryless reading such as "
+            "'smm-lm-mean' or 'smm-lm'"
+        )
     return teacher
 
 

@@ -50,8 +50,9 @@ TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
     ),
     "ppo-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),),
 }
-#: The classical controller each learned model is compared with on the same cells.
-REFERENCE = {"student-smm": "smm-lm", "smm-residual": "smm-lm"}
+#: The classical controller each learned model is compared with on the same cells: the run
+#: metadata's key naming it (the student's teacher, the residual's base).
+REFERENCE = {"student-smm": "teacher", "smm-residual": "base"}
 #: Targets relative to the reference: (cell, rate, least margin over the reference's rate),
 #: checked against the seeds' mean; and whether the model may fall below it on any cell.
 RELATIVE_TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
@@ -146,9 +147,11 @@ def peer_summary(name: str) -> dict[str, Any]:
         ) from None
 
 
-def _targets(name: str, summary, reference: dict[str, Any] | None) -> list[str]:
+def _targets(
+    name: str, summary, reference: dict[str, Any] | None, reference_name: str | None
+) -> list[str]:
     """The card's target lines: absolute, relative to a learned peer, relative to the
-    reference, never below it."""
+    reference (the controller ``reference_name``), never below it."""
     lines = []
     for cell, key, least in TARGETS.get(name, ()):
         got = summary[cell][key]["mean"]
@@ -168,7 +171,7 @@ def _targets(name: str, summary, reference: dict[str, Any] | None) -> list[str]:
     for cell, key, margin in RELATIVE_TARGETS.get(name, ()):
         got, ref = summary[cell][key]["mean"], reference[cell][key]
         lines.append(
-            f"- {cell} {key} >= `{REFERENCE[name]}` + {100 * margin:.0f} points "
+            f"- {cell} {key} >= `{reference_name}` + {100 * margin:.0f} points "
             f"({100 * (ref + margin):.0f} %): {100 * got:.0f} %, {_verdict(got, ref + margin)}."
         )
     if name in NEVER_BELOW_REFERENCE:
@@ -176,7 +179,7 @@ def _targets(name: str, summary, reference: dict[str, Any] | None) -> list[str]:
             for key in ("precise", "within_1cm"):
                 got = summary[cell][key]["mean"]
                 lines.append(
-                    f"- {cell} {key} never below `{REFERENCE[name]}` "
+                    f"- {cell} {key} never below `{reference_name}` "
                     f"({100 * rates[key]:.0f} %): {100 * got:.0f} %, "
                     f"{_verdict(got, rates[key])}."
                 )
@@ -194,6 +197,7 @@ def card(
     """The Markdown model card."""
     file = SHIPPED[name][0]
     stem = Path(file).stem
+    reference_name = metadata[REFERENCE[name]] if reference is not None else None
     lines = [
         f"# {name}: {SHIPPED[name][1]}",
         "",
@@ -231,10 +235,10 @@ def card(
         for cell, r in reference.items():
             near = f"{100 * r['near_within_1cm']:.0f} %" if "near_within_1cm" in r else "-"
             lines.append(
-                f"| {cell}: `{REFERENCE[name]}` (reference) | {100 * r['within_1cm']:.0f} % | "
+                f"| {cell}: `{reference_name}` (reference) | {100 * r['within_1cm']:.0f} % | "
                 f"{100 * r['precise']:.0f} % | {near} |"
             )
-    targets = _targets(name, summary, reference)
+    targets = _targets(name, summary, reference, reference_name)
     if targets:
         lines += ["", "Targets (seeds' mean):", "", *targets]
     seeds = metadata.get("seeds", {})
@@ -278,8 +282,8 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
         seed: cached_held_out(run, CELLS[name], workers) for seed, (run, _) in metas.items()
     }
     summary = summarise(per_seed)
-    reference = held_out(REFERENCE[name], CELLS[name], workers) if name in REFERENCE else None
     run, meta = metas[shipped_seed]
+    reference = held_out(meta[REFERENCE[name]], CELLS[name], workers) if name in REFERENCE else None
     target = MODELS / SHIPPED[name][0]
     shutil.copyfile(run / "model.zip", target)
     shutil.copyfile(

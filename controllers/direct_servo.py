@@ -21,7 +21,7 @@ from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
 
-INTERACTION_MODES = ("desired", "current", "mean")
+INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired")
 #: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
 ROBUST_TARGETS = ("feature", "pixels")
 
@@ -29,9 +29,12 @@ ROBUST_TARGETS = ("feature", "pixels")
 class DirectServo:
     """Drives ``e = s(I) - s(I*)`` to zero with ``law`` and ``L`` at the desired image
     (``"desired"``, computed once per episode), the current one (``"current"``) or their mean
-    (``"mean"``, ESM-like). Uses only the images, the intrinsics and the desired depth. An
-    optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
-    ``L*`` are recomputed when it does.
+    (``"mean"``, ESM-like), or the mean until the adaptive law's rule is released (the cost at
+    ``release_ratio`` of its first value) and the desired one from then on
+    (``"mean-then-desired"``: the mean's wider basin far away, and near the goal the noise-free
+    ``L*``, whose predicted decrease the law's gain ratio can trust). Uses only the images, the
+    intrinsics and the desired depth. An optional ``schedule`` changes the feature's scale on
+    the way (coarse to fine); ``s*`` and ``L*`` are recomputed when it does.
 
     ``robust`` (``smm_gym.controllers.robust.RobustWeights``) reweights the least squares:
     on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights
@@ -61,6 +64,11 @@ class DirectServo:
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
+        if interaction == "mean-then-desired" and not hasattr(law, "released"):
+            raise ValueError(
+                "interaction='mean-then-desired' switches when the adaptive law is released: it "
+                f"needs law='adaptive-lm', got {type(law).__name__}"
+            )
         if robust_on not in ROBUST_TARGETS:
             raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {robust_on!r}")
         self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
@@ -68,6 +76,13 @@ class DirectServo:
         self.robust, self.robust_on, self.normalization = robust, robust_on, normalization
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
+
+    @property
+    def memoryless(self) -> bool:
+        """Whether ``act`` depends on the images and the iteration alone, not on the steps
+        taken before (the adaptive law's accept / reject, a schedule's stalls): what a teacher
+        labelling states another policy drove to (DAgger) needs."""
+        return not self.law.remembers_steps and self.schedule is None
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         for key in ("camera", "desired_depth", "twist_axes"):
@@ -121,11 +136,14 @@ class DirectServo:
         self._check_image(image, "image")
         image, extra = self._prepare_current(image)
         error = self.feature.compute(image) - self._desired_features
-        if self.interaction == "desired":
+        mode = self.interaction
+        if mode == "mean-then-desired":
+            mode = "desired" if self.law.released else "mean"
+        if mode == "desired":
             L, H = self._L_desired, self._H_desired
         else:
             L = self._interaction(image)
-            if self.interaction == "mean":
+            if mode == "mean":
                 L = 0.5 * (L + self._L_desired)
             H = L.T @ L
         g = L.T @ error

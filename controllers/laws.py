@@ -25,7 +25,11 @@ class ControlLaw(Protocol):
     """Maps the normal equations ``(H, g)`` of iteration ``k`` to a twist. The servo calls
     ``reset`` at the start of an episode, ``review`` with each iteration's cost ``e^T e``
     before asking for a twist (False: undo the last step instead), and ``taken`` with the twist
-    it applied (after saturation; ``H = g = None`` for an undo)."""
+    it applied (after saturation; ``H = g = None`` for an undo). ``remembers_steps``: whether
+    the twist depends on the steps taken before (the costs they reached), not only on ``(H, g)``
+    and the iteration."""
+
+    remembers_steps: bool
 
     def reset(self, dt: float | None) -> None: ...
 
@@ -78,6 +82,8 @@ def _check_gain(gain: float) -> None:
 
 class _FixedLaw:
     """A law that ignores the costs it reached: it accepts every step."""
+
+    remembers_steps = False
 
     def reset(self, dt: float | None) -> None:
         pass
@@ -156,6 +162,8 @@ class AdaptiveLevenbergMarquardt:
     the predicted decrease has drowned in the cost's 8-bit noise, where the constant damping
     keeps stepping and ends precise (docs/smm-study.md); ``None``: never.
     """
+
+    remembers_steps = True
 
     gain: float = 30.0
     mu: float = 0.01

@@ -212,6 +212,11 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         "smm before the study: constant-mu LM, L at I* (student-smm's teacher, smm-residual's "
         "base)",
     ),
+    "smm-lm-mean": (
+        {"law": "lm", "interaction": "mean"},
+        "constant-mu LM, L at the mean image: smm without the adaptive law's memory (its "
+        "action a function of the images alone: student-smm's teacher)",
+    ),
     "smm-desired": (_DESIRED, "smm with L at the desired image"),
     "smm-current": ({**_DESIRED, "interaction": "current"}, "smm-desired, L at the current image"),
     "smm-gn": ({**_DESIRED, "law": "gn"}, "smm-desired with Gauss-Newton"),
@@ -227,6 +232,10 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-handback": (
         {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0},
         "smm whose adaptive law hands back to constant-mu LM once the damping reaches 1",
+    ),
+    "smm-switch": (
+        {"law": "adaptive-lm", "interaction": "mean-then-desired"},
+        "smm with L at the mean image until the adaptive rule is released, at I* after",
     ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
