@@ -36,11 +36,11 @@ from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.controllers.smm import SMM_PRESETS
 
 #: variant name -> (registry controller, keyword overrides): the SMM presets of the registry
-#: (``SMM_PRESETS``, one choice changed from ``smm-desired``), the default ``smm`` (``smm-mean``
-#: here), and photometric and PGM with their default law and with the adaptive one.
+#: (``SMM_PRESETS``, one choice changed from ``smm-desired``; ``smm-mean`` is the default ``smm``
+#: up to the adaptive rule's release, where ``smm`` turns to L at the desired image), and
+#: photometric and PGM with their default law and with the adaptive one.
 VARIANTS: dict[str, tuple[str, dict]] = {
     **{name: ("smm", {**overrides, "name": name}) for name, (overrides, _) in SMM_PRESETS.items()},
-    "smm-mean": ("smm", {"law": "adaptive-lm", "interaction": "mean", "name": "smm-mean"}),
     "photometric": ("photometric", {}),
     "photometric-alm": ("photometric", {"law": "adaptive-lm", "name": "photometric-alm"}),
     "pgm": ("pgm", {}),

@@ -154,7 +154,7 @@ class SMMFeature:
 def smm(
     gain: float = 30.0,
     law: str = "adaptive-lm",
-    interaction: str = "mean",
+    interaction: str = "mean-then-desired",
     bandwidth: float = 2.0,
     weights: str = "intensity",
     variance: str = "scaled",
@@ -174,11 +174,13 @@ def smm(
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    and L at the mean of the desired and current images (ESM-like; the paper uses the desired
-    image, ``interaction="desired"``). ``law="lm"`` is Levenberg-Marquardt at a constant mu
-    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
-    the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the
-    paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
+    with L at the mean of the desired and current images (ESM-like) until the law's rule is
+    released, at the desired image after (``"mean-then-desired"``; the paper uses the desired
+    image throughout, ``interaction="desired"``; another law needs an interaction that does not
+    wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt at a constant mu (``mu``
+    before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at the
+    desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the paper's
+    plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
     (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
     rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
     ``h0`` and halves it on stall down to ``bandwidth``."""
@@ -229,13 +231,13 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-h1": ({**_DESIRED, "bandwidth": 1.0}, "smm-desired, bandwidth 1 px"),
     "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
     "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
+    "smm-mean": (
+        {"law": "adaptive-lm", "interaction": "mean"},
+        "smm with L at the mean image throughout (the default before the switch to L*)",
+    ),
     "smm-handback": (
         {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0},
-        "smm whose adaptive law hands back to constant-mu LM once the damping reaches 1",
-    ),
-    "smm-switch": (
-        {"law": "adaptive-lm", "interaction": "mean-then-desired"},
-        "smm with L at the mean image until the adaptive rule is released, at I* after",
+        "smm-mean whose adaptive law hands back to constant-mu LM once the damping reaches 1",
     ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
@@ -260,6 +262,7 @@ def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectSer
         "variance": paper.variance,
         "covariance": paper.covariance,
         "law": "gn",
+        "interaction": "desired",
     }
     return smm(gain=gain, bandwidth=bandwidth, name="smm-paper", **{**fields, **kwargs})
 

@@ -160,7 +160,7 @@ def test_study_presets_are_registered_and_distinct():
 
     default = make_controller("smm")
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
-    assert default.interaction == "mean"
+    assert default.interaction == "mean-then-desired"
     digests = {parameters_digest(default)}
     for name in SMM_PRESETS:
         preset = make_controller(name)
