@@ -1,20 +1,24 @@
 """A student image policy taught by a classical controller with DAgger (Ross et al. 2011).
 
-Round 0 lets the teacher (``smm`` by default) drive and records its actions (behaviour
+Round 0 lets the teacher (the recipe's, ``smm-lm-mean``) drive and records its actions (behaviour
 cloning); every later round lets the student drive, with the teacher labelling each state the
-student visits with the action it would have taken (the teacher runs alongside on the same
-observations, so its own state, such as a Levenberg-Marquardt schedule, follows the student's
-trajectory). The student is the policy of an SB3 ``PPO`` object (``CnnPolicy`` on
-``ServoImages``, the recipe's image size), fitted by mean-squared error of its mean action to
-the teacher's action normalised by the velocity limits, over the aggregated data; it saves,
-loads and fine-tunes like any SB3 model. The teacher sees the env's full observation; the
-student only images. Held-out success (within 1 cm and 1 deg, deterministic student) after
-each round is the learning curve. Written over SB3's objects: the ``imitation`` package pins
+student visits with the action it would have taken. The teacher must be memoryless (its action
+a function of the images and the iteration: ``make_teacher`` refuses an adaptive law or a
+schedule, whose labels would answer steps the student took). The student is the policy of an
+SB3 ``PPO`` object (``CnnPolicy`` on ``ServoImages``, the recipe's image size), fitted by
+mean-squared error of its mean action to the teacher's action normalised by the velocity
+limits, over the aggregated data; it saves, loads and fine-tunes like any SB3 model. The
+teacher sees the env's full observation; the student only images. Success on the training
+evaluation starts (within 1 cm and 1 deg, deterministic student; the env's own sampler from
+``EVAL_SEED``, never the leaderboard's starts) after each round is the learning curve; the
+recipe's ``keep_best`` keeps the weights of the last round with the best of them
+(``kept_round`` in the metadata). Written over SB3's objects: the ``imitation`` package pins
 stable-baselines3 2.2 and gymnasium 0.29.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 from pathlib import Path
@@ -204,6 +208,7 @@ def train_dagger(
     labels = np.empty((0, env.action_space.shape[0]), np.float32)
     history: list[dict[str, Any]] = []
     start = time.perf_counter()
+    best: tuple[float, int, dict[str, Any]] | None = None  # (success, round, weights)
     for k in tqdm(range(rounds), desc="DAgger rounds", disable=not progress_bar):
         new_images, new_labels, _ = rollout(
             env, teacher, student, per_round, k == 0, rng, seed=seed * 100_003 + k
@@ -222,8 +227,13 @@ def train_dagger(
                 "scale": 1.0,
             }
         )
+        if recipe.get("keep_best") and (best is None or success >= best[0]):
+            best = (success, k, copy.deepcopy(student.model.policy.state_dict()))
     title = f"DAgger ({teacher} teacher) on {env_id}"
     metadata = {"algo": "dagger", "teacher": teacher, "env": env_id, "seed": seed}
+    if best is not None:  # the recipe's keep_best: the last round of the best evaluation
+        student.model.policy.load_state_dict(best[2])
+        metadata["kept_round"] = best[1]
     finetune = int(recipe.get("finetune_timesteps", 0))
     if finetune > 0:
         return finetune_with_ppo(

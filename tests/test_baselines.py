@@ -277,6 +277,32 @@ def test_dagger_student_learns_the_teachers_actions(tmp_path):
     assert records[0]["iterations"] == 5
 
 
+def test_dagger_keep_best_saves_the_round_of_the_best_evaluation(tmp_path, monkeypatch):
+    import copy
+
+    import torch
+
+    from smm_gym.baselines import dagger
+
+    scripted, weights = iter([0.5, 1.0, 0.0]), []
+
+    def evaluation(env_id, recipe, teacher, student, episodes, seed):
+        weights.append(copy.deepcopy(student.model.policy.state_dict()))
+        return next(scripted)
+
+    monkeypatch.setattr(dagger, "held_out_success", evaluation)
+    short = {"rounds": 3, "epochs": 2, "max_episode_steps": 10, "keep_best": True}
+    short.update(image_size=[36, 36], finetune_timesteps=0)
+    path = train(
+        "dagger", "Planar3DoF-v0", 60, seed=0, out_dir=tmp_path, teacher="pbvs", overrides=short
+    )
+    assert json.loads((tmp_path / "model.json").read_text())["kept_round"] == 1
+    saved = load(path).model.policy.state_dict()
+    for name, tensor in saved.items():
+        assert torch.equal(tensor, weights[1][name]), name
+    assert any(not torch.equal(saved[n], weights[2][n]) for n in saved)  # not the last round
+
+
 def test_ppo_fine_tuning_starts_from_the_dagger_student_and_continues_its_curve(tmp_path):
     """With a zero learning rate the fine-tuned model acts exactly as the DAgger student of the
     same seed (the weights are carried over, the shared CNN copied to the critic), whether the
