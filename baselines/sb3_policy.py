@@ -33,7 +33,7 @@ SHIPPED = {
     "ppo-6dof": ("ppo_freecamera6dof.zip", "PPO from images on FreeCamera6DoF-v0 (48x48)"),
     "student-smm": (
         "student_smm_freecamera6dof.zip",
-        "image policy taught by smm-lm with DAgger, FreeCamera6DoF-v0 (48x48)",
+        "image policy taught by smm-lm-mean with DAgger, FreeCamera6DoF-v0 (48x48)",
     ),
     "smm-residual": (
         "smm_residual_freecamera6dof.zip",
