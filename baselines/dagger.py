@@ -4,7 +4,7 @@ Round 0 lets the teacher (the recipe's, ``smm-lm-mean``) drive and records its a
 cloning); every later round lets the student drive, with the teacher labelling each state the
 student visits with the action it would have taken. The teacher must be memoryless (its action
 a function of the images and the iteration: ``make_teacher`` refuses an adaptive law or a
-schedule, whose labels would answer steps the student took). The student is the policy of an
+schedule, whose labels would answer steps the teacher never took). The student is the policy of an
 SB3 ``PPO`` object (``CnnPolicy`` on ``ServoImages``, the recipe's image size), fitted by
 mean-squared error of its mean action to the teacher's action normalised by the velocity
 limits, over the aggregated data; it saves, loads and fine-tunes like any SB3 model. The
@@ -12,8 +12,8 @@ teacher sees the env's full observation; the student only images. Success on the
 evaluation starts (within 1 cm and 1 deg, deterministic student; the env's own sampler from
 ``EVAL_SEED``, never the leaderboard's starts) after each round is the learning curve; the
 recipe's ``keep_best`` keeps the weights of the last round with the best of them
-(``kept_round`` in the metadata). Written over SB3's objects: the ``imitation`` package pins
-stable-baselines3 2.2 and gymnasium 0.29.
+(``kept_round``, counted from 0, in the metadata). Written over SB3's objects: the
+``imitation`` package pins stable-baselines3 2.2 and gymnasium 0.29.
 """
 
 from __future__ import annotations
@@ -61,8 +61,7 @@ def make_teacher(name: str, info: dict[str, Any]):
         raise ValueError(
             f"teacher {name!r} remembers its own steps (an adaptive law or a schedule): its "
             "label for a state the student drove to would answer steps it never took (an undo "
-            "of one); use a memoryless reading such as "
-            "'smm-lm-mean' or 'smm-lm'"
+            "of one); use a memoryless reading such as 'smm-lm-mean' or 'smm-lm'"
         )
     return teacher
 
