@@ -25,6 +25,7 @@ from smm_gym.camera import Camera
 from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.envs.ur5_model import (
+    BASE_HEIGHT,
     DEFAULT_OBJECTS,
     JOINT_LIMIT,
     JOINT_SPEED_LIMIT,
@@ -82,6 +83,7 @@ class UR5Env(ServoEnv):
         objects: tuple[SceneObject, ...] = DEFAULT_OBJECTS,
         layout_seed: int = 0,
         layout_jitter: float = 0.02,
+        base_height: float = BASE_HEIGHT,
         dls_damping: float = 0.02,
         start_translation_range: Sequence[float] = (0.1, 0.1, 0.1),
         start_rotation_range_deg: Sequence[float] = (5.0, 5.0, 10.0),
@@ -95,6 +97,12 @@ class UR5Env(ServoEnv):
             raise ValueError(
                 f"action_mode must be 'camera_twist' or 'joint_velocity', got {action_mode!r}"
             )
+        if not (isinstance(base_height, int | float) and 0.3 <= base_height <= 1.5):
+            raise ValueError(
+                f"base_height must be in [0.3, 1.5] m (the stand under the arm's base; the "
+                f"table top is at {TABLE_CENTRE[2]} m), got {base_height!r}"
+            )
+        self.base_height = float(base_height)
         if not dls_damping > 0:
             raise ValueError(f"dls_damping must be positive, got {dls_damping!r}")
         fy = height / (2.0 * math.tan(math.radians(fovy_deg) / 2.0))
@@ -106,7 +114,12 @@ class UR5Env(ServoEnv):
             -layout_jitter, layout_jitter, (len(objects), 2)
         )
         spec = self._build_spec(
-            objects, jitter, fovy_deg=fovy_deg, shadows=shadows, multisampling=multisampling
+            objects,
+            jitter,
+            fovy_deg=fovy_deg,
+            shadows=shadows,
+            multisampling=multisampling,
+            base_height=self.base_height,
         )
         for geom in spec.geoms:
             is_arm = geom.name.startswith(("housing", "link", "base_housing"))
@@ -385,3 +398,5 @@ class UR5Env(ServoEnv):
 
 #: The group of objects' centre on the table, for the default views.
 GROUP_CENTRE = (TABLE_CENTRE[0] + 0.03, TABLE_CENTRE[1], TABLE_CENTRE[2] + 0.03)
+#: The group view's camera from the group's centre (m, world): behind it and above.
+GROUP_VIEW_OFFSET = (-0.25, 0.0, 0.45)

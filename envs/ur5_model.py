@@ -31,7 +31,7 @@ LINK_RADII = (0.06, 0.055, 0.045, 0.04, 0.04, 0.035)  # m
 #: Rotation from the MuJoCo camera frame (y up, looking along -z) to the vision frame.
 VISION_FROM_MUJOCO = np.diag([1.0, -1.0, -1.0])
 
-BASE_POSITION = (0.0, 0.0, 0.8)  # m, top of the stand
+BASE_HEIGHT = 0.8  # m, top of the stand (the arm's base frame on the world z axis)
 TABLE_CENTRE = (0.55, 0.0, 0.7)  # m, top surface centre
 TABLE_SIZE = (0.45, 0.6)  # m, half-extents of the top
 
@@ -108,9 +108,11 @@ def build_spec(
     multisampling: bool = False,
     table_texture: str = "grass",
     occluder: bool = False,
+    base_height: float = BASE_HEIGHT,
 ) -> mujoco.MjSpec:
     """The scene's MjSpec. ``layout_jitter`` (len(objects), 2) shifts the objects (m);
-    ``occluder`` adds a textured cube on a mocap body (``occluder``), parked out of sight."""
+    ``occluder`` adds a textured cube on a mocap body (``occluder``), parked out of sight;
+    the arm's base stands on a column ``base_height`` (m) tall at the world origin."""
     spec = mujoco.MjSpec()
     spec.modelname = "ur5_tabletop"
     spec.visual.quality.shadowsize = 4096 if shadows else 0
@@ -131,8 +133,8 @@ def build_spec(
     world.add_geom(
         name="stand",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[0.08, 0.4],
-        pos=[0, 0, 0.4],
+        size=[0.08, base_height / 2],
+        pos=[0, 0, base_height / 2],
         rgba=[0.3, 0.3, 0.32, 1],
     )
     top = _add_texture(spec, "table", table_texture)
@@ -165,7 +167,7 @@ def build_spec(
             size=[0.035, 0.035, 0.035],
             material=_add_texture(spec, "cube", "gravel"),
         )
-    parent = world.add_body(name="base", pos=list(BASE_POSITION))
+    parent = world.add_body(name="base", pos=[0.0, 0.0, base_height])
     parent.add_geom(
         name="base_housing",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.envs.ur5_env import GROUP_CENTRE, UR5Env, look_down_at
+from smm_gym.envs.ur5_env import GROUP_CENTRE, GROUP_VIEW_OFFSET, UR5Env, look_down_at
 from smm_gym.envs.ur5_model import TABLE_CENTRE
 from smm_gym.geometry import Pose
 
@@ -57,4 +57,4 @@ class UR5PursuitEnv(UR5Env):
 
     def _sample_start(self, wTd: Pose) -> Pose:
         # offsets are drawn around the cluster view, not around the close desired view
-        return super()._sample_start(look_down_at(GROUP_CENTRE, (-0.25, 0.0, 0.45)))
+        return super()._sample_start(look_down_at(GROUP_CENTRE, GROUP_VIEW_OFFSET))

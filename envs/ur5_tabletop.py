@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from smm_gym.envs.ur5_env import GROUP_CENTRE, UR5Env, look_down_at
-from smm_gym.geometry import Pose
+from smm_gym.envs.ur5_env import GROUP_CENTRE, GROUP_VIEW_OFFSET, UR5Env, look_down_at
+from smm_gym.geometry import Pose, make_pose_euler
 
 
 class UR5TabletopEnv(UR5Env):
@@ -64,8 +66,26 @@ class UR5TabletopEnv(UR5Env):
     - v0 (smm-gym 0.1): initial release.
     """
 
-    def __init__(self, *, occluded: bool = False, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        *,
+        occluded: bool = False,
+        desired_offset: Sequence[float] = GROUP_VIEW_OFFSET,
+        desired_roll_deg: float = 0.0,
+        **kwargs: Any,
+    ) -> None:
         self.occluded = bool(occluded)
+        offset = np.asarray(desired_offset, dtype=np.float64)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)) or offset[2] <= 0.1:
+            raise ValueError(
+                "desired_offset must be 3 finite coordinates (m, world) of the desired camera "
+                f"from the group's centre, more than 0.1 m above it, got {desired_offset!r}"
+            )
+        if not (isinstance(desired_roll_deg, int | float) and math.isfinite(desired_roll_deg)):
+            raise ValueError(
+                f"desired_roll_deg must be a finite angle (deg), got {desired_roll_deg!r}"
+            )
+        self.desired_offset, self.desired_roll_deg = offset, float(desired_roll_deg)
         super().__init__(**kwargs)
 
     def _build_spec(self, *args, **kwargs):
@@ -73,7 +93,8 @@ class UR5TabletopEnv(UR5Env):
 
     @property
     def default_desired_pose(self) -> Pose:
-        return look_down_at(GROUP_CENTRE, (-0.25, 0.0, 0.45))
+        roll = make_pose_euler((0.0, 0.0, 0.0), (0.0, 0.0, self.desired_roll_deg))
+        return look_down_at(GROUP_CENTRE, self.desired_offset) @ roll
 
     def _scene_hook(self, rendering_desired: bool) -> None:
         if not self.occluded:

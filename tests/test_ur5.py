@@ -9,7 +9,7 @@ import pytest
 
 import smm_gym
 from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.envs.ur5_model import BASE_POSITION, dh_forward
+from smm_gym.envs.ur5_model import dh_forward
 from smm_gym.geometry import invert_pose, make_pose, se3_exp, se3_log
 
 UR5_IDS = [i for i in smm_gym.ENV_IDS if "/UR5" in i]
@@ -25,7 +25,7 @@ def env():
 
 def test_forward_kinematics_matches_the_dh_model(env):
     rng = np.random.default_rng(1)
-    base = make_pose(BASE_POSITION)
+    base = make_pose((0.0, 0.0, env.base_height))
     site = env.model.site("flange").id
     for q in rng.uniform(-np.pi, np.pi, (10, 6)):
         env._kinematics(q)
@@ -89,20 +89,24 @@ def test_every_start_keeps_the_target_visible_and_reachable(env_id):
     e.close()
 
 
-def test_paper_table3_starts_are_reached_or_reported(env):
-    """Starts the arm reaches are set exactly; the others raise an error naming the pose."""
-    reached, reported = [], []
-    for spec in get_scenario("paper-table3").episodes():
-        options = spec.reset_options(env.default_desired_pose)
-        try:
-            _, info = env.reset(seed=0, options=options)
-        except ValueError as exc:
-            assert "cannot reach the start camera pose" in str(exc)
-            reported.append(spec.label)
-            continue
+def test_paper_table3_starts_are_valid_in_the_table3_layout():
+    """In the scenario's layout every start is reached exactly, collision-free, with over half
+    of the target in view; in the default layout the arm cannot reach some of them and says
+    which pose."""
+    scenario = get_scenario("paper-table3")
+    e = gym.make("smm_gym/UR5Tabletop-v0", **scenario.env_kwargs).unwrapped
+    assert e.base_height == 1.0
+    for spec in scenario.episodes():
+        options = spec.reset_options(e.default_desired_pose)
+        _, info = e.reset(seed=0, options=options)
         np.testing.assert_allclose(info["camera_pose"], options["start_pose"], atol=1e-6)
-        reached.append(spec.label)
-    assert reached and len(reached) + len(reported) == 6
+        assert info["failure"] is None and info["visible_fraction"] >= 0.5, spec.label
+    e.close()
+    default = gym.make("smm_gym/UR5Tabletop-v0").unwrapped
+    with pytest.raises(ValueError, match="cannot reach the start camera pose"):
+        spec = scenario.episodes()[4]
+        default.reset(seed=0, options=spec.reset_options(default.default_desired_pose))
+    default.close()
 
 
 @pytest.mark.parametrize(
@@ -173,3 +177,20 @@ def test_harness_goes_on_after_a_first_start_the_arm_cannot_reach():
     assert first.failure.startswith("invalid_start")
     second = run_episode(env, make_controller("pbvs"), specs[0])
     assert second.failure is None and second.iterations == 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"base_height": 2.0}, "base_height must be in \\[0.3, 1.5\\] m .* got 2.0"),
+        ({"desired_offset": (0.0, 0.0)}, "desired_offset must be 3 finite coordinates"),
+        (
+            {"desired_offset": (0.0, 0.0, 0.05)},
+            "more than 0.1 m above it, got \\(0.0, 0.0, 0.05\\)",
+        ),
+        ({"desired_roll_deg": float("nan")}, "desired_roll_deg must be a finite angle"),
+    ],
+)
+def test_bad_layout_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("smm_gym/UR5Tabletop-v0", **kwargs)

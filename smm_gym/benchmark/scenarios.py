@@ -191,6 +191,16 @@ PAPER_TABLE3 = (
     (0.17, -0.4, 0.24, -22.9, 0.02, -20.05),
     (0.16, 0.28, 0.15, -5.73, 0.0, -14.32),
 )
+#: The UR5Tabletop layout where all six Table 3 starts are reachable, collision-free and keep
+#: over half of the target in view (docs/ur5.md): the arm's base on a 1.0 m stand, the desired
+#: view 0.15 m behind and 0.7 m above the group, turned 90 deg about its optical axis so that
+#: the table's long side (world y) runs along the image's y axis, the axis of Table 3's largest
+#: offsets (ty from -0.4 to 0.36 m).
+TABLE3_LAYOUT: dict[str, Any] = {
+    "base_height": 1.0,
+    "desired_offset": (-0.15, 0.0, 0.7),
+    "desired_roll_deg": 90.0,
+}
 #: Seed paper, Table 3: final errors of SMM, same units.
 PAPER_TABLE3_FINAL = (
     (0.0122, -0.0257, -0.0242, 1.19, -0.51, 0.54),
@@ -245,11 +255,14 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             "paper-table3",
-            1,
+            2,
             "the 6 UR5 starts of the SMM paper's Table 3 as camera offsets from the desired "
-            "view (pz read as farther from the scene, as Table 2's depth offset)",
+            "view (pz read as farther from the scene, as Table 2's depth offset), in the "
+            "Table 3 layout: base 1.0 m high, the view 0.7 m above the group, image y along "
+            "the table's long side",
             families=("UR5Tabletop",),
             offsets=tuple(make_pose_euler((r[0], r[1], -r[2]), r[3:]) for r in PAPER_TABLE3),
+            env_kwargs=TABLE3_LAYOUT,
         ),
         Scenario(
             "lookat",
