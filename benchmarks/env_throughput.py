@@ -6,6 +6,8 @@ Each env is built with gym.make (so Gymnasium's wrappers are included) and stepp
 seeded random twists; episodes restart at the time limit. The textured-plane envs run in every
 pixel model (``smm_gym.pixel_models``; ``area`` is the default). The bare warp renders the same
 texture once per call with a fixed homography: the floor any textured-plane renderer pays.
+The UR5 envs' split times a render as the env does it (geoms outside the view left out) beside
+MuJoCo's own scene update, which draws every geom, in the same run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL, PIXEL_MODELS
 from smm_gym.textures import load_texture
 
 ENVS = ("smm_gym/Planar3DoF-v0", "smm_gym/FreeCamera6DoF-v0")
-ARM_ENVS = ("smm_gym/UR5Tabletop-v0", "smm_gym/UR5Pursuit-v0")
+ARM_ENVS = ("smm_gym/UR5Tabletop-v0", "smm_gym/UR5Tabletop-Occluded-v0", "smm_gym/UR5Pursuit-v0")
 SIZES = ((100, 100), (240, 320))
 
 
@@ -67,6 +69,12 @@ def arm_time_split(env_id: str, size: tuple[int, int], calls: int) -> dict[str, 
     def render():
         arm._render_at(q)
 
+    def render_unculled():  # MuJoCo's own scene update: every geom drawn
+        arm._kinematics(q)
+        renderer = arm._renderer_for()
+        renderer.update_scene(arm.data, camera=arm._camera_id)
+        renderer.render()
+
     def jacobian():
         arm._kinematics(q)
         arm.camera_jacobian()
@@ -82,6 +90,7 @@ def arm_time_split(env_id: str, size: tuple[int, int], calls: int) -> dict[str, 
     split = {}
     for name, fn in (
         ("render", render),
+        ("render_unculled", render_unculled),
         ("jacobian", jacobian),
         ("integration", integrate),
         ("collision_and_visibility", checks),
@@ -148,15 +157,22 @@ def main() -> None:
         "steps/s (target >= 5000)"
     )
     print(
-        f"\n{'UR5 env':<28} {'size':>9} {'steps/s':>10}   split (ms): render, Jacobian, "
-        "integration, collision + visibility"
+        f"\n{'UR5 env':<32} {'size':>9} {'steps/s':>10}   split (ms): render, render "
+        "unculled, Jacobian, integration, collision + visibility"
     )
     for r in arm_rows:
         h, w = r["image_size"]
         parts = ", ".join(f"{v:.3f}" for v in r["split_ms"].values())
-        print(f"{r['env']:<28} {f'{h}x{w}':>9} {r['steps_per_s']:>10.0f}   {parts}")
+        print(f"{r['env']:<32} {f'{h}x{w}':>9} {r['steps_per_s']:>10.0f}   {parts}")
     arm_target = min(r["steps_per_s"] for r in arm_rows if r["image_size"] == [100, 100])
-    print(f"slowest UR5 env at 100x100: {arm_target:.0f} steps/s (target >= 300, software EGL)")
+    print(f"slowest UR5 env at 100x100: {arm_target:.0f} steps/s (target >= 500, software EGL)")
+    for r in arm_rows:
+        split = r["split_ms"]
+        r["render_speedup_from_culling"] = round(split["render_unculled"] / split["render"], 2)
+    print(
+        "render time unculled / culled: "
+        + ", ".join(f"{r['render_speedup_from_culling']:.2f}x" for r in arm_rows)
+    )
     print(
         json.dumps(
             {

@@ -359,24 +359,39 @@ class UR5Env(ServoEnv):
     def _scene_hook(self, rendering_desired: bool) -> None:
         """Adjust the scene before a render (the occluded variant moves its cube here)."""
 
+    def _update_scene(self, renderer: mujoco.Renderer, wTc: Pose) -> None:
+        """The renderer's scene at camera pose ``wTc``, without the geoms whose bounding
+        sphere lies wholly outside the view (the same pixels: MuJoCo does not cull, and the
+        arm behind the eye-in-hand camera holds most of the scene's triangles, about a third
+        of a 100x100 render's time under software EGL)."""
+        centres = (self.data.geom_xpos - wTc[:3, 3]) @ wTc[:3, :3]
+        outside = self.camera.spheres_outside_view(centres, self.model.geom_rbound)
+        outside &= self.model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE  # planes are unbounded
+        groups = self.model.geom_group.copy()
+        self.model.geom_group[outside] = CULLED_GEOM_GROUP
+        try:
+            renderer.update_scene(self.data, camera=self._camera_id)
+        finally:
+            self.model.geom_group[:] = groups
+
     def _render_at(self, q: np.ndarray, with_target: bool = False):
         """Image at joint angles ``q`` (grey or RGB); with ``with_target`` also the metric
         depth and the mask of the target objects' pixels."""
-        self._kinematics(q)
+        wTc = self._kinematics(q)
         self._scene_hook(rendering_desired=with_target)
         mujoco.mj_kinematics(self.model, self.data)
         renderer = self._renderer_for()
-        renderer.update_scene(self.data, camera=self._camera_id)
+        self._update_scene(renderer, wTc)
         rgb = renderer.render()
         image = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if self.channels == 1 else rgb.copy()
         if not with_target:
             return image, None, None
         renderer.enable_depth_rendering()
-        renderer.update_scene(self.data, camera=self._camera_id)
+        self._update_scene(renderer, wTc)
         depth = renderer.render().copy()
         renderer.disable_depth_rendering()
         renderer.enable_segmentation_rendering()
-        renderer.update_scene(self.data, camera=self._camera_id)
+        self._update_scene(renderer, wTc)
         segmentation = renderer.render()
         renderer.disable_segmentation_rendering()
         ids = {self.model.geom(name).id for name in self.target_objects}
@@ -396,6 +411,8 @@ class UR5Env(ServoEnv):
         return state
 
 
+#: The geom group a render leaves out (MuJoCo's default scene option shows groups 0-2).
+CULLED_GEOM_GROUP = 5
 #: The group of objects' centre on the table, for the default views.
 GROUP_CENTRE = (TABLE_CENTRE[0] + 0.03, TABLE_CENTRE[1], TABLE_CENTRE[2] + 0.03)
 #: The group view's camera from the group's centre (m, world): behind it and above.

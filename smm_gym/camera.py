@@ -79,6 +79,27 @@ class Camera:
         z = p[..., 2]
         return np.stack([self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy], -1)
 
+    def spheres_outside_view(
+        self, centres_camera: ArrayLike, radii: ArrayLike
+    ) -> NDArray[np.bool_]:
+        """True for each sphere (centres (N, 3) in the camera frame, radii (N,), m) that lies
+        wholly behind the camera or beyond a side plane of the view frustum (the image's outer
+        pixel edges at ``u = -0.5, W - 0.5`` and ``v = -0.5, H - 0.5``): such a sphere has no
+        pixel in the image. Conservative: a sphere across the near plane counts as inside."""
+        p = np.asarray(centres_camera, dtype=np.float64).reshape(-1, 3)
+        r = np.asarray(radii, dtype=np.float64).reshape(-1)
+        x, y, z = p[:, 0], p[:, 1], p[:, 2]
+        outside = z < -r
+        for slope, coordinate, sign in (
+            ((self.width - 0.5 - self.cx) / self.fx, x, 1.0),
+            ((self.cx + 0.5) / self.fx, x, -1.0),
+            ((self.height - 0.5 - self.cy) / self.fy, y, 1.0),
+            ((self.cy + 0.5) / self.fy, y, -1.0),
+        ):
+            # signed distance to the plane through the centre of projection, x = slope z
+            outside |= (sign * coordinate - slope * z) / math.hypot(1.0, slope) > r
+        return outside
+
     def interaction_matrices(self, depth: float | ArrayLike) -> NDArray[np.float64]:
         """``L_x`` of every pixel, shape (height, width, 2, 6), for the given depth(s) (m)."""
         x, y = self.normalized_grid

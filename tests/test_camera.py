@@ -46,6 +46,32 @@ def test_interaction_matrices_of_all_pixels():
     np.testing.assert_allclose(L[2, 3], point_interaction_matrix(x[2, 3], y[2, 3], 2.0))
 
 
+def test_spheres_outside_view_have_no_point_in_the_image():
+    """Spheres flagged outside have no surface point projecting into the image (points
+    sampled on each sphere, projected by hand); the flag is not vacuous either way."""
+    cam = Camera(fx=80.0, fy=70.0, cx=49.5, cy=39.5, width=100, height=80)
+    rng = np.random.default_rng(0)
+    centres = rng.uniform((-2, -2, -1), (2, 2, 2), (400, 3))
+    radii = rng.uniform(0.01, 0.5, 400)
+    outside = cam.spheres_outside_view(centres, radii)
+    assert 50 < outside.sum() < 350
+    directions = rng.normal(size=(2000, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    for c, r, out in zip(centres, radii, outside, strict=True):
+        p = c + r * directions
+        p = p[p[:, 2] > 1e-6]
+        u = cam.fx * p[:, 0] / p[:, 2] + cam.cx
+        v = cam.fy * p[:, 1] / p[:, 2] + cam.cy
+        in_image = (u > -0.5) & (u < cam.width - 0.5) & (v > -0.5) & (v < cam.height - 0.5)
+        if out:
+            assert not in_image.any()
+    # a sphere straddling a frustum edge and one just beyond it
+    edge_x = (cam.width - 0.5 - cam.cx) / cam.fx  # x / z on the right edge
+    assert not cam.spheres_outside_view([[edge_x + 0.05, 0.0, 1.0]], [0.1])[0]
+    assert cam.spheres_outside_view([[edge_x + 0.3, 0.0, 1.0]], [0.1])[0]
+    assert cam.spheres_outside_view([[0.0, 0.0, -0.5]], [0.2])[0]
+
+
 def test_project_by_hand():
     cam = Camera(fx=100, fy=200, cx=50, cy=40, width=100, height=80)
     np.testing.assert_allclose(cam.project([[0.1, -0.2, 2.0]]), [[55.0, 20.0]])

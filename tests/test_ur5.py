@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import cv2
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -53,6 +54,27 @@ def test_camera_model_projects_like_mujoco_renders(env):
         assert np.hypot(u.mean() - projected[0], v.mean() - projected[1]) < 2.0  # px
         # metric depth at the object's centre pixel matches the camera-frame geometry
         assert 0.0 < depth[round(projected[1]), round(projected[0])] <= centre[2]
+
+
+@pytest.mark.parametrize("env_id", UR5_IDS)
+def test_culled_render_equals_mujocos_full_render(env_id):
+    """Leaving out the geoms outside the view changes no pixel, along a random episode, and
+    does leave geoms out (the arm behind the camera)."""
+    env = gym.make(env_id)
+    arm = env.unwrapped
+    env.reset(seed=3)
+    renderer = arm._renderer_for()
+    rng = np.random.default_rng(3)
+    for _ in range(15):
+        env.step(rng.uniform(-0.3, 0.3, 6).astype(np.float32))
+        culled = arm._render_at(arm._q)[0]
+        wTc = arm._kinematics(arm._q)
+        renderer.update_scene(arm.data, camera=arm._camera_id)
+        full = cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2GRAY)
+        np.testing.assert_array_equal(culled, full)
+        centres = (arm.data.geom_xpos - wTc[:3, 3]) @ wTc[:3, :3]
+        assert arm.camera.spheres_outside_view(centres, arm.model.geom_rbound).sum() >= 5
+    env.close()
 
 
 def test_camera_jacobian_matches_finite_differences(env):
