@@ -9,6 +9,7 @@ from typing import Any
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, shipped
 from smm_gym.benchmark.fingerprint import parameters_digest
 from smm_gym.benchmark.policy import Policy
+from smm_gym.controllers.homography import HomographyServo
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pgm import pgm
@@ -44,6 +45,10 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     ),
     "pgm-illum": (pgm_illum, "pgm-robust with a smooth gain and bias field"),
     "smm-illum": (smm_illum, "smm-robust with a smooth gain and bias field"),
+    "homography": (
+        HomographyServo,
+        "IBVS on a lattice of the desired image tracked by an ECC homography (large motions)",
+    ),
     "ibvs": (IBVS, "point-feature IBVS on privileged landmark points (privileged)"),
     "pbvs": (PBVS, "pose-based VS oracle on the true pose error (privileged)"),
 }

@@ -31,7 +31,7 @@ from smm_gym.benchmark.figures import (
 from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
 from smm_gym.benchmark.scenarios import LIGHTING_SWEEP, OCCLUSION_SWEEP, SCENARIOS
 
-CLASSICAL = ("smm", "pgm", "photometric", "ibvs", "pbvs")
+CLASSICAL = ("smm", "pgm", "photometric", "homography", "ibvs", "pbvs")
 DIRECT = ("smm", "pgm", "photometric")
 ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
 ILLUMINATION = ("smm-illum", "pgm-illum", "photometric-illum")
