@@ -26,9 +26,9 @@ from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.envs.ur5_model import (
     BASE_HEIGHT,
-    DEFAULT_OBJECTS,
     JOINT_LIMIT,
     JOINT_SPEED_LIMIT,
+    OBJECT_SETS,
     TABLE_CENTRE,
     VISION_FROM_MUJOCO,
     SceneObject,
@@ -80,7 +80,8 @@ class UR5Env(ServoEnv):
         action_mode: str = "camera_twist",
         shadows: bool = False,
         multisampling: bool = False,
-        objects: tuple[SceneObject, ...] = DEFAULT_OBJECTS,
+        objects: str | tuple[SceneObject, ...] = "default",
+        table_texture: str = "grass",
         layout_seed: int = 0,
         layout_jitter: float = 0.02,
         base_height: float = BASE_HEIGHT,
@@ -103,6 +104,14 @@ class UR5Env(ServoEnv):
                 f"table top is at {TABLE_CENTRE[2]} m), got {base_height!r}"
             )
         self.base_height = float(base_height)
+        if isinstance(objects, str):
+            if objects not in OBJECT_SETS:
+                raise ValueError(
+                    f"objects must be one of {tuple(OBJECT_SETS)} or a tuple of SceneObject, "
+                    f"got {objects!r}"
+                )
+            objects = OBJECT_SETS[objects]
+
         if not dls_damping > 0:
             raise ValueError(f"dls_damping must be positive, got {dls_damping!r}")
         fy = height / (2.0 * math.tan(math.radians(fovy_deg) / 2.0))
@@ -120,6 +129,7 @@ class UR5Env(ServoEnv):
             shadows=shadows,
             multisampling=multisampling,
             base_height=self.base_height,
+            table_texture=table_texture,
         )
         for geom in spec.geoms:
             is_arm = geom.name.startswith(("housing", "link", "base_housing"))

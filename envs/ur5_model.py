@@ -82,6 +82,17 @@ DEFAULT_OBJECTS = (
     SceneObject("box_a", "box", (0.05, 0.035, 0.025), (-0.06, -0.09), "astronaut"),
     SceneObject("box_b", "box", (0.04, 0.04, 0.04), (0.13, 0.0), "brick"),
 )
+#: Another group for the image-content experiments: other shapes, sizes, places and textures
+#: (a low-texture plate and a tall carton among them); a ``bowl`` too, the pursuit's target.
+OTHER_OBJECTS = (
+    SceneObject("mug", "cylinder", (0.04, 0.05), (0.02, -0.1), "gravel"),
+    SceneObject("bowl", "bowl", (0.06, 0.025), (-0.05, 0.07), "coins"),
+    SceneObject("plate", "bowl", (0.09, 0.012), (0.1, 0.08), "moon"),
+    SceneObject("carton", "box", (0.035, 0.05, 0.07), (-0.09, -0.06), "camera"),
+    SceneObject("tin", "cylinder", (0.05, 0.025), (0.12, -0.04), "astronaut"),
+)
+#: The object groups by name (``UR5Env(objects=NAME)``).
+OBJECT_SETS = {"default": DEFAULT_OBJECTS, "other": OTHER_OBJECTS}
 
 
 def _add_texture(spec: mujoco.MjSpec, name: str, texture: str, channels: int = 3) -> str:

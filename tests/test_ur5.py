@@ -132,6 +132,28 @@ def test_paper_table3_starts_are_valid_in_the_table3_layout():
 
 
 @pytest.mark.parametrize(
+    "name", ["paper-table3-50", "content-other-objects", "content-table-low-texture"]
+)
+def test_robustness_scenarios_keep_every_table3_start_valid(name):
+    """The image-size and image-content variants of Table 3: six valid starts each, images of
+    the scenario's size, and content that differs from the default scene's."""
+    scenario = get_scenario(name)
+    e = gym.make("smm_gym/UR5Tabletop-v0", **scenario.env_kwargs).unwrapped
+    default = gym.make("smm_gym/UR5Tabletop-v0", **get_scenario("paper-table3").env_kwargs)
+    for i, spec in enumerate(scenario.episodes()):
+        observation, info = e.reset(seed=0, options=spec.reset_options(e.default_desired_pose))
+        assert info["failure"] is None and info["visible_fraction"] >= 0.5, spec.label
+        size = scenario.env_kwargs.get("image_size", (100, 100))
+        assert observation["image"].shape[:2] == tuple(size)
+        if i == 0 and size == (100, 100):
+            plain, _ = default.reset(seed=0, options=spec.reset_options(e.default_desired_pose))
+            difference = np.abs(plain["desired_image"].astype(int) - observation["desired_image"])
+            assert (difference > 20).mean() > 0.05  # a twentieth of the pixels, by 20 levels
+    e.close()
+    default.close()
+
+
+@pytest.mark.parametrize(
     "joints, message",
     [
         (np.zeros(5), "6 finite joint angles"),
@@ -211,6 +233,8 @@ def test_harness_goes_on_after_a_first_start_the_arm_cannot_reach():
             "more than 0.1 m above it, got \\(0.0, 0.0, 0.05\\)",
         ),
         ({"desired_roll_deg": float("nan")}, "desired_roll_deg must be a finite angle"),
+        ({"objects": "kitchen"}, "objects must be one of \\('default', 'other'\\)"),
+        ({"table_texture": "marble"}, "unknown texture 'marble'"),
     ],
 )
 def test_bad_layout_arguments(kwargs, message):

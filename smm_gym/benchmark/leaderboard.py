@@ -29,7 +29,14 @@ from smm_gym.benchmark.figures import (
     success_curve,
 )
 from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
-from smm_gym.benchmark.scenarios import LIGHTING_SWEEP, OCCLUSION_SWEEP, SCENARIOS
+from smm_gym.benchmark.scenarios import (
+    IMAGE_SIZES,
+    LIGHTING_SWEEP,
+    OCCLUSION_SWEEP,
+    PLANE_TEXTURES,
+    SCENARIOS,
+    TABLE_TEXTURES,
+)
 
 CLASSICAL = ("smm", "pgm", "photometric", "homography", "ibvs", "pbvs")
 DIRECT = ("smm", "pgm", "photometric")
@@ -82,6 +89,16 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
         (
             Cell("FreeCamera6DoF-v0", "paper-occlusion"),
             *(Cell("FreeCamera6DoF-v0", f"occlusion-{c:g}") for c in OCCLUSION_SWEEP),
+        ),
+    ),
+    "robustness": (
+        (*DIRECT, "homography"),
+        (
+            *(Cell("FreeCamera6DoF-v0", f"paper-size-{n}") for n in IMAGE_SIZES),
+            *(Cell("UR5Tabletop-v0", f"paper-table3-{n}") for n in IMAGE_SIZES),
+            *(Cell("FreeCamera6DoF-v0", f"content-{t}") for t in PLANE_TEXTURES),
+            Cell("UR5Tabletop-v0", "content-other-objects"),
+            *(Cell("UR5Tabletop-v0", f"content-table-{t}") for t in TABLE_TEXTURES),
         ),
     ),
     "lighting": (

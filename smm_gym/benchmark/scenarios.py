@@ -346,7 +346,82 @@ def _sweeps() -> list[Scenario]:
     return [paper, *occlusion, *lighting]
 
 
-SCENARIOS.update({s.name: s for s in _sweeps()})
+#: The image sizes of the SMM paper's image-size experiment (Section 6.3, Cases A and B), px.
+IMAGE_SIZES = (50, 100)
+#: Table textures and object groups of the image-content experiments on the arm.
+TABLE_TEXTURES = ("camera", "low-texture")
+#: Textures of the image-content experiments on the free camera (a standard test image and a
+#: photograph of real objects, as the paper's Fig. "diff_img_cont").
+PLANE_TEXTURES = ("astronaut", "coffee")
+
+
+def _robustness() -> list[Scenario]:
+    """The SMM paper's robustness experiments (Section 6.3): image size and image content."""
+    size = [
+        Scenario(
+            f"paper-size-{n}",
+            1,
+            f"the SMM paper's image-size experiment: the start of Table 2's experiment 4 at "
+            f"{n}x{n} px",
+            families=("FreeCamera6DoF",),
+            offsets=(_TABLE2[3],),
+            env_kwargs={"image_size": (n, n)},
+            labels=(f"exp 4, {n}x{n}",),
+            severity=("image size, Table 2 exp 4 (px)", float(n)),
+        )
+        for n in IMAGE_SIZES
+    ]
+    size += [
+        Scenario(
+            f"paper-table3-{n}",
+            1,
+            f"the six Table 3 starts in the Table 3 layout at {n}x{n} px (the paper's "
+            "image-size experiment on the arm)",
+            families=("UR5Tabletop",),
+            offsets=SCENARIOS["paper-table3"].offsets,
+            env_kwargs={**TABLE3_LAYOUT, "image_size": (n, n)},
+            severity=("image size, Table 3 (px)", float(n)),
+        )
+        for n in IMAGE_SIZES
+    ]
+    content = [
+        Scenario(
+            f"content-{texture}",
+            1,
+            f"the 10 starts of paper-table2 over scikit-image's {texture!r} (the paper's "
+            "image-content experiment on the free camera)",
+            families=("FreeCamera6DoF",),
+            offsets=_TABLE2,
+            env_kwargs={"texture": texture},
+        )
+        for texture in PLANE_TEXTURES
+    ]
+    content.append(
+        Scenario(
+            "content-other-objects",
+            1,
+            "the six Table 3 starts in the Table 3 layout with another group of objects "
+            "(other shapes, places and textures; envs/ur5_model.py OTHER_OBJECTS)",
+            families=("UR5Tabletop",),
+            offsets=SCENARIOS["paper-table3"].offsets,
+            env_kwargs={**TABLE3_LAYOUT, "objects": "other"},
+        )
+    )
+    content += [
+        Scenario(
+            f"content-table-{texture}",
+            1,
+            f"the six Table 3 starts in the Table 3 layout with the table textured {texture!r}",
+            families=("UR5Tabletop",),
+            offsets=SCENARIOS["paper-table3"].offsets,
+            env_kwargs={**TABLE3_LAYOUT, "table_texture": texture},
+        )
+        for texture in TABLE_TEXTURES
+    ]
+    return [*size, *content]
+
+
+SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness())})
 
 
 def get_scenario(name: str) -> Scenario:
