@@ -56,10 +56,16 @@ class UR5TabletopEnv(UR5Env):
     ## Arguments
     `image_size=(H, W)`, `channels`, `fovy_deg` (60), `action_mode`, `shadows` and
     `multisampling` (off, for speed), `layout_seed`, `layout_jitter` (0.02 m),
-    `dls_damping` (0.02), start ranges, `occluded`, and the ServoEnv arguments (dt, limits,
+    `dls_damping` (0.02), start ranges, `occluded`, the layout (`base_height`, 0.8 m;
+    `desired_offset`, the desired camera from the group's centre, (-0.25, 0, 0.45) m;
+    `desired_roll_deg`, 0), the content (`objects`, `"default"` or `"other"` or a tuple of
+    `SceneObject`; `table_texture`, `"grass"`), and the ServoEnv arguments (dt, limits,
     tolerances, reward scales, `render_mode`).
 
     ## Version History
+    - v0 (smm-gym 0.2, later): layout and content arguments (`base_height`,
+      `desired_offset`, `desired_roll_deg`, `objects`, `table_texture`) for the paper's Table 3
+      and robustness experiments; their defaults leave observations and dynamics unchanged.
     - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
       failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
       returns differ from 0.1's, observations and dynamics do not.

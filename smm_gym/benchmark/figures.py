@@ -102,10 +102,18 @@ def _episode_images(record: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.
     env = make_env(record["env"], 1, **record.get("env_kwargs", {}))
     traj = record["trajectory"]
     base = env.unwrapped
-    first, last = traj["camera"][0], traj["camera"][-1]
     views = [
-        base.render_view(make_pose(p[:3], p[3:])) for p in (first, last, traj["desired_camera"])
+        base.render_view(make_pose(p[:3], p[3:]))
+        for p in (traj["camera"][0], traj["desired_camera"])
     ]
+    # the final view; an arm's last pose can be one it cannot be put in (a collision ends the
+    # episode there): the last recorded pose it can
+    for p in traj["camera"][::-1]:
+        try:
+            views.insert(1, base.render_view(make_pose(p[:3], p[3:])))
+            break
+        except ValueError:
+            continue
     env.close()
     return tuple(v[..., 0] if v.shape[-1] == 1 else v for v in views)
 

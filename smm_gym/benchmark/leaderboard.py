@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import math
+import re
 import statistics
 import sys
 from collections import defaultdict
@@ -422,7 +423,7 @@ def build(
         if spec is not None and spec.severity is not None:
             sweeps[spec.severity[0]][name] = spec.severity[1]
     for label, severity in sorted(sweeps.items()):
-        slug = label.replace(" ", "_")
+        slug = re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_")
         written[slug] = severity_curve(
             records, severity, directory / f"success_vs_{slug}.png", label
         )
