@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from smm_gym.camera import Camera
 from smm_gym.controllers.feature import (
     VisualFeature,
     dense_interaction,
@@ -24,6 +25,23 @@ from smm_gym.envs.servo_env import TWIST_AXES
 INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired")
 #: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
 ROBUST_TARGETS = ("feature", "pixels")
+
+
+def read_reset_info(name: str, info: dict[str, Any]) -> tuple[Camera, float, list[int], np.ndarray]:
+    """What a vision-based servo reads from the env's reset info: the camera, the desired
+    depth Z* (m), the twist columns of the env's axes and the velocity limits; a ValueError
+    naming the controller and the missing or bad value otherwise."""
+    for key in ("camera", "desired_depth", "twist_axes"):
+        if key not in info:
+            raise ValueError(
+                f"{name}: the reset info must hold {key!r} (use the info returned by env.reset())"
+            )
+    depth = float(info["desired_depth"])
+    if not (np.isfinite(depth) and depth > 0):
+        raise ValueError(f"{name}: desired_depth must be positive (m), got {depth!r}")
+    columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
+    limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
+    return info["camera"], depth, columns, limits
 
 
 class DirectServo:
@@ -85,17 +103,7 @@ class DirectServo:
         return not self.law.remembers_steps and self.schedule is None
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        for key in ("camera", "desired_depth", "twist_axes"):
-            if key not in info:
-                raise ValueError(
-                    f"{self.name}: the reset info must hold {key!r} "
-                    "(use the info returned by env.reset())"
-                )
-        self.camera, self.depth = info["camera"], float(info["desired_depth"])
-        if not (np.isfinite(self.depth) and self.depth > 0):
-            raise ValueError(f"{self.name}: desired_depth must be positive (m), got {self.depth!r}")
-        self.columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
-        self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
+        self.camera, self.depth, self.columns, self.limits = read_reset_info(self.name, info)
         self.law.reset(info.get("dt"))
         self._shape = (self.camera.height, self.camera.width)
         desired = observation.get("desired_image") if isinstance(observation, dict) else None

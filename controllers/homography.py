@@ -34,9 +34,9 @@ import cv2
 import numpy as np
 
 from smm_gym.camera import point_interaction_matrix
+from smm_gym.controllers.direct_servo import read_reset_info
 from smm_gym.controllers.feature import to_grey
 from smm_gym.controllers.laws import saturate
-from smm_gym.envs.servo_env import TWIST_AXES
 
 
 class HomographyServo:
@@ -83,17 +83,7 @@ class HomographyServo:
         self._desired: np.ndarray | None = None
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        for key in ("camera", "desired_depth", "twist_axes"):
-            if key not in info:
-                raise ValueError(
-                    f"{self.name}: the reset info must hold {key!r} "
-                    "(use the info returned by env.reset())"
-                )
-        self.camera, self.depth = info["camera"], float(info["desired_depth"])
-        if not (math.isfinite(self.depth) and self.depth > 0):
-            raise ValueError(f"{self.name}: desired_depth must be positive (m), got {self.depth!r}")
-        self.columns = [TWIST_AXES.index(a) for a in info["twist_axes"]]
-        self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
+        self.camera, self.depth, self.columns, self.limits = read_reset_info(self.name, info)
         self._desired = to_grey(observation["desired_image"])
         current = to_grey(observation["image"])
         self._warp, score = self._coarse_registration(current)
