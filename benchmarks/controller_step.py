@@ -5,7 +5,8 @@ Usage: python benchmarks/controller_step.py [--steps N]
 Each controller runs on FreeCamera6DoF-v0 (one core) from the third start of the paper's
 Table 2 (100x100, the default scene) and from ViSP's start (320x240, px = 870). The policy time
 is ``act`` alone; the iteration adds the env step (render, integration, info). Set-up at reset
-(the SMM bank factorization, cached per process) is excluded and reported apart.
+(the SMM bank factorization, the PCA basis learned from 2000 rendered views, both cached per
+process) is excluded and reported apart.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import time
 import _common
 
 from smm_gym.baselines.sb3_policy import SHIPPED
-from smm_gym.benchmark.harness import make_env
+from smm_gym.benchmark.harness import make_env, reset_info
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
 
@@ -32,7 +33,7 @@ def measure(name: str, scene: str, steps: int) -> dict[str, float]:
     obs, info = env.reset(seed=0, options=spec.reset_options(env.unwrapped.default_desired_pose))
     policy = make_controller(name)
     tic = time.perf_counter()
-    policy.reset(obs, info)
+    policy.reset(obs, reset_info(env, info))
     reset_ms = 1e3 * (time.perf_counter() - tic)
     policy_s = 0.0
     start = time.perf_counter()

@@ -9,9 +9,11 @@ from typing import Any
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, shipped
 from smm_gym.benchmark.fingerprint import parameters_digest
 from smm_gym.benchmark.policy import Policy
+from smm_gym.controllers.dct import dct
 from smm_gym.controllers.homography import HomographyServo
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
+from smm_gym.controllers.pca import pca
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
 from smm_gym.controllers.robust_servos import (
@@ -36,6 +38,8 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),
     "gmm": (pgm, "alias of pgm"),
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
+    "dct": (dct, "photometric VS on the lowest zigzag DCT coefficients (ViSP vpLuminanceDCT)"),
+    "pca": (pca, "photometric VS on a PCA basis learned from views around the goal (ViSP)"),
     "photometric-robust": (photometric_robust, "photometric VS with IRLS (Huber then Tukey)"),
     "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS (Huber then Tukey)"),
     "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS (least squares, then Tukey)"),

@@ -9,6 +9,7 @@ import pytest
 from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
+from smm_gym.controllers.dct import DCTFeature
 from smm_gym.controllers.feature import DERIVATIVE_KERNEL
 from smm_gym.controllers.pgm import PGMFeature
 from smm_gym.controllers.photometric import PhotometricFeature, photometric
@@ -52,6 +53,14 @@ FD_CASES = {
         (0.05, 0.05, 0.2, 0.07, 0.07, 0.05),  # vz: the divergence term, see the docstring
     ),
     "smm": (SMMFeature, Camera.from_fov(100, 100, 80.0), np.uint8, 1.0, 0.25),
+    "dct-32": (DCTFeature, Camera.from_fov(100, 100, 80.0), np.float32, 0.5, 0.12),
+    "dct-64-visp": (
+        lambda: DCTFeature(64),
+        Camera(870.0, 870.0, 160.0, 120.0, 320, 240),
+        np.float32,
+        0.5,
+        (0.12, 0.12, 0.13, 0.12, 0.12, 0.12),
+    ),
 }
 
 

@@ -107,7 +107,9 @@ def test_sweep_records_get_a_success_versus_severity_figure(tmp_path):
 
 def test_quick_suite_covers_the_required_matrix():
     controllers, cells = SUITES["quick"]
-    assert {"smm", "pgm", "photometric", "homography", "ibvs", "pbvs"} <= set(controllers)
+    assert {"smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs"} <= set(
+        controllers
+    )
     envs = {c.env for c in cells}
     assert {"Planar3DoF-v0", "FreeCamera6DoF-v0"} <= envs
     assert any("-Occluded" in e or "-Noisy" in e or "-Lighting" in e for e in envs)
@@ -116,8 +118,8 @@ def test_quick_suite_covers_the_required_matrix():
         for name, cell in LEARNED["quick"]
         if name in CONTROLLERS
     )
-    # 6 classical x 5 cells, 3 robust on the occluded Table 2, 2 photometric variants x 2 envs
-    expected = 6 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 2 * 2 * 10 + learned
+    # 8 classical x 5 cells, 3 robust on the occluded Table 2, 2 photometric variants x 2 envs
+    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 2 * 2 * 10 + learned
     assert len(suite_tasks("quick")) == expected
     assert any(c.env.startswith("UR5") for c in cells)
     with pytest.raises(ValueError, match="unknown suite"):

@@ -102,6 +102,13 @@ def make_env(env_id: str, max_steps: int, **env_kwargs: Any) -> gym.Env:
     )
 
 
+def reset_info(env: gym.Env, info: dict[str, Any]) -> dict[str, Any]:
+    """What a policy's ``reset`` receives: the env's reset ``info`` plus ``render_view``
+    (``wTc -> clean observation image``), a model of the scene for controllers that learn from
+    views around the goal (``pca``). Kept out of the env's own info, which vector envs pickle."""
+    return {**info, "render_view": env.unwrapped.render_view}
+
+
 def run_episode(
     env: gym.Env,
     policy: Policy,
@@ -125,7 +132,7 @@ def run_episode(
     initial = info
     dt = float(info.get("dt", 0.04))
     try:
-        policy.reset(observation, info)
+        policy.reset(observation, reset_info(env, info))
     except Exception as exc:  # a controller that cannot start fails its episode, not the run
         return _invalid_start(env, policy, spec, scenario, episode, exc, prefix="controller_error")
     linear = np.array([TWIST_AXES.index(a) < 3 for a in info["twist_axes"]])

@@ -39,7 +39,7 @@ from smm_gym.benchmark.scenarios import (
     TABLE_TEXTURES,
 )
 
-CLASSICAL = ("smm", "pgm", "photometric", "homography", "ibvs", "pbvs")
+CLASSICAL = ("smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs")
 DIRECT = ("smm", "pgm", "photometric")
 ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
 ILLUMINATION = ("smm-illum", "pgm-illum", "photometric-illum")
@@ -74,6 +74,7 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
             Cell("FreeCamera6DoF-v0", "paper-table2"),
             Cell("FreeCamera6DoF-v0", "shells"),
             Cell("FreeCamera6DoF-v0", "visp"),
+            Cell("FreeCamera6DoF-v0", "visp-mapping"),
             *(
                 Cell(f"FreeCamera6DoF-{v}-v0", "paper-table2")
                 for v in ("Occluded", "Lighting", "Noisy")

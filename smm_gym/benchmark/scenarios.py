@@ -220,6 +220,22 @@ def _visp_poses() -> tuple[Pose, Pose]:
     return invert_pose(start), invert_pose(desired)
 
 
+def _visp_mapping_poses() -> tuple[Pose, Pose]:
+    """ViSP's ``photometricMappingVisualServoing`` example: cMo start (t = (0, 0, 1) m,
+    theta-u = (15, -5, 5) deg), desired (t = (0, 0, 0.8) m, identity)."""
+    start = make_pose((0.0, 0.0, 1.0), np.radians((15.0, -5.0, 5.0)))
+    desired = make_pose((0.0, 0.0, 0.8))
+    return invert_pose(start), invert_pose(desired)
+
+
+#: ViSP's photometric scene: 320x240 px, px = py = 870, the 0.6 x 0.43 m plane.
+VISP_SCENE: dict[str, Any] = {
+    "image_size": (240, 320),
+    "intrinsics": (870.0, 870.0, 160.0, 120.0),
+    "plane_size": (0.6, 0.43),
+}
+
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -230,12 +246,16 @@ SCENARIOS: dict[str, Scenario] = {
             "25.5 deg from the desired view 1 m in front of the plane",
             families=("FreeCamera6DoF",),
             absolute=(_visp_poses(),),
-            env_kwargs={
-                "image_size": (240, 320),
-                "intrinsics": (870.0, 870.0, 160.0, 120.0),
-                "plane_size": (0.6, 0.43),
-                "desired_depth": 1.0,
-            },
+            env_kwargs={**VISP_SCENE, "desired_depth": 1.0},
+        ),
+        Scenario(
+            "visp-mapping",
+            1,
+            "ViSP photometricMappingVisualServoing example (DCT / PCA): the visp scene, start "
+            "0.2 m and 16.5 deg from the desired view 0.8 m in front of the plane",
+            families=("FreeCamera6DoF",),
+            absolute=(_visp_mapping_poses(),),
+            env_kwargs={**VISP_SCENE, "desired_depth": 0.8},
         ),
         Scenario(
             "paper-table1",
