@@ -18,7 +18,7 @@ from smm_gym.benchmark.harness import full_env_id
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: ``smm-gym train --algo`` values.
-ALGORITHMS = ("ppo", "sac", "dagger", "residual")
+ALGORITHMS = ("ppo", "sac", "dagger", "residual", "posereg")
 #: Seeds of evaluation episodes start here, far from the training seeds.
 EVAL_SEED = 1_000_000
 #: Keys of a recipe that are the suite's, not the algorithm's.

@@ -2,8 +2,9 @@
 starts, the mean and spread over seeds, the shipped (named) seed, the learning curve.
 
 ``python -m smm_gym.baselines.model_card NAME RUN [RUN ...] --ship SEED`` evaluates each run's
-``model.zip`` through the harness on the cells of ``CELLS[NAME]`` (the leaderboard's starts,
-never seen in training: training starts come from the env's seeded sampler), copies the run of
+saved model (``model.zip``, or ``model.pt`` for ``posereg``) through the harness on the cells
+of ``CELLS[NAME]`` (the leaderboard's starts, never seen in training: training starts come
+from the env's seeded sampler or, for ``posereg``, its own offsets), copies the run of
 seed ``SEED`` into ``baselines/models`` under the shipped file name, and writes
 ``<file>.json`` (the training metadata plus the held-out results of every seed) and
 ``<file>.md`` (the card). Each run's held-out results are kept in ``RUN/held_out.json``.
@@ -39,6 +40,13 @@ CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {
         ("FreeCamera6DoF-v0", "shells", None),
         ("FreeCamera6DoF-Occluded-v0", "paper-table2", None),
     ),
+    "posereg": (("Planar3DoF-v0", "paper-table1", None), ("Planar3DoF-v0", "shells", None)),
+    "posereg-6dof": (
+        ("FreeCamera6DoF-v0", "paper-table2", None),
+        ("FreeCamera6DoF-v0", "shells", None),
+        ("FreeCamera6DoF-Occluded-v0", "paper-table2", None),
+        ("FreeCamera6DoF-Lighting-v0", "paper-table2", None),
+    ),
 }
 #: The targets' subset of the shells: starts up to this translation (m).
 NEAR_SHELLS = 0.3
@@ -49,6 +57,8 @@ TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
         ("Planar3DoF-v0/shells", "near_within_1cm", 0.9),
     ),
     "ppo-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),),
+    "posereg": (("Planar3DoF-v0/paper-table1", "within_1cm", 1.0),),
+    "posereg-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.9),),
 }
 #: The classical controller each learned model is compared with on the same cells: the run
 #: metadata's key naming it (the student's teacher, the residual's base).
@@ -99,16 +109,24 @@ def held_out(controller, cells, workers: int = 1) -> dict[str, Any]:
     return results
 
 
+def run_model(run: Path) -> Path:
+    """A run directory's saved model: ``model.zip`` (SB3) or ``model.pt`` (``posereg``)."""
+    for name in ("model.zip", "model.pt"):
+        if (run / name).is_file():
+            return run / name
+    raise FileNotFoundError(f"no model.zip or model.pt in {str(run)!r}")
+
+
 def cached_held_out(run: Path, cells, workers: int = 1) -> dict[str, Any]:
     """``held_out`` of a run's model, kept in ``run/held_out.json`` with the cells it was
     measured on (recomputed when the model or the cells change)."""
     path = run / "held_out.json"
-    stamp = {"cells": [list(c) for c in cells], "model_mtime": (run / "model.zip").stat().st_mtime}
+    model = run_model(run)
+    stamp = {"cells": [list(c) for c in cells], "model_mtime": model.stat().st_mtime}
     if path.exists():
         stored = json.loads(path.read_text())
         if stored.get("stamp") == stamp:
             return stored["results"]
-    model = run / "model.zip"
     results = held_out(functools.partial(load, model, name=run.name), cells, workers)
     write_json(path, {"stamp": stamp, "results": results})
     return results
@@ -285,7 +303,7 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
     run, meta = metas[shipped_seed]
     reference = held_out(meta[REFERENCE[name]], CELLS[name], workers) if name in REFERENCE else None
     target = MODELS / SHIPPED[name][0]
-    shutil.copyfile(run / "model.zip", target)
+    shutil.copyfile(run_model(run), target)
     shutil.copyfile(
         run / "learning_curve.png", target.with_name(f"{target.stem}_learning_curve.png")
     )

@@ -39,6 +39,14 @@ SHIPPED = {
         "smm_residual_freecamera6dof.zip",
         "smm-lm plus a PPO residual faded out near the goal, FreeCamera6DoF-v0",
     ),
+    "posereg": (
+        "posereg_planar3dof.pt",
+        "PBVS on the pose a Siamese CNN regresses from the images, Planar3DoF-v0",
+    ),
+    "posereg-6dof": (
+        "posereg_freecamera6dof.pt",
+        "PBVS on the pose a Siamese CNN regresses from the images, FreeCamera6DoF-v0",
+    ),
 }
 
 
@@ -191,8 +199,14 @@ class ResidualPolicy(SB3Policy):
 
 
 def load(path: str | Path, name: str | None = None, **kwargs: Any) -> SB3Policy:
-    """The policy of a saved model: a residual if its metadata says so, else images only."""
-    if _metadata(Path(path)).get("algo") == "residual":
+    """The policy of a saved model: a residual or a pose regressor if its metadata says so,
+    else images only."""
+    algo = _metadata(Path(path)).get("algo")
+    if algo == "posereg":
+        from smm_gym.baselines.posereg import PoseRegressionServo
+
+        return PoseRegressionServo(path, name, **kwargs)
+    if algo == "residual":
         return ResidualPolicy(path, name, **kwargs)
     return SB3Policy(path, name, **kwargs)
 

@@ -28,7 +28,7 @@ from smm_gym.controllers.direct_servo import DirectServo, read_reset_info
 from smm_gym.controllers.laws import make_law
 from smm_gym.controllers.luminance_mapping import ProjectedLuminance
 from smm_gym.envs.servo_env import TWIST_AXES
-from smm_gym.geometry import Pose, se3_exp, se3_log, so3_exp
+from smm_gym.geometry import Pose, look_at, se3_exp, se3_log, so3_exp
 
 #: learned bases kept per process (scene key -> (basis, mean, explained variance ratio))
 _CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
@@ -53,14 +53,9 @@ def view_offsets(
             rng.uniform(-1, 1, 2) * spread * footprint, -rng.uniform(0, 0.5) * spread * depth
         )
         target = np.append(rng.uniform(-1, 1, 2) * spread * footprint, depth)
-        z = (target - centre) / np.linalg.norm(target - centre)
-        x = np.cross((0.0, 1.0, 0.0), z)
-        x /= np.linalg.norm(x)
-        rotation = np.column_stack([x, np.cross(z, x), z]) @ so3_exp(
-            (0.0, 0.0, np.radians(rng.uniform(-roll_deg, roll_deg)))
-        )
-        pose = np.eye(4)
-        pose[:3, :3], pose[:3, 3] = rotation, centre
+        roll = so3_exp((0.0, 0.0, np.radians(rng.uniform(-roll_deg, roll_deg))))
+        pose = look_at(centre, target)
+        pose[:3, :3] = pose[:3, :3] @ roll
         offsets.append(se3_exp(np.where(free, se3_log(pose), 0.0)))
     return offsets
 

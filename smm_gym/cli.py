@@ -235,9 +235,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "--algo",
         required=True,
-        choices=("ppo", "sac", "dagger", "residual"),
+        choices=("ppo", "sac", "dagger", "residual", "posereg"),
         help="RL from images (ppo, sac), a student taught by a controller (dagger), a "
-        "controller plus a learned residual (residual)",
+        "controller plus a learned residual (residual), a pose-regression CNN with PBVS "
+        "(posereg)",
     )
     tr.add_argument("--env", required=True)
     tr.add_argument(

@@ -138,3 +138,16 @@ def check_pose(pose: ArrayLike, name: str = "pose") -> Pose:
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0)):
         raise ValueError(f"{name} last row must be (0, 0, 0, 1), got {T[3].tolist()}")
     return T
+
+
+def look_at(position: np.ndarray, target: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Pose:
+    """Camera pose at ``position`` whose optical axis points at ``target``, image x as close to
+    world +x as possible (y down along world +y for a camera looking along +z)."""
+    z = np.asarray(target, dtype=np.float64) - position
+    z /= np.linalg.norm(z)
+    x = np.cross((0.0, 1.0, 0.0), z)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    pose[:3, 3] = position
+    return pose

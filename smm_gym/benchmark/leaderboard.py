@@ -144,6 +144,17 @@ LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
         ),
         ("student-smm", Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")),
         ("smm-residual", Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")),
+        ("posereg", Cell("Planar3DoF-v0", "paper-table1")),
+        ("posereg", Cell("Planar3DoF-v0", "shells", 24)),
+        *(
+            ("posereg-6dof", Cell(env, scenario, episodes))
+            for env, scenario, episodes in (
+                ("FreeCamera6DoF-v0", "paper-table2", None),
+                ("FreeCamera6DoF-v0", "shells", 24),
+                ("FreeCamera6DoF-Occluded-v0", "paper-table2", None),
+                ("FreeCamera6DoF-Lighting-v0", "paper-table2", None),
+            )
+        ),
     ),
 }
 LEARNED["full"] = LEARNED["quick"]

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.geometry import Pose, invert_pose, make_pose, make_pose_euler
+from smm_gym.geometry import Pose, invert_pose, look_at, make_pose, make_pose_euler
 
 
 @dataclass(frozen=True)
@@ -137,19 +137,6 @@ PAPER_TABLE2_FINAL = (
     (0.0181, 0.0136, -0.0210, -0.0602, 0.0348, -1.3683),
     (0.0112, 0.0833, -0.0089, 0.0951, 0.0743, 0.9961),
 )
-
-
-def look_at(position: np.ndarray, target: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Pose:
-    """Camera pose at ``position`` whose optical axis points at ``target``, image x as close to
-    world +x as possible (y down along world +y for a camera looking along +z)."""
-    z = np.asarray(target, dtype=np.float64) - position
-    z /= np.linalg.norm(z)
-    x = np.cross((0.0, 1.0, 0.0), z)
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = position
-    return pose
 
 
 def _lookat_poses(count: int = 500, seed: int = 2024) -> tuple[tuple[Pose, Pose], ...]:

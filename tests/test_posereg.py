@@ -1,0 +1,98 @@
+"""The pose-regression servo: training pairs, a short training run through the CLI's entry
+point, the saved model as a harness controller, the PBVS law on its prediction, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from smm_gym.baselines.posereg import PoseRegressionServo, prepare, sample_offsets
+from smm_gym.baselines.train import train
+from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.harness import make_env
+from smm_gym.controllers.registry import make_controller
+from smm_gym.geometry import make_pose
+
+
+def test_offsets_fill_the_box_on_the_env_axes_and_lookat_ones_face_the_centre():
+    box = np.array([0.3, 0.3, 0.1, np.radians(5), np.radians(5), np.radians(20)])
+    rng = np.random.default_rng(0)
+    offsets = sample_offsets(rng, 2000, box, 0.01)
+    assert np.all(np.abs(offsets) <= box) and np.all(np.abs(offsets).max(0) > 0.9 * box)
+    # log-uniform scale: a quarter of the offsets within 3.5 % of the box
+    assert 0.15 < np.mean(np.abs(offsets / box).max(1) < 0.035) < 0.35
+    planar = sample_offsets(rng, 50, box * [1, 1, 0, 0, 0, 1], 0.01, lookat_fraction=1.0)
+    assert np.all(planar[:, 2:5] == 0)
+    lookat = sample_offsets(rng, 50, box, 0.01, lookat_fraction=1.0, depth=2.0)
+    for offset in lookat:
+        pose = make_pose(offset[:3], offset[3:])
+        axis_hit = pose[:3, 3] + pose[:3, 2] * (2.0 - pose[2, 3]) / pose[2, 2]
+        np.testing.assert_allclose(axis_hit[:2], 0.0, atol=1e-9)
+
+
+def test_network_input_is_grey_resampled_and_centred():
+    image = np.full((100, 100, 3), 255, np.uint8)
+    x = prepare(image, 32)
+    assert x.shape == (1, 32, 32) and x.dtype == np.float32
+    np.testing.assert_allclose(x, 0.5)
+
+
+@pytest.fixture(scope="module")
+def tiny_posereg(tmp_path_factory):
+    """A network trained for one epoch on 400 pairs of Planar3DoF-v0 (seconds)."""
+    out = tmp_path_factory.mktemp("posereg")
+    path = train(
+        "posereg",
+        "Planar3DoF-v0",
+        400,
+        seed=3,
+        out_dir=out,
+        progress_bar=False,
+        recipe_overrides={"epochs": 1, "eval_episodes": 1, "image_size": 32},
+    )
+    return path
+
+
+def test_training_saves_weights_metadata_and_curve(tiny_posereg):
+    meta = json.loads(tiny_posereg.with_suffix(".json").read_text())
+    assert meta["algo"] == "posereg" and meta["axes"] == ["vx", "vy", "wz"]
+    assert meta["recipe"]["epochs"] == 1 and meta["timesteps"] == 400
+    assert len(meta["history"]) == 1 and 0.0 <= meta["history"][0]["success"] <= 1.0
+    assert (tiny_posereg.parent / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert not list(tiny_posereg.parent.glob("*.tmp"))
+
+
+def test_saved_model_is_a_harness_controller_acting_pbvs_on_its_prediction(tiny_posereg):
+    policy = make_controller(f"sb3:{tiny_posereg}")
+    assert isinstance(policy, PoseRegressionServo) and not policy.privileged
+    env = make_env("Planar3DoF-v0", 5)
+    observation, info = env.reset(seed=0)
+    policy.reset(observation, info)
+    error = policy.predict(observation)
+    assert error.shape == (6,) and np.all(error[2:5] == 0)
+    action = policy.act(observation, info)
+    expected = -policy.gain * np.array(
+        [*(make_pose((0, 0, 0), error[3:])[:3, :3].T @ error[:3])[:2], error[5]]
+    )
+    scale = max(1.0, float(np.max(np.abs(expected) / info["velocity_limits"])))
+    np.testing.assert_allclose(action, expected / scale, rtol=1e-6)
+    records = evaluate(f"sb3:{tiny_posereg}", "Planar3DoF-v0", "paper-table1", episodes=1)
+    again = evaluate(f"sb3:{tiny_posereg}", "Planar3DoF-v0", "paper-table1", episodes=1)
+    assert records[0]["final_pose_error"] == again[0]["final_pose_error"]
+
+
+def test_bad_input(tiny_posereg, tmp_path):
+    with pytest.raises(ValueError, match="unknown posereg recipe keys \\['epoch'\\]"):
+        train("posereg", "Planar3DoF-v0", 10, out_dir=tmp_path, recipe_overrides={"epoch": 1})
+    with pytest.raises(ValueError, match="no posereg recipe for 'smm_gym/UR5Tabletop-v0'"):
+        train("posereg", "UR5Tabletop-v0", 10, out_dir=tmp_path)
+    with pytest.raises(ValueError, match="gain"):
+        PoseRegressionServo(tiny_posereg, gain=0.0)
+    with pytest.raises(FileNotFoundError, match="no saved model"):
+        PoseRegressionServo(tmp_path / "missing.pt")
+    env = make_env("FreeCamera6DoF-v0", 5)
+    observation, info = env.reset(seed=0)
+    with pytest.raises(ValueError, match="trained on the axes \\('vx', 'vy', 'wz'\\)"):
+        PoseRegressionServo(tiny_posereg).reset(observation, info)
