@@ -16,6 +16,14 @@ from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pca import pca
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
+from smm_gym.controllers.plugins import (
+    check_policy,
+    entry_point_controllers,
+    is_import_path,
+    package_of,
+    resolve,
+    warn_shadowed,
+)
 from smm_gym.controllers.robust_servos import (
     pgm_illum,
     pgm_robust,
@@ -63,6 +71,24 @@ for _name, (_file, _text) in SHIPPED.items():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
+BUILTIN = frozenset(CONTROLLERS)
+_PLUGINS = entry_point_controllers()
+warn_shadowed(set(_PLUGINS), set(BUILTIN))
+CONTROLLERS.update({k: v for k, v in _PLUGINS.items() if k not in BUILTIN})
+
+
+def plugin_source(name: str) -> dict[str, str] | None:
+    """Where a plug-in controller comes from: its import path and, when an installed
+    distribution provides it, that package and version; None for the suite's own."""
+    if is_import_path(name):
+        path = name
+    elif name in CONTROLLERS and name not in BUILTIN:
+        path = CONTROLLERS[name][0].import_path
+    else:
+        return None
+    return {"import_path": path, **(package_of(path) or {})}
+
+
 def controller_fingerprint(name: str, /, **overrides: Any) -> str:
     """What identifies a controller's behaviour beyond the suite's version: the digest of its
     built configuration (defaults included: a changed default never reuses stored episodes)
@@ -72,22 +98,30 @@ def controller_fingerprint(name: str, /, **overrides: Any) -> str:
         parts.append(model_digest(name[4:]))
     elif name in SHIPPED:
         parts.append(model_digest(MODELS / SHIPPED[name][0]))
+    source = plugin_source(name)
+    if source is not None:  # a new release of the plug-in's package never reuses episodes
+        parts.append(source.get("version", "local"))
     return "-".join(parts)
 
 
 def make_controller(name: str, /, **overrides: Any) -> Policy:
     """Build a controller by name, with keyword overrides of its parameters.
 
-    ``sb3:PATH`` loads a saved stable-baselines3 model (code execution: load only files you
-    trust)."""
+    ``sb3:PATH`` loads a saved learned model (code execution: load only files you trust);
+    ``module:factory`` imports a plug-in (``controllers/plugins.py``)."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
-    if name not in CONTROLLERS:
+    if is_import_path(name):
+        factory = resolve(name)
+    elif name in CONTROLLERS:
+        factory = CONTROLLERS[name][0]
+    else:
         raise ValueError(
-            f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)} or sb3:PATH"
+            f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}, "
+            "sb3:PATH or an import path module:factory"
         )
-    factory = CONTROLLERS[name][0]
     try:
-        return factory(**overrides)
+        policy = factory(**overrides)
     except TypeError as exc:
         raise ValueError(f"bad parameters {overrides} for controller {name!r}: {exc}") from None
+    return policy if name in BUILTIN else check_policy(policy, name)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+import sys
+
 import gymnasium as gym
 
 NAMESPACE = "smm_gym"
@@ -66,3 +69,28 @@ for _name, (_entry_point, _kwargs, _text) in _ARM_ENVS.items():
         )
 
 ENV_IDS: tuple[str, ...] = tuple(DESCRIPTIONS)
+
+#: Entry-point group through which installed packages register their own env ids: each entry
+#: names a function that calls ``gymnasium.register`` (Gymnasium 1.x no longer loads plug-ins).
+ENV_ENTRY_POINT_GROUP = "smm_gym.envs"
+#: Env ids registered by plug-ins -> the entry point (package) that registered them.
+PLUGIN_ENV_IDS: dict[str, str] = {}
+
+
+def _register_plugin_envs() -> None:
+    for entry in importlib.metadata.entry_points(group=ENV_ENTRY_POINT_GROUP):
+        before = set(gym.registry)
+        try:
+            entry.load()()
+        except Exception as exc:  # a broken plug-in must not break the suite
+            print(
+                f"smm-gym: warning: plug-in envs {entry.value!r} failed to register "
+                f"({type(exc).__name__}: {exc})",
+                file=sys.stderr,
+            )
+            continue
+        origin = f"{entry.dist.name} {entry.dist.version}" if entry.dist else entry.value
+        PLUGIN_ENV_IDS.update({i: origin for i in sorted(set(gym.registry) - before)})
+
+
+_register_plugin_envs()

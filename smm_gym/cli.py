@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,13 +12,13 @@ from typing import Any
 
 from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.figures import episode_animation
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.benchmark.harness import check_env_id, full_env_id
 from smm_gym.benchmark.leaderboard import SUITES, build, run_suite
 from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 from smm_gym.benchmark.results import read_records
 from smm_gym.benchmark.scenarios import SCENARIOS
 from smm_gym.controllers.registry import CONTROLLERS
-from smm_gym.envs.registration import DESCRIPTIONS
+from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 
 
 def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
@@ -39,6 +40,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
     width = max(map(len, DESCRIPTIONS))
     for env_id, text in DESCRIPTIONS.items():
         print(f"{env_id:<{width}}  {text}")
+    for env_id, origin in PLUGIN_ENV_IDS.items():
+        print(f"{env_id:<{width}}  plug-in env (from {origin})")
     print("\ncontrollers:")
     for name, (_, text) in CONTROLLERS.items():
         print(f"  {name:<12} {text}")
@@ -56,9 +59,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    env_id = full_env_id(args.env)
-    if env_id not in DESCRIPTIONS:
-        raise ValueError(f"unknown env {args.env!r}: `smm-gym list` shows the registered ids")
+    env_id = check_env_id(args.env)
     if args.record is not None:
         Path(args.record).mkdir(parents=True, exist_ok=True)
     printer = _print_json if args.json else _print_result
@@ -189,7 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help=f"one of {', '.join(CONTROLLERS)}, or sb3:PATH (a saved model)",
     )
-    run.add_argument("--scenario", default="random", choices=sorted(SCENARIOS))
+    run.add_argument(
+        "--scenario",
+        default="random",
+        help="a named set (`smm-gym scenarios`) or a .toml / .json file of starts",
+    )
     run.add_argument(
         "--episodes",
         type=int,
@@ -268,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # plug-ins by import path resolve from the working directory, as with ``python -m``
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

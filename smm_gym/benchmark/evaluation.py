@@ -10,6 +10,7 @@ give identical records (apart from timings).
 from __future__ import annotations
 
 import functools
+import importlib.util
 import multiprocessing
 import os
 import platform
@@ -31,7 +32,7 @@ from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, run_episo
 from smm_gym.benchmark.policy import Policy
 from smm_gym.benchmark.results import ResultStore, config_digest, record_key
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
-from smm_gym.controllers.registry import controller_fingerprint, make_controller
+from smm_gym.controllers.registry import controller_fingerprint, make_controller, plugin_source
 
 #: Fields of a record that depend on the machine's speed, not on the episode.
 TIMING_FIELDS = ("ms_per_step", "policy_ms_per_step")
@@ -130,6 +131,9 @@ def run_task(task: Task) -> dict[str, Any]:
         max_steps=task.max_steps,
         meta=metadata(),
     )
+    source = plugin_source(task.controller) if isinstance(task.controller, str) else None
+    if source is not None:  # a plug-in is named as the user named it, with its origin
+        record.update(controller=task.controller, plugin=source)
     return record
 
 
@@ -197,6 +201,8 @@ def run_tasks(
     (``"local"`` starts a local Ray instance; needs the ``ray`` extra)."""
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if ray_address is not None and importlib.util.find_spec("ray") is None:
+        raise ValueError("running on Ray needs the ray extra: pip install 'smm-gym[ray]'")
     store = ResultStore(output) if output is not None else None
     built: dict[tuple, str] = {}  # the name records carry (an alias resolves to its policy)
     names = {}
@@ -205,8 +211,10 @@ def run_tasks(
             t.controller if isinstance(t.controller, str) else id(t.controller),
             _freeze(t.controller_kwargs),
         )
-        if ident not in built:
-            built[ident] = _make_policy(t).name
+        if ident not in built:  # built here first: a bad controller fails before any episode
+            name = _make_policy(t).name
+            plugin = isinstance(t.controller, str) and plugin_source(t.controller) is not None
+            built[ident] = t.controller if plugin else name
         names[id(t)] = built[ident]
     stored = {record_key(r): r for r in store.records} if store else {}
     todo = [t for t in tasks if t.key(names[id(t)]) not in stored]
@@ -246,12 +254,8 @@ def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
 
 
 def _execute_ray(tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError(
-            "running on Ray needs the ray extra: pip install 'smm-gym[ray]'"
-        ) from None
+    import ray
+
     if not ray.is_initialized():
         ray.init(
             address=None if address == "local" else address,

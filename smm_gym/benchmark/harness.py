@@ -9,6 +9,7 @@ first crossing of the success tolerance.
 
 from __future__ import annotations
 
+import importlib
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -81,8 +82,32 @@ class EpisodeResult:
 
 
 def full_env_id(env_id: str) -> str:
-    """``Planar3DoF-v0`` -> ``smm_gym/Planar3DoF-v0``; full ids pass through."""
-    return env_id if "/" in env_id else f"{NAMESPACE}/{env_id}"
+    """``Planar3DoF-v0`` -> ``smm_gym/Planar3DoF-v0``; namespaced ids, Gymnasium's
+    ``module:Id-v0`` and ids other packages registered without a namespace pass through."""
+    if "/" in env_id or ":" in env_id or env_id in gym.registry:
+        return env_id
+    return f"{NAMESPACE}/{env_id}"
+
+
+def check_env_id(env_id: str) -> str:
+    """The full id of a registered env (``module:Id-v0`` imports ``module`` first, as
+    ``gym.make`` does), or a ValueError naming it and the fix."""
+    full = full_env_id(env_id)
+    module, _, name = full.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except Exception as exc:
+            raise ValueError(
+                f"env {env_id!r}: module {module!r} does not import ({type(exc).__name__}: "
+                f"{exc}); install it or run from the directory that holds it"
+            ) from None
+    if name not in gym.registry:
+        raise ValueError(
+            f"unknown env {env_id!r}: `smm-gym list` shows the suite's ids; a plug-in's ids "
+            "need its package installed or its module named as module:Id-v0"
+        )
+    return full
 
 
 def make_env(env_id: str, max_steps: int, **env_kwargs: Any) -> gym.Env:

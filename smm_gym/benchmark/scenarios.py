@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from smm_gym.benchmark.scenario_files import is_scenario_file, load_scenario_file
 from smm_gym.geometry import Pose, invert_pose, look_at, make_pose, make_pose_euler
 
 
@@ -51,7 +52,8 @@ class Scenario:
     offsets: tuple[Pose, ...] = ()
     absolute: tuple[tuple[Pose, Pose], ...] = ()
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    #: labels of the offsets (default "exp 1", "exp 2", ...)
+    #: labels of the offsets (default "exp 1", "exp 2", ...), optionally followed by those of
+    #: the absolute episodes (default "NAME 1", "NAME 2", ...)
     labels: tuple[str, ...] = ()
     #: (sweep, severity) of a member of a severity sweep, for success-versus-severity figures
     severity: tuple[str, float] | None = None
@@ -59,14 +61,18 @@ class Scenario:
     def episodes(self, seed: int = 0, count: int | None = None) -> list[EpisodeSpec]:
         """The episodes, seeded ``seed, seed + 1, ...``; ``count`` repeats or truncates the
         fixed list (and sets the number of ``random`` episodes, default 10)."""
-        labels = self.labels or tuple(f"exp {i + 1}" for i in range(len(self.offsets)))
+        n_offsets = len(self.offsets)
+        labels = self.labels or tuple(f"exp {i + 1}" for i in range(n_offsets))
+        absolute_labels = labels[n_offsets:] or tuple(
+            f"{self.name} {i + 1}" for i in range(len(self.absolute))
+        )
         fixed = [
             EpisodeSpec(0, start_offset=o, label=label)
-            for o, label in zip(self.offsets, labels, strict=True)
+            for o, label in zip(self.offsets, labels[:n_offsets], strict=True)
         ]
         fixed += [
-            EpisodeSpec(0, start_pose=s, desired_pose=d, label=f"{self.name} {i + 1}")
-            for i, (s, d) in enumerate(self.absolute)
+            EpisodeSpec(0, start_pose=s, desired_pose=d, label=label)
+            for (s, d), label in zip(self.absolute, absolute_labels, strict=True)
         ]
         if not fixed:
             fixed = [
@@ -88,7 +94,7 @@ class Scenario:
 
     def check_env(self, env_id: str) -> None:
         """Raise ValueError if the scenario does not fit the env id."""
-        family = env_id.split("/")[-1].split("-")[0]
+        family = env_id.split(":")[-1].split("/")[-1].split("-")[0]
         if family not in self.families:
             raise ValueError(
                 f"scenario {self.name!r} is for {', '.join(self.families)} envs, not {env_id!r}"
@@ -432,7 +438,13 @@ SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness())})
 
 
 def get_scenario(name: str) -> Scenario:
-    """The scenario of that name, or a ValueError listing the known ones."""
+    """The scenario of that name or of a ``.toml`` / ``.json`` file
+    (``smm_gym.benchmark.scenario_files``), or a ValueError listing the known ones."""
+    if is_scenario_file(name):
+        return load_scenario_file(name)
     if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}: expected one of {', '.join(SCENARIOS)}")
+        raise ValueError(
+            f"unknown scenario {name!r}: expected one of {', '.join(SCENARIOS)} or a "
+            ".toml / .json file of starts"
+        )
     return SCENARIOS[name]
