@@ -260,6 +260,8 @@ def train_posereg(
         "label_scale": scale.tolist(),
         "env_kwargs": env_kwargs,
         "timesteps": timesteps,
+        "deployment": f"PBVS (gain 2/s) on the network's prediction; steps are the rendered "
+        f"training pairs, seen once per epoch ({recipe['epochs']} epochs at most)",
         "versions": versions(),
     }
     history = []

@@ -6,7 +6,9 @@ Each controller runs on FreeCamera6DoF-v0 (one core) from the third start of the
 Table 2 (100x100, the default scene) and from ViSP's start (320x240, px = 870). The policy time
 is ``act`` alone; the iteration adds the env step (render, integration, info). Set-up at reset
 (the SMM bank factorization, the PCA basis learned from 2000 rendered views, both cached per
-process) is excluded and reported apart.
+process) is excluded; the first reset, which builds them, is reported apart. The shipped
+learned models trained on FreeCamera6DoF-v0 (``ppo-6dof``, ``student-smm``, ``smm-residual``,
+``posereg-6dof``) are timed on its 100x100 scene.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 
 import _common
 
-from smm_gym.baselines.sb3_policy import SHIPPED
+from smm_gym.baselines.sb3_policy import MODELS, SHIPPED
 from smm_gym.benchmark.harness import make_env, reset_info
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
@@ -52,23 +54,34 @@ def measure(name: str, scene: str, steps: int) -> dict[str, float]:
     }
 
 
+def _trained_env(name: str) -> str:
+    """The env id a shipped model was trained on (its metadata), without the namespace."""
+    meta = json.loads((MODELS / SHIPPED[name][0]).with_suffix(".json").read_text())
+    return meta.get("env", "").split("/")[-1]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=50)
     args = parser.parse_args()
     _common.one_core()
-    # gmm is an alias of pgm; the shipped RL models act on their own envs only
+    # gmm is an alias of pgm; the shipped learned models act on the env they were trained on
+    # (FreeCamera6DoF-v0's default 100x100 scene: timed there only)
     names = [n for n in CONTROLLERS if n != "gmm" and n not in SHIPPED]
+    learned = [n for n in SHIPPED if n in CONTROLLERS and _trained_env(n) == "FreeCamera6DoF-v0"]
     rows = []
     for scene in SCENES:
-        for name in names:
-            measure(name, scene, 2)  # warm the caches (SMM evaluators)
-            rows.append(measure(name, scene, args.steps))
-    print(f"{'controller':<12} {'scene':>8} {'policy ms':>10} {'iteration ms':>13} {'reset ms':>9}")
+        for name in names + (learned if scene == "100x100" else []):
+            warm = measure(name, scene, 2)  # fills the caches (SMM evaluators, PCA basis)
+            rows.append({**measure(name, scene, args.steps), "first_reset_ms": warm["reset_ms"]})
+    print(
+        f"{'controller':<14} {'scene':>8} {'policy ms':>10} {'iteration ms':>13} "
+        f"{'reset ms':>9} {'first reset ms':>15}"
+    )
     for r in rows:
         print(
-            f"{r['controller']:<12} {r['scene']:>8} {r['policy_ms']:>10.3f} "
-            f"{r['iteration_ms']:>13.3f} {r['reset_ms']:>9.1f}"
+            f"{r['controller']:<14} {r['scene']:>8} {r['policy_ms']:>10.3f} "
+            f"{r['iteration_ms']:>13.3f} {r['reset_ms']:>9.1f} {r['first_reset_ms']:>15.1f}"
         )
     print(
         json.dumps(

@@ -96,3 +96,17 @@ def test_bad_input(tiny_posereg, tmp_path):
     observation, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="trained on the axes \\('vx', 'vy', 'wz'\\)"):
         PoseRegressionServo(tiny_posereg).reset(observation, info)
+
+
+@pytest.mark.parametrize(
+    ("name", "env_id", "scenario"),
+    [
+        ("posereg", "Planar3DoF-v0", "paper-table1"),
+        ("posereg-6dof", "FreeCamera6DoF-v0", "shells"),
+    ],
+)
+def test_shipped_models_servo_held_out_starts(name, env_id, scenario):
+    """The shipped seeds end their first held-out starts within 1 cm and 1 deg (their cards:
+    baselines/models/posereg_*.md)."""
+    records = evaluate(name, env_id, scenario, episodes=2, max_steps=400)
+    assert all(r["success_1cm"] for r in records), [r["final_translation_error"] for r in records]
