@@ -55,7 +55,9 @@ def resolve(path: str) -> Callable[..., Any]:
 
 
 def check_policy(policy: Any, name: str) -> Policy:
-    """``policy`` if it has the Policy interface, else a ValueError naming what is missing."""
+    """``policy`` if it has the Policy interface (``reset`` and ``act``; a missing ``name``,
+    ``privileged`` or ``diagnostics`` is set to the controller's name, False and ``{}``),
+    else a ValueError naming what is missing."""
     missing = [m for m in ("reset", "act") if not callable(getattr(policy, m, None))]
     if missing:
         raise ValueError(

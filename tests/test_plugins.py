@@ -132,6 +132,12 @@ def test_leaderboard_puts_plugins_beside_the_built_in_rows(workdir, monkeypatch)
     assert all(("plugin" in r) == (r["controller"] != "pgm") for r in records(out))
 
 
+def test_reproduce_accepts_an_import_path(workdir, capsys):
+    argv = ["reproduce", "paper-table1", "--controllers", "myctl:my_servo", "--max-steps", "300"]
+    assert main(argv) == 0
+    assert "| myctl:my_servo | 5/5 |" in capsys.readouterr().out
+
+
 BAD_RUNS = [
     ({"--controller": "nomodule:factory"}, [], "module 'nomodule' does not import"),
     ({"--controller": "myctl:missing"}, [], "module 'myctl' has no attribute 'missing'"),
