@@ -57,9 +57,16 @@ def build_net(size: int, outputs: int):
             self.encoder, self.difference = encoder(), encoder()
             self.head = nn.Sequential(nn.Linear(4 * 256, 256), nn.ReLU(), nn.Linear(256, outputs))
 
-        def forward(self, current: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
-            """Labels (N, outputs) of N current images and one desired image or N of them."""
-            a, b = self.encoder(current), self.encoder(desired).expand(len(current), -1)
+        def forward(
+            self,
+            current: torch.Tensor,
+            desired: torch.Tensor,
+            desired_features: torch.Tensor | None = None,
+        ) -> torch.Tensor:
+            """Labels (N, outputs) of N current images and one desired image or N of them;
+            ``desired_features``, ``encoder(desired)`` computed once, spares its encoding."""
+            b = self.encoder(desired) if desired_features is None else desired_features
+            a, b = self.encoder(current), b.expand(len(current), -1)
             d = self.difference(DIFFERENCE_GAIN * (current - desired))
             return self.head(torch.cat([a, b, a - b, d], dim=1))
 
@@ -145,7 +152,11 @@ class PoseRegressionServo:
                 f"{tuple(info['twist_axes'])}"
             )
         self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
+        import torch
+
         self._desired = self._tensor(observation["desired_image"])
+        with torch.no_grad():  # the desired image's encoding, once per episode
+            self._desired_features = self.net.encoder(self._desired)
         self.diagnostics = {}
 
     def _tensor(self, image: np.ndarray):
@@ -158,7 +169,8 @@ class PoseRegressionServo:
         import torch
 
         with torch.no_grad():
-            out = self.net(self._tensor(observation["image"]), self._desired)[0].numpy()
+            current = self._tensor(observation["image"])
+            out = self.net(current, self._desired, self._desired_features)[0].numpy()
         error = np.zeros(6)
         error[[TWIST_AXES.index(a) for a in self.axes]] = out * self.scale
         return error

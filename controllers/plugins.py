@@ -83,8 +83,8 @@ def package_of(path: str) -> dict[str, str] | None:
 
 def entry_point_controllers() -> dict[str, tuple[Callable[..., Policy], str]]:
     """Installed controllers: entry-point name -> (factory, description); each is imported
-    only when it is built. A name that shadows a built-in controller is left out, with a
-    warning on stderr."""
+    only when it is built (the registry leaves out, with ``warn_shadowed``, a name a built-in
+    controller holds)."""
     found: dict[str, tuple[Callable[..., Policy], str]] = {}
     for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         dist = entry.dist
