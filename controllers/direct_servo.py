@@ -173,8 +173,9 @@ class DirectServo:
         }
         if self.schedule is not None:
             self.diagnostics.update(self.schedule.state())
-            if self.schedule.update(self.feature, cost):
+            if self.schedule.update(self.feature, cost, self.law.state(self.iteration)):
                 self._prepare_desired()
+                self.law.rescaled()
                 H = g = None  # the next cost is of another scale: nothing to compare it with
         self.law.taken(velocity, H, g)
         self._applied = velocity

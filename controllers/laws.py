@@ -39,6 +39,9 @@ class ControlLaw(Protocol):
 
     def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None: ...
 
+    def rescaled(self) -> None:
+        """The feature changed scale (a schedule): forget what was learned of the old cost."""
+
     def state(self, iteration: int) -> dict[str, float]:
         """Current gain and damping, for per-step diagnostics."""
 
@@ -92,6 +95,9 @@ class _FixedLaw:
         return True
 
     def taken(self, velocity: np.ndarray, H: np.ndarray | None, g: np.ndarray | None) -> None:
+        pass
+
+    def rescaled(self) -> None:
         pass
 
 
@@ -239,6 +245,11 @@ class AdaptiveLevenbergMarquardt:
             return
         step = np.asarray(velocity, dtype=np.float64) * self.dt
         self._pending = (self._cost, -(2.0 * float(g @ step) + float(step @ H @ step)))
+
+    def rescaled(self) -> None:
+        """The damping restarts at ``mu`` (the rule stays released): the damping learned on the
+        old scale's cost says nothing of the new one's."""
+        self.damping, self.nu, self._pending = self.mu, 2.0, None
 
     def state(self, iteration: int) -> dict[str, float]:
         return {

@@ -36,7 +36,11 @@ from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_p
 
 #: name -> (factory accepting keyword overrides, one-line description)
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
-    "smm": (smm, "Student's t mixture model VS (seed paper): adaptive LM, mean interaction"),
+    "smm": (
+        smm,
+        "Student's t mixture model VS (seed paper): adaptive LM, mean then desired L, 2 px "
+        "then 1 px at the noise floor",
+    ),
     **{
         name: (functools.partial(smm_preset, name), summary)
         for name, (_, summary) in SMM_PRESETS.items()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, Protocol
 
 
@@ -12,8 +13,10 @@ class ScaleSchedule(Protocol):
     def reset(self, feature: Any) -> None:
         """Set the starting scale at the start of an episode."""
 
-    def update(self, feature: Any, cost: float) -> bool:
-        """Record this iteration's cost ``e^T e``; return True if the scale was changed."""
+    def update(self, feature: Any, cost: float, law_state: Mapping[str, float]) -> bool:
+        """Record this iteration's cost ``e^T e`` and the law's ``state()``; return True if the
+        scale was changed (the servo then recomputes ``s*`` and ``L*`` and restarts the law's
+        damping)."""
 
     def state(self) -> dict[str, float]:
         """The current scale, for per-step diagnostics."""
@@ -54,7 +57,7 @@ class CoarseToFine:
     def _new_level(self) -> None:
         self._count, self._best, self._since_best = 0, math.inf, 0
 
-    def update(self, feature: Any, cost: float) -> bool:
+    def update(self, feature: Any, cost: float, law_state: Mapping[str, float]) -> bool:
         self._count += 1
         if cost < self._best * (1.0 - self.stall):
             self._best, self._since_best = cost, 0
@@ -68,6 +71,47 @@ class CoarseToFine:
             return False
         self.scale = max(self.scale / 2, self.final)
         self._new_level()
+        feature.set_scale(self.scale)
+        return True
+
+    def state(self) -> dict[str, float]:
+        return {self.attribute: self.scale}
+
+
+class FinerOnNoise:
+    """Start ``attribute`` at ``start`` and halve it, down to ``final``, each time the adaptive
+    Levenberg-Marquardt law, released near the goal, has raised its damping to ``damping``.
+
+    So high a damping means the decrease a step predicts has drowned in the 8-bit noise of the
+    cost at this scale (the law rejects step after step and the servo stops short of the goal,
+    1.0-1.2 mm off on the smooth ``moon`` texture at 2 px, docs/smm-study.md); a sharper feature
+    carries more of the pose per grey level, while the coarse scale kept the wide basin on the
+    way in. The law's damping restarts at each change. Needs a law whose ``state()`` reports
+    ``released`` and ``mu`` (``AdaptiveLevenbergMarquardt``).
+    """
+
+    def __init__(self, attribute: str, start: float, final: float, damping: float = 1.0) -> None:
+        if not (math.isfinite(start) and math.isfinite(final) and 0 < final < start):
+            raise ValueError(f"need 0 < final < start, got start={start!r}, final={final!r}")
+        if not (math.isfinite(damping) and damping > 0):
+            raise ValueError(f"damping must be a positive number, got {damping!r}")
+        self.attribute, self.start, self.final = attribute, float(start), float(final)
+        self.damping = float(damping)
+
+    def reset(self, feature: Any) -> None:
+        self.scale = self.start
+        feature.set_scale(self.scale)
+
+    def update(self, feature: Any, cost: float, law_state: Mapping[str, float]) -> bool:
+        if "released" not in law_state or "mu" not in law_state:
+            raise ValueError(
+                "FinerOnNoise needs the adaptive law's state (released, mu), got keys "
+                f"{sorted(law_state)}"
+            )
+        stalled = bool(law_state["released"]) and law_state["mu"] >= self.damping
+        if self.scale <= self.final or not stalled:
+            return False
+        self.scale = max(self.scale / 2, self.final)
         feature.set_scale(self.scale)
         return True
 

@@ -27,6 +27,7 @@ intensities as variances, covariance proportional to intensity).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
@@ -37,7 +38,7 @@ from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
 from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey_u8
 from smm_gym.controllers.laws import make_law
-from smm_gym.controllers.schedules import CoarseToFine
+from smm_gym.controllers.schedules import CoarseToFine, FinerOnNoise, ScaleSchedule
 from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
 
 WEIGHTS = ("intensity", "uniform")
@@ -170,6 +171,8 @@ def smm(
     mu_switch_iteration: int = 90,
     handback: float | None = None,
     coarse_to_fine: float | None = None,
+    final_bandwidth: float | str | None = "auto",
+    stall_damping: float = 1.0,
     name: str = "smm",
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
@@ -183,7 +186,11 @@ def smm(
     plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
     (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
     rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
-    ``h0`` and halves it on stall down to ``bandwidth``."""
+    ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
+    ``bandwidth``) is the fine stage: once the released adaptive law has raised its damping to
+    ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
+    halves, down to it (``FinerOnNoise``); ``"auto"``: half the bandwidth with the adaptive law
+    and no coarse-to-fine schedule, no fine stage otherwise; ``None``: no fine stage."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -193,9 +200,7 @@ def smm(
         dof=dof,
     )
     control = make_law(law, gain, mu, mu_final, mu_switch_iteration, handback)
-    schedule = (
-        None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
-    )
+    schedule = _bandwidth_schedule(law, bandwidth, coarse_to_fine, final_bandwidth, stall_damping)
     return DirectServo(
         name=name,
         feature=SMMFeature(model, border, tolerance, single, support_radius),
@@ -205,8 +210,47 @@ def smm(
     )
 
 
+def _bandwidth_schedule(
+    law: str,
+    bandwidth: float,
+    coarse_to_fine: float | None,
+    final_bandwidth: float | str | None,
+    stall_damping: float,
+) -> ScaleSchedule | None:
+    """The schedule of ``smm``'s bandwidth: coarse to fine, the fine stage, or none."""
+    if not (isinstance(stall_damping, int | float) and math.isfinite(stall_damping)):
+        raise ValueError(f"stall_damping must be a positive damping, got {stall_damping!r}")
+    if stall_damping <= 0:
+        raise ValueError(f"stall_damping must be a positive damping, got {stall_damping!r}")
+    if final_bandwidth == "auto":
+        final_bandwidth = bandwidth / 2 if law == "adaptive-lm" and coarse_to_fine is None else None
+    if final_bandwidth is None:
+        return (
+            None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
+        )
+    if isinstance(final_bandwidth, str) or not isinstance(final_bandwidth, int | float):
+        raise ValueError(
+            f"final_bandwidth must be 'auto', None or a bandwidth in px, got {final_bandwidth!r}"
+        )
+    if coarse_to_fine is not None:
+        raise ValueError(
+            "coarse_to_fine and final_bandwidth both schedule the bandwidth: pass "
+            f"final_bandwidth=None with coarse_to_fine={coarse_to_fine!r}"
+        )
+    if law != "adaptive-lm":
+        raise ValueError(
+            f"final_bandwidth waits for the adaptive law's damping: it needs law='adaptive-lm', "
+            f"got law={law!r}"
+        )
+    if not (math.isfinite(final_bandwidth) and 0 < final_bandwidth < bandwidth):
+        raise ValueError(
+            f"final_bandwidth must be in (0, bandwidth = {bandwidth:g}) px, got {final_bandwidth!r}"
+        )
+    return FinerOnNoise("bandwidth", bandwidth, float(final_bandwidth), stall_damping)
+
+
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
-_DESIRED = {"law": "adaptive-lm", "interaction": "desired"}
+_DESIRED = {"law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
 #: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
 SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-lm": (
@@ -232,12 +276,16 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
     "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
     "smm-mean": (
-        {"law": "adaptive-lm", "interaction": "mean"},
+        {"law": "adaptive-lm", "interaction": "mean", "final_bandwidth": None},
         "smm with L at the mean image throughout (the default before the switch to L*)",
     ),
     "smm-handback": (
-        {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0},
+        {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0, "final_bandwidth": None},
         "smm-mean whose adaptive law hands back to constant-mu LM once the damping reaches 1",
+    ),
+    "smm-single-scale": (
+        {"final_bandwidth": None},
+        "smm without its fine stage: the bandwidth stays at 2 px (the default before it)",
     ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
@@ -276,6 +324,7 @@ def smm_fast(support_radius: float = 64.0, **kwargs) -> DirectServo:
         "single": True,
         "tolerance": 1e-4,
         "support_radius": support_radius,
+        "final_bandwidth": None,
         "name": "smm-fast",
     }
     return smm(**{**options, **kwargs})

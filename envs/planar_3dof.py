@@ -93,6 +93,10 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     moving light spots), `Planar3DoF-Noisy-v0` (Gaussian noise, std 4 grey levels).
 
     ## Version History
+    - v0 (smm-gym 0.2.1): a fronto-parallel view renders the same whatever the env rendered
+      before. The `"area"` model summed four warps at a footprint's first sight and warped one
+      prefiltered texture afterwards (up to 1 grey level apart), so a reused env's episode
+      depended on the ones before it; images now always take the prefiltered path.
     - v0 (smm-gym 0.2): the default reward is `"progress"` (potential-based, success and
       failure terms as above) instead of 0.1's pose-error reward (`reward="pose_error"`);
       returns differ from 0.1's, observations and dynamics do not.

@@ -155,7 +155,6 @@ class AreaModel(_Sampler):
         self._box_sums = OrderedDict()
         self._prefiltered: OrderedDict[tuple[float, float], tuple[np.ndarray, np.ndarray]]
         self._prefiltered = OrderedDict()
-        self._last_uniform: tuple[float, float] | None = None
 
     # ------------------------------------------------------------------ box sums
     def _box_sum(self, gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
@@ -189,31 +188,22 @@ class AreaModel(_Sampler):
         return self._sample_varying(M)
 
     def _sample_uniform(self, wx: float, wy: float, M: np.ndarray) -> np.ndarray:
-        """One footprint for every pixel: one warp of the prefiltered texture once the
-        footprint repeats (a planar camera at fixed depth), else the box sums' warps."""
+        """One footprint for every pixel: one warp of the texture prefiltered for it (built on
+        the footprint's first sight and cached, so that a view's image never depends on the
+        views rendered before it)."""
         key = (round(wx, 9), round(wy, 9))
-        if key in self._prefiltered:
-            self._prefiltered.move_to_end(key)
-            image, shift = self._prefiltered[key]
-            return self._warp(image, shift @ M, self.background)
-        weights = {
-            (gx, gy): lx * ly / (wx * wy)
-            for gx, lx in _odd_neighbours(wx).items()
-            for gy, ly in _odd_neighbours(wy).items()
-        }
-        if key == self._last_uniform:  # seen twice: worth a prefiltered texture
+        if key not in self._prefiltered:
+            weights = {
+                (gx, gy): lx * ly / (wx * wy)
+                for gx, lx in _odd_neighbours(wx).items()
+                for gy, ly in _odd_neighbours(wy).items()
+            }
             self._prefiltered[key] = self._combine(weights)
             if len(self._prefiltered) > 4:
                 self._prefiltered.popitem(last=False)
-            return self._sample_uniform(wx, wy, M)
-        self._last_uniform = key
-        total = None
-        for (gx, gy), weight in weights.items():
-            sums, shift = self._box_sum(gx, gy)
-            term = self._warp(sums, shift @ M, self.background * gx * gy)
-            term *= np.float32(weight)
-            total = term if total is None else np.add(total, term, out=total)
-        return total
+        self._prefiltered.move_to_end(key)
+        image, shift = self._prefiltered[key]
+        return self._warp(image, shift @ M, self.background)
 
     def _combine(self, weights: dict[tuple[int, int], float]) -> tuple[np.ndarray, np.ndarray]:
         """The texture box-averaged over one footprint at every texel centre (padded with the

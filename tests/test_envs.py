@@ -64,6 +64,16 @@ def test_same_seed_same_episode(env_id):
 
 
 @pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
+def test_an_episode_does_not_depend_on_the_episodes_before(env_id):
+    """A reused env (the harness's workers keep theirs) replays a seed exactly, whatever it
+    rendered before (the renderer's caches hold nothing that changes an image)."""
+    env = make(env_id, image_size=(100, 100))
+    first = rollout(env, 3)
+    rollout(env, 4)
+    assert_same_rollout(first, rollout(env, 3))
+
+
+@pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
 def test_randomized_starts_and_informative_observations(env_id):
     env = make(env_id)
     starts = [env.reset(seed=s)[1]["camera_pose"] for s in range(4)]

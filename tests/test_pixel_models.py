@@ -230,3 +230,15 @@ def test_area_colour_channels_are_filtered_alike():
         ).render(pose, np.float32)
         np.testing.assert_allclose(rgb[..., 1], direct, atol=1e-3)
         assert plane_grey.render(pose).shape == CAMERA.shape
+
+
+@pytest.mark.parametrize("model", PIXEL_MODELS)
+def test_a_view_renders_the_same_whatever_was_rendered_before(model):
+    """The renderer's caches (box sums, prefiltered textures) never change an image: a
+    fronto-parallel view, then a tilted one, then the first again, equal a fresh render."""
+    plane = TexturedPlane(load_texture("camera"), (3.2, 3.2))
+    fresh = PlaneRenderer(plane, CAMERA, 0.0, model).render(FRONTAL, np.float32)
+    reused = PlaneRenderer(plane, CAMERA, 0.0, model)
+    for pose in (FRONTAL, FRONTAL, TILTED, make_pose((0.0, 0.0, -2.0), (0.0, 0.0, 0.0))):
+        reused.render(pose, np.float32)
+    np.testing.assert_array_equal(reused.render(FRONTAL, np.float32), fresh)

@@ -1,0 +1,128 @@
+"""SMM's fine stage: the bandwidth halves once the released adaptive law's damping says the
+cost's 8-bit noise drowns the predicted decrease (``FinerOnNoise``), and the law restarts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smm_gym.benchmark.harness import make_env, run_episode
+from smm_gym.benchmark.scenarios import get_scenario
+from smm_gym.controllers.laws import AdaptiveLevenbergMarquardt
+from smm_gym.controllers.schedules import FinerOnNoise
+from smm_gym.controllers.smm import smm, smm_preset
+
+
+class ScaledFeature:
+    """Records the scales a schedule sets."""
+
+    def __init__(self) -> None:
+        self.scales: list[float] = []
+
+    def set_scale(self, scale: float) -> None:
+        self.scales.append(scale)
+
+
+def test_finer_on_noise_waits_for_the_released_law_and_halves_down_to_final():
+    schedule, feature = FinerOnNoise("bandwidth", 4.0, 1.0, damping=1.0), ScaledFeature()
+    schedule.reset(feature)
+    assert feature.scales == [4.0] and schedule.state() == {"bandwidth": 4.0}
+    # a high damping before the release (far from the goal) changes nothing
+    assert not schedule.update(feature, 1.0, {"released": 0.0, "mu": 100.0})
+    assert not schedule.update(feature, 1.0, {"released": 1.0, "mu": 0.5})
+    assert schedule.update(feature, 1.0, {"released": 1.0, "mu": 1.0})
+    assert schedule.update(feature, 1.0, {"released": 1.0, "mu": 50.0})
+    assert not schedule.update(feature, 1.0, {"released": 1.0, "mu": 50.0})  # at final
+    assert feature.scales == [4.0, 2.0, 1.0] and schedule.state() == {"bandwidth": 1.0}
+    schedule.reset(feature)  # a new episode starts coarse again
+    assert feature.scales[-1] == 4.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((2.0, 2.0), "need 0 < final < start"),
+        ((2.0, 0.0), "need 0 < final < start"),
+        ((2.0, math.nan), "need 0 < final < start"),
+        ((2.0, 1.0, 0.0), "damping must be a positive number, got 0.0"),
+        ((2.0, 1.0, math.inf), "damping must be a positive number, got inf"),
+    ],
+)
+def test_finer_on_noise_bad_input(args, message):
+    with pytest.raises(ValueError, match=message):
+        FinerOnNoise("bandwidth", *args)
+
+
+def test_finer_on_noise_needs_the_adaptive_laws_state():
+    schedule = FinerOnNoise("bandwidth", 2.0, 1.0)
+    schedule.reset(ScaledFeature())
+    with pytest.raises(ValueError, match=r"needs the adaptive law's state.*\['gain'\]"):
+        schedule.update(ScaledFeature(), 1.0, {"gain": 30.0})
+
+
+def test_rescaled_restarts_the_damping_and_keeps_the_rule():
+    law = AdaptiveLevenbergMarquardt(gain=30.0, mu=0.01, release_ratio=1.0)
+    law.reset(0.04)
+    law.review(2.0)  # released from the first cost
+    law.damping, law.nu = 5.0, 8.0  # as after three rejections at the noise floor
+    law.taken(np.ones(2), np.eye(2), np.ones(2))  # a step awaiting its review
+    law.rescaled()
+    assert law.damping == 0.01 and law.nu == 2.0 and law.released
+    assert law.review(9.0)  # nothing pending: the first cost of the new scale is accepted
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"final_bandwidth": 2.0}, r"final_bandwidth must be in \(0, bandwidth = 2\) px, got 2.0"),
+        ({"final_bandwidth": -1.0}, r"final_bandwidth must be in \(0, bandwidth = 2\) px"),
+        ({"final_bandwidth": "half"}, "final_bandwidth must be 'auto', None or a bandwidth"),
+        ({"final_bandwidth": 1.0, "law": "lm"}, "final_bandwidth waits for the adaptive law"),
+        ({"final_bandwidth": 1.0, "coarse_to_fine": 8.0}, "both schedule the bandwidth"),
+        ({"stall_damping": 0.0}, "stall_damping must be a positive damping, got 0.0"),
+        ({"stall_damping": math.nan}, "stall_damping must be a positive damping, got nan"),
+    ],
+)
+def test_smm_fine_stage_bad_input(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        smm(**kwargs)
+
+
+def test_auto_gives_the_fine_stage_to_the_adaptive_law_only():
+    assert isinstance(smm().schedule, FinerOnNoise)
+    assert smm().schedule.final == 1.0 and smm(bandwidth=3.0).schedule.final == 1.5
+    assert smm(law="lm", interaction="desired").schedule is None
+    assert type(smm(coarse_to_fine=8.0).schedule).__name__ == "CoarseToFine"
+    assert smm_preset("smm-single-scale").schedule is None
+
+
+def run(controller, texture, env_id, scenario, index):
+    env = make_env(env_id, 800, texture=texture)
+    spec = get_scenario(scenario).episodes()[index]
+    return run_episode(env, controller, spec, record_trajectory=False)
+
+
+def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
+    """moon is smooth and low-contrast: at 2 px the servo stops 1.2 mm off on this start, the
+    fine stage at 1 px ends within 1 mm."""
+    single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 36)
+    fine = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 36)
+    assert single.final_translation_error > 1e-3 and not single.success
+    assert fine.success and fine.final_translation_error < 0.6e-3
+
+
+@pytest.mark.parametrize(
+    ("texture", "env_id", "scenario", "index"),
+    [
+        ("astronaut", "FreeCamera6DoF-v0", "paper-table2", 2),
+        ("coffee", "Planar3DoF-v0", "shells", 5),
+        ("brick", "Planar3DoF-v0", "shells", 2),
+    ],
+)
+def test_the_fine_stage_keeps_precise_episodes_precise(texture, env_id, scenario, index):
+    single = run(smm_preset("smm-single-scale"), texture, env_id, scenario, index)
+    fine = run(smm(), texture, env_id, scenario, index)
+    assert single.success and fine.success
+    assert fine.final_translation_error < 1e-3 and fine.final_rotation_error < 0.1
