@@ -35,11 +35,13 @@ from smm_gym.benchmark.figures import plot_rates
 from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.controllers.smm import SMM_PRESETS
 
-#: variant name -> (registry controller, keyword overrides): the SMM presets of the registry
+#: variant name -> (registry controller, keyword overrides): the default ``smm`` (the mean's
+#: basin, L* near the goal, its fine stage at 1 px), the SMM presets of the registry
 #: (``SMM_PRESETS``, one choice changed from ``smm-desired``; ``smm-mean`` is the default ``smm``
 #: up to the adaptive rule's release, where ``smm`` turns to L at the desired image), and
 #: photometric and PGM with their default law and with the adaptive one.
 VARIANTS: dict[str, tuple[str, dict]] = {
+    "smm": ("smm", {}),
     **{name: ("smm", {**overrides, "name": name}) for name, (overrides, _) in SMM_PRESETS.items()},
     "photometric": ("photometric", {}),
     "photometric-alm": ("photometric", {"law": "adaptive-lm", "name": "photometric-alm"}),
@@ -49,7 +51,15 @@ VARIANTS: dict[str, tuple[str, dict]] = {
 GROUPS = {
     "model": ("smm-desired", "smm-uniform", "smm-nu3", "smm-gauss"),
     "feature": ("smm-desired", "smm-mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
-    "bandwidth": ("smm-desired", "smm-h1", "smm-h4", "smm-h8", "smm-c2f"),
+    "bandwidth": (
+        "smm-desired",
+        "smm-h1",
+        "smm-h4",
+        "smm-h8",
+        "smm-c2f",
+        "smm",
+        "smm-single-scale",
+    ),
     "law and interaction": ("smm-desired", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
 }
 CELLS = ("shells", "lookat")
