@@ -218,9 +218,8 @@ def _bandwidth_schedule(
     stall_damping: float,
 ) -> ScaleSchedule | None:
     """The schedule of ``smm``'s bandwidth: coarse to fine, the fine stage, or none."""
-    if not (isinstance(stall_damping, int | float) and math.isfinite(stall_damping)):
-        raise ValueError(f"stall_damping must be a positive damping, got {stall_damping!r}")
-    if stall_damping <= 0:
+    finite = isinstance(stall_damping, int | float) and math.isfinite(stall_damping)
+    if not (finite and stall_damping > 0):
         raise ValueError(f"stall_damping must be a positive damping, got {stall_damping!r}")
     if final_bandwidth == "auto":
         final_bandwidth = bandwidth / 2 if law == "adaptive-lm" and coarse_to_fine is None else None
