@@ -39,7 +39,7 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "smm": (
         smm,
         "Student's t mixture model VS (seed paper): adaptive LM, mean then desired L, 2 px "
-        "then 1 px at the noise floor",
+        "halved at each noise stall down to 0.5 px",
     ),
     **{
         name: (functools.partial(smm_preset, name), summary)

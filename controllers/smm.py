@@ -42,6 +42,9 @@ from smm_gym.controllers.schedules import CoarseToFine, FinerOnNoise, ScaleSched
 from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
 
 WEIGHTS = ("intensity", "uniform")
+#: The fine stage's default floor (px): components about a pixel wide (std 0.5-0.9 px), where
+#: the mixture is nearly the grey levels themselves.
+FINE_FLOOR = 0.5
 VARIANCES = ("scaled", "raw")
 COVARIANCES = ("variance", "intensity")
 
@@ -187,10 +190,10 @@ def smm(
     (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
     rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
     ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
-    ``bandwidth``) is the fine stage: once the released adaptive law has raised its damping to
-    ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
-    halves, down to it (``FinerOnNoise``); ``"auto"``: half the bandwidth with the adaptive law
-    and no coarse-to-fine schedule, no fine stage otherwise; ``None``: no fine stage."""
+    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
+    to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
+    halves, down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the
+    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -222,7 +225,8 @@ def _bandwidth_schedule(
     if not (finite and stall_damping > 0):
         raise ValueError(f"stall_damping must be a positive damping, got {stall_damping!r}")
     if final_bandwidth == "auto":
-        final_bandwidth = bandwidth / 2 if law == "adaptive-lm" and coarse_to_fine is None else None
+        auto = law == "adaptive-lm" and coarse_to_fine is None and bandwidth > FINE_FLOOR
+        final_bandwidth = FINE_FLOOR if auto else None
     if final_bandwidth is None:
         return (
             None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
@@ -285,6 +289,10 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-single-scale": (
         {"final_bandwidth": None},
         "smm without its fine stage: the bandwidth stays at 2 px (the default before it)",
+    ),
+    "smm-fine1": (
+        {"final_bandwidth": 1.0},
+        "smm whose fine stage stops at 1 px (2 -> 1 px; the default goes on to 0.5 px)",
     ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},

@@ -92,7 +92,9 @@ def test_smm_fine_stage_bad_input(kwargs, message):
 
 def test_auto_gives_the_fine_stage_to_the_adaptive_law_only():
     assert isinstance(smm().schedule, FinerOnNoise)
-    assert smm().schedule.final == 1.0 and smm(bandwidth=3.0).schedule.final == 1.5
+    assert smm().schedule.final == 0.5 and smm(bandwidth=3.0).schedule.final == 0.5
+    assert smm(bandwidth=0.5).schedule is None  # already at the floor
+    assert smm_preset("smm-fine1").schedule.final == 1.0
     assert smm(law="lm", interaction="desired").schedule is None
     assert type(smm(coarse_to_fine=8.0).schedule).__name__ == "CoarseToFine"
     assert smm_preset("smm-single-scale").schedule is None
@@ -106,7 +108,7 @@ def run(controller, texture, env_id, scenario, index):
 
 def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
     """moon is smooth and low-contrast: at 2 px the servo stops 1.2 mm off on this start, the
-    fine stage at 1 px ends within 1 mm."""
+    fine stage ends within 1 mm."""
     single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 36)
     fine = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 36)
     assert single.final_translation_error > 1e-3 and not single.success
