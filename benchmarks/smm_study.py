@@ -36,7 +36,7 @@ from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.controllers.smm import SMM_PRESETS
 
 #: variant name -> (registry controller, keyword overrides): the default ``smm`` (the mean's
-#: basin, L* near the goal, its fine stage at 1 px), the SMM presets of the registry
+#: basin, L* near the goal, its fine stage down to 0.5 px), the SMM presets of the registry
 #: (``SMM_PRESETS``, one choice changed from ``smm-desired``; ``smm-mean`` is the default ``smm``
 #: up to the adaptive rule's release, where ``smm`` turns to L at the desired image), and
 #: photometric and PGM with their default law and with the adaptive one.

@@ -165,15 +165,16 @@ class DirectServo:
             velocity = saturate(self.law.velocity(H, g, self.iteration), self.limits)
         else:  # the law rejected the last step: undo it (a constant twist, reversed)
             velocity, H, g = -self._applied, None, None
+        law_state = self.law.state(self.iteration)
         self.diagnostics = {
             "iteration": self.iteration,
             "feature_error_norm": cost**0.5,
-            **self.law.state(self.iteration),
+            **law_state,
             **extra,
         }
         if self.schedule is not None:
             self.diagnostics.update(self.schedule.state())
-            if self.schedule.update(self.feature, cost, self.law.state(self.iteration)):
+            if self.schedule.update(self.feature, cost, law_state):
                 self._prepare_desired()
                 self.law.rescaled()
                 H = g = None  # the next cost is of another scale: nothing to compare it with

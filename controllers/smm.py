@@ -231,7 +231,7 @@ def _bandwidth_schedule(
         return (
             None if coarse_to_fine is None else CoarseToFine("bandwidth", coarse_to_fine, bandwidth)
         )
-    if isinstance(final_bandwidth, str) or not isinstance(final_bandwidth, int | float):
+    if not isinstance(final_bandwidth, int | float):
         raise ValueError(
             f"final_bandwidth must be 'auto', None or a bandwidth in px, got {final_bandwidth!r}"
         )

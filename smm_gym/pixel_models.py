@@ -190,7 +190,9 @@ class AreaModel(_Sampler):
     def _sample_uniform(self, wx: float, wy: float, M: np.ndarray) -> np.ndarray:
         """One footprint for every pixel: one warp of the texture prefiltered for it (built on
         the footprint's first sight and cached, so that a view's image never depends on the
-        views rendered before it)."""
+        views rendered before it). A first sight costs one prefilter (1.4 ms for a 512 x 512
+        texture against 0.08 ms for a cached footprint), so a fronto-parallel camera moving
+        along its axis prefilters at every step; other views take ``_sample_varying``."""
         key = (round(wx, 9), round(wy, 9))
         if key not in self._prefiltered:
             weights = {

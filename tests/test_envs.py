@@ -66,8 +66,10 @@ def test_same_seed_same_episode(env_id):
 @pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
 def test_an_episode_does_not_depend_on_the_episodes_before(env_id):
     """A reused env (the harness's workers keep theirs) replays a seed exactly, whatever it
-    rendered before (the renderer's caches hold nothing that changes an image)."""
-    env = make(env_id, image_size=(100, 100))
+    rendered before (the renderer's caches hold nothing that changes an image). On the smooth
+    ``moon`` at 100x100 smm-gym 0.2.0's first-sight render path differed in 8-bit images."""
+    textured = {} if "UR5" in env_id else {"texture": "moon"}
+    env = make(env_id, image_size=(100, 100), **textured)
     first = rollout(env, 3)
     rollout(env, 4)
     assert_same_rollout(first, rollout(env, 3))
