@@ -17,7 +17,7 @@ from smm_gym.controllers.feature import (
 )
 from smm_gym.controllers.illumination import IlluminationField
 from smm_gym.controllers.laws import ControlLaw, saturate
-from smm_gym.controllers.normalization import AffineNormalization
+from smm_gym.controllers.normalization import AffineNormalization, censor
 from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
@@ -57,11 +57,13 @@ class DirectServo:
     ``robust`` (``smm_gym.controllers.robust.RobustWeights``) reweights the least squares:
     on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights
     recomputed every iteration) or on the pixels before the feature (``"pixels"``: the weights
-    of ``I - I*`` over the interior pixels replace outlying pixels of the current image by the
+    of ``I - I*`` over every pixel replace outlying pixels of the current image by the
     desired image's, ``I' = w I + (1 - w) I*``, before the feature sees it). ``normalization``
     maps the current image to the desired image's lighting before the feature:
     ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep)
-    or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion).
+    or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion),
+    estimated on the interior pixels and applied to every pixel (a mixture's components sit on
+    the border ring too), clipped pixels taken as censored (``normalization.censor``).
     The law reviews each iteration's cost ``e^T e``; when it rejects the last step (the
     adaptive Levenberg-Marquardt law) the servo commands that step's twist reversed, which
     returns the camera to where the step started.
@@ -115,7 +117,8 @@ class DirectServo:
             self.schedule.reset(self.feature)
         self._desired = desired
         self._mask = interior_mask(self.camera, None)
-        self._desired_grey = to_grey(desired)[self._mask].astype(np.float64)
+        self._desired_image_grey = to_grey(desired).astype(np.float64)
+        self._desired_grey = self._desired_image_grey[self._mask]
         if self.robust is not None:
             self.robust.reset()
         if self.normalization is not None:
@@ -190,15 +193,17 @@ class DirectServo:
         if self.normalization is None and not (self.robust and self.robust_on == "pixels"):
             return image, {}
         grey = to_grey(image).astype(np.float64)
-        current, desired = grey[self._mask], self._desired_grey
-        pixel_robust = self.robust is not None and self.robust_on == "pixels"
+        desired = self._desired_image_grey
         extra: dict[str, Any] = {}
-        if self.normalization is not None:
-            current, extra = self.normalization.normalize(current, desired, self.robust)
-            grey[self._mask] = current
-        if pixel_robust:
-            weights = self.robust(current - desired, mask=self._mask)
-            grey[self._mask] = weights * current + (1.0 - weights) * desired
+        if self.normalization is not None:  # estimated on the interior, applied to every pixel
+            _, extra = self.normalization.normalize(
+                grey[self._mask], self._desired_grey, self.robust
+            )
+            grey = censor(self.normalization.correct_image(grey), grey, desired)
+        if self.robust is not None and self.robust_on == "pixels":
+            whole = np.ones(grey.shape, bool)
+            weights = self.robust((grey - desired).ravel(), mask=whole).reshape(grey.shape)
+            grey = weights * grey + (1.0 - weights) * desired
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
         repaired = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
         return repaired.reshape(*repaired.shape, 1) if image.ndim == 3 else repaired, extra

@@ -18,6 +18,10 @@ their neighbours; a small ``ridge`` keeps the system regular. Any feature then s
 under the desired image's lighting: the photometric residual, the PGM and SMM mixtures alike.
 With robust weights the fit is reweighted three times per image (IRLS with Tukey's weights on
 its own residual: it is engaged only near the goal), so an occluder is not taken for lighting.
+Clipped pixels (0 or 255) say nothing of the lighting: the fit leaves them out and
+``normalization.censor`` treats them as bounds. The fit runs on the mask (the interior, where
+``L_I`` holds); ``correct_image`` applies the field to every pixel of the image, the nodes'
+field extended at the mask's edge.
 """
 
 from __future__ import annotations
@@ -30,28 +34,30 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import block_diag
 
-from smm_gym.controllers.normalization import AffineNormalization
+from smm_gym.controllers.normalization import AffineNormalization, censor, unclipped
 
 if TYPE_CHECKING:
     from smm_gym.controllers.robust import RobustWeights
 
 
-def tent_basis(mask: np.ndarray, nodes: int) -> np.ndarray:
+def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> np.ndarray:
     """(n, nodes^2) bilinear interpolation weights of the ``mask``'s pixels on a ``nodes`` x
-    ``nodes`` grid spanning the mask's bounding box (one column of ones for ``nodes`` = 1); the
+    ``nodes`` grid spanning the bounding box of ``grid`` (default: the mask itself; pixels
+    outside the box take the values at its edge); one column of ones for ``nodes`` = 1. The
     rows sum to 1."""
     if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 1:
         raise ValueError(f"nodes must be a positive integer (grid nodes per side), got {nodes!r}")
     rows, cols = np.nonzero(mask)
     if nodes == 1:
         return np.ones((rows.size, 1))
+    box_rows, box_cols = np.nonzero(mask if grid is None else grid)
 
-    def hats(coord: np.ndarray) -> np.ndarray:
-        lo, hi = coord.min(), coord.max()
-        t = (coord - lo) / max(hi - lo, 1) * (nodes - 1)
+    def hats(coord: np.ndarray, box: np.ndarray) -> np.ndarray:
+        lo, hi = box.min(), box.max()
+        t = np.clip((coord - lo) / max(hi - lo, 1), 0.0, 1.0) * (nodes - 1)
         return np.maximum(0.0, 1.0 - np.abs(t[:, None] - np.arange(nodes)[None, :]))
 
-    hv, hu = hats(rows.astype(np.float64)), hats(cols.astype(np.float64))
+    hv, hu = hats(rows.astype(np.float64), box_rows), hats(cols.astype(np.float64), box_cols)
     return (hv[:, :, None] * hu[:, None, :]).reshape(rows.size, nodes * nodes)
 
 
@@ -154,12 +160,16 @@ class IlluminationField:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
         interaction ``interaction`` (n, k) of the desired image."""
         self._gain_basis = self._bias_basis = None
+        whole = np.ones(mask.shape, bool)
+        self._whole_bases = {}  # the same fields over every pixel of the image
         blocks = []
         if self.gain_nodes:
             self._gain_basis = sp.csr_matrix(tent_basis(mask, self.gain_nodes))
+            self._whole_bases["gain"] = sp.csr_matrix(tent_basis(whole, self.gain_nodes, mask))
             blocks.append(sp.diags(desired) @ self._gain_basis)
         if self.bias_nodes:
             self._bias_basis = sp.csr_matrix(tent_basis(mask, self.bias_nodes))
+            self._whole_bases["bias"] = sp.csr_matrix(tent_basis(whole, self.bias_nodes, mask))
             blocks.append(self._bias_basis)
         self._design = SplitDesign(interaction, sp.hstack(blocks, format="csr"))
         self._scale = self._design.scale
@@ -176,6 +186,8 @@ class IlluminationField:
         self._first_cost, self.engaged = None, False
         self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
         self.bias = np.zeros(mask.sum()) if self._bias_basis is not None else None
+        self._nodes = {name: np.zeros(b.shape[1]) for name, b in self._whole_bases.items()}
+        self._affine.setup(mask, desired, interaction)
 
     def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
         """Estimate ``a`` and ``b`` from ``I - I*`` (n,) over the mask, with pixel ``weights``;
@@ -184,12 +196,14 @@ class IlluminationField:
         solution = np.linalg.solve(self._design.gram(weights) + self._prior, rhs)
         residual = difference - self._design.matvec(solution)
         theta = (solution * self._scale)[self._k :]
+        self._nodes = {}
         if self._gain_basis is not None:
             g = self.gain_nodes**2
-            limit = self.max_gain_change
-            self.gain = np.clip(self._gain_basis @ theta[:g], -limit, limit)
+            self._nodes["gain"] = theta[:g]
+            self.gain = np.clip(self._gain_basis @ theta[:g], *self._gain_range)
             theta = theta[g:]
         if self._bias_basis is not None:
+            self._nodes["bias"] = theta
             self.bias = self._bias_basis @ theta
         return residual
 
@@ -206,17 +220,37 @@ class IlluminationField:
                 self.engaged = True
             if not self.engaged:
                 return out, {**info, "illumination_field": 0.0}
-        residual = self.fit(current - desired)
+        valid = unclipped(current)  # a clipped pixel says nothing of the lighting
+        residual = self.fit(current - desired, valid)
         if robust is not None:
             for _ in range(3):
                 weights = robust(residual, update=False, estimator="tukey")
-                residual = self.fit(current - desired, weights)
-        return self.correct(current), self.state()
+                residual = self.fit(current - desired, weights * valid)
+        return censor(self.correct(current), current, desired), self.state()
 
     def correct(self, current: np.ndarray) -> np.ndarray:
         """``(I - b) / (1 + a)`` of the current grey levels over the mask (n,)."""
         out = current if self.bias is None else current - self.bias
         return out if self.gain is None else out / (1.0 + self.gain)
+
+    def correct_image(self, grey: np.ndarray) -> np.ndarray:
+        """The last estimate applied to every pixel of a grey image (H, W): the fields beyond
+        the mask take their values at its edge; the global normalisation before the field is
+        engaged."""
+        if not self.engaged:
+            return self._affine.correct_image(grey)
+        flat = grey.ravel()
+        if "bias" in self._whole_bases:
+            flat = flat - self._whole_bases["bias"] @ self._nodes["bias"]
+        if "gain" in self._whole_bases:
+            flat = flat / (
+                1.0 + np.clip(self._whole_bases["gain"] @ self._nodes["gain"], *self._gain_range)
+            )
+        return flat.reshape(grey.shape)
+
+    @property
+    def _gain_range(self) -> tuple[float, float]:
+        return -self.max_gain_change, self.max_gain_change
 
     def state(self) -> dict[str, float]:
         return {

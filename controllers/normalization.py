@@ -7,7 +7,7 @@ the image."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,6 +22,7 @@ class AffineNormalization:
     image; ``a`` is kept within ``[1 / max_gain, max_gain]``."""
 
     max_gain: float = 4.0
+    _last: tuple[float, float] = field(default=(1.0, 0.0), init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.max_gain, int | float) and self.max_gain > 1):
@@ -44,12 +45,39 @@ class AffineNormalization:
         return gain, md - gain * mc
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
-        """Nothing to prepare (the interface of ``IlluminationField``)."""
+        """Forget the last episode's gain and bias (the interface of ``IlluminationField``)."""
+        self._last = 1.0, 0.0
 
     def normalize(
         self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
     ) -> tuple[np.ndarray, dict[str, float]]:
-        """``a I + b`` of the current grey levels (n,), and the gain and bias."""
-        weights = robust(current - desired, update=False) if robust is not None else None
+        """``a I + b`` of the current grey levels (n,), and the gain and bias (fitted on the
+        pixels that are not clipped: the same pixels of both images)."""
+        weights = unclipped(current)
+        if robust is not None:
+            weights = weights * robust(current - desired, update=False)
         gain, bias = self.fit(current, desired, weights)
-        return gain * current + bias, {"photometric_gain": gain, "photometric_bias": bias}
+        self._last = gain, bias
+        out = censor(gain * current + bias, current, desired)
+        return out, {"photometric_gain": gain, "photometric_bias": bias}
+
+    def correct_image(self, grey: np.ndarray) -> np.ndarray:
+        """The last gain and bias applied to every pixel of a grey image (H, W)."""
+        gain, bias = self._last
+        return gain * grey + bias
+
+
+def unclipped(current: np.ndarray) -> np.ndarray:
+    """1.0 where an 8-bit grey level (float array) is inside (0, 255), 0.0 where it is clipped."""
+    return ((current > 0.0) & (current < 255.0)).astype(np.float64)
+
+
+def censor(corrected: np.ndarray, current: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """Clipped pixels as censored data: a pixel read 0 (255) was at most (at least) its
+    corrected value, so it takes the desired value where that is consistent with the bound,
+    ``min(corrected, desired)`` (``max``), and keeps the bound otherwise."""
+    out = corrected.copy()
+    low, high = current <= 0.0, current >= 255.0
+    out[low] = np.minimum(corrected[low], desired[low])
+    out[high] = np.maximum(corrected[high], desired[high])
+    return out

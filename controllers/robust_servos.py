@@ -10,6 +10,10 @@
 - ``*-illum``: the same estimators and guard (no erosion) and an ``IlluminationField`` (a
   global gain and bias far from the goal, then a smooth gain and bias estimated jointly with
   the motion), against lighting.
+- ``smm-illum`` halves its bandwidth from 2 px down to 0.5 px at each stall of the cost
+  (``CoarseToFine``): what is left of a lighting change after the field, smooth, moves a finer
+  mixture less (the fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule
+  out).
 
 The photometric feature's residual is per pixel, so its weights act there; the mixtures'
 components each mix many pixels, so theirs act on the pixels before the mixture
@@ -68,7 +72,7 @@ pgm_illum = _variant(pgm, "pgm-illum", {}, robust_on="pixels", normalization="fi
 smm_illum = _variant(
     smm,
     "smm-illum",
-    _SMM_LM,
+    {**_SMM_LM, "bandwidth": 0.5, "coarse_to_fine": 2.0},
     robust_on="pixels",
     early="l2",
     switch_ratio=0.3,
