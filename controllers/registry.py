@@ -60,7 +60,10 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
         "photometric-robust with a smooth gain and bias estimated jointly with the motion",
     ),
     "pgm-illum": (pgm_illum, "pgm-robust with a smooth gain and bias field"),
-    "smm-illum": (smm_illum, "smm-robust with a smooth gain and bias field"),
+    "smm-illum": (
+        smm_illum,
+        "smm-robust with a smooth gain and bias field, bandwidth 2 -> 0.5 px on stall",
+    ),
     "homography": (
         HomographyServo,
         "IBVS on a lattice of the desired image tracked by an ECC homography (large motions)",

@@ -10,10 +10,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym import __version__
+from smm_gym.benchmark.evaluation import evaluate, stored_records
 from smm_gym.benchmark.figures import episode_animation
 from smm_gym.benchmark.harness import check_env_id, full_env_id
-from smm_gym.benchmark.leaderboard import SUITES, build, run_suite
+from smm_gym.benchmark.leaderboard import SUITES, build, run_suite, suite_tasks
 from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 from smm_gym.benchmark.results import read_records
 from smm_gym.benchmark.scenarios import SCENARIOS
@@ -108,14 +109,26 @@ def _print_result(r: dict[str, Any]) -> None:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    controllers = tuple(args.controllers.split(",")) if args.controllers else None
     if args.from_path is not None:
         records = read_records(args.from_path)
+        if args.suite is not None:  # only this suite's episodes, of this version
+            records, missing = stored_records(suite_tasks(args.suite, controllers), records)
+            if not records:
+                raise ValueError(
+                    f"{args.from_path} holds no episode of the {args.suite!r} suite of smm-gym "
+                    f"{__version__}: run `smm-gym leaderboard --suite {args.suite}` first"
+                )
+            if missing:
+                print(f"{missing} episodes of the {args.suite!r} suite are not stored: left out")
     else:
-        controllers = tuple(args.controllers.split(",")) if args.controllers else None
         records = run_suite(
-            args.suite, args.output, args.workers, controllers, ray_address=args.ray
+            args.suite or "quick", args.output, args.workers, controllers, ray_address=args.ray
         )
-    written = build(records, args.dir, readme=args.readme)
+    directory = args.dir or (
+        "results" if args.suite in (None, "quick") else f"results/{args.suite}"
+    )
+    written = build(records, directory, readme=args.readme)
     for kind, path in written.items():
         print(f"{kind:<13} {path}")
     return 0
@@ -222,7 +235,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", metavar="DIR", help="write an animated GIF per episode")
     run.set_defaults(func=_cmd_run)
     board = sub.add_parser("leaderboard", help="run a suite and write the comparison table")
-    board.add_argument("--suite", default="quick", choices=sorted(SUITES))
+    board.add_argument(
+        "--suite",
+        choices=sorted(SUITES),
+        help="the suite to run (default quick); with --from, rebuild only its episodes",
+    )
     _add_execution(board, output="results/results.jsonl", workers=2)
     board.add_argument(
         "--from",
@@ -230,7 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSONL",
         help="rebuild from stored records without running anything",
     )
-    board.add_argument("--dir", default="results", help="where the table and figures go")
+    board.add_argument(
+        "--dir", help="where the table and figures go (default results/, results/SUITE)"
+    )
     board.add_argument("--controllers", help="comma-separated, instead of the suite's")
     board.add_argument(
         "--readme", metavar="PATH", help="also replace the leaderboard section of this README"

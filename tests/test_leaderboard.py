@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.evaluation import evaluate, run_tasks, stored_records
 from smm_gym.benchmark.leaderboard import (
     LEARNED,
     README_END,
@@ -16,7 +16,7 @@ from smm_gym.benchmark.leaderboard import (
     summarize,
 )
 from smm_gym.benchmark.reproduce import markdown, reproduce
-from smm_gym.benchmark.results import read_records
+from smm_gym.benchmark.results import KEY_FIELDS, read_records
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.cli import main
 from smm_gym.controllers.registry import CONTROLLERS
@@ -118,8 +118,9 @@ def test_quick_suite_covers_the_required_matrix():
         for name, cell in LEARNED["quick"]
         if name in CONTROLLERS
     )
-    # 8 classical x 5 cells, 3 robust on the occluded Table 2, 2 photometric variants x 2 envs
-    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 2 * 2 * 10 + learned
+    # 8 classical x 5 cells, 3 robust on the occluded Table 2, photometric-robust and the 3
+    # illumination-compensated servos on the clean and Lighting Table 2
+    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 4 * 2 * 10 + learned
     assert len(suite_tasks("quick")) == expected
     assert any(c.env.startswith("UR5") for c in cells)
     with pytest.raises(ValueError, match="unknown suite"):
@@ -165,3 +166,33 @@ def test_reproduce_table1_markdown():
     assert "| pbvs | 5/5 |" in text
     with pytest.raises(ValueError, match="unknown table"):
         reproduce("table9")
+
+
+def test_stored_records_pick_a_suites_episodes_of_this_version():
+    tasks = suite_tasks("lighting", ("pbvs",))
+    names = {"pbvs"}
+    fake = [dict(zip(KEY_FIELDS, t.key("pbvs"), strict=True)) for t in tasks[:3]]
+    older = {**fake[0], "config": "0123456789ab"}  # the same episode, another version's run
+    other = {**fake[1], "scenario": "shells"}
+    found, missing = stored_records(tasks, [older, other, *fake])
+    assert found == fake and missing == len(tasks) - 3
+    assert {r["controller"] for r in found} == names
+
+
+def test_cli_rebuilds_one_suite_from_a_shared_store(tmp_path, monkeypatch, capsys, run_pbvs):
+    """``--from`` with ``--suite`` leaves out the store's other episodes, and each suite's
+    tables go to their own directory by default (results/, results/SUITE)."""
+    monkeypatch.chdir(tmp_path)
+    store = tmp_path / "store.jsonl"
+    assert run_pbvs("--episodes", "1", "--output", str(store)) == 0  # not a lighting episode
+    run_tasks(suite_tasks("lighting", ("pbvs",))[:2], output=store)
+    argv = ["leaderboard", "--from", str(store), "--controllers", "pbvs"]
+    assert main([*argv, "--suite", "lighting"]) == 0
+    assert "58 episodes of the 'lighting' suite are not stored" in capsys.readouterr().out
+    table = (tmp_path / "results" / "lighting" / "leaderboard.md").read_text()
+    assert "FreeCamera6DoF-v0" in table and "Planar3DoF" not in table
+    assert not (tmp_path / "results" / "leaderboard.md").exists()
+    assert main(argv) == 0  # no suite: every stored record, into results/
+    assert "Planar3DoF" in (tmp_path / "results" / "leaderboard.md").read_text()
+    assert main([*argv, "--suite", "occlusion"]) != 0
+    assert "holds no episode of the 'occlusion' suite" in capsys.readouterr().err

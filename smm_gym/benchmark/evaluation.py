@@ -204,18 +204,7 @@ def run_tasks(
     if ray_address is not None and importlib.util.find_spec("ray") is None:
         raise ValueError("running on Ray needs the ray extra: pip install 'smm-gym[ray]'")
     store = ResultStore(output) if output is not None else None
-    built: dict[tuple, str] = {}  # the name records carry (an alias resolves to its policy)
-    names = {}
-    for t in tasks:
-        ident = (
-            t.controller if isinstance(t.controller, str) else id(t.controller),
-            _freeze(t.controller_kwargs),
-        )
-        if ident not in built:  # built here first: a bad controller fails before any episode
-            name = _make_policy(t).name
-            plugin = isinstance(t.controller, str) and plugin_source(t.controller) is not None
-            built[ident] = t.controller if plugin else name
-        names[id(t)] = built[ident]
+    names = _record_names(tasks)
     stored = {record_key(r): r for r in store.records} if store else {}
     todo = [t for t in tasks if t.key(names[id(t)]) not in stored]
     fresh: dict[tuple, dict[str, Any]] = {}
@@ -228,6 +217,37 @@ def run_tasks(
             progress(record)
     merged = {**stored, **fresh}
     return [merged[t.key(names[id(t)])] for t in tasks]
+
+
+def _record_names(tasks: list[Task]) -> dict[int, str]:
+    """The controller name each task's record carries, by ``id(task)`` (an alias resolves to
+    its policy's name; a plug-in keeps its spec). Builds each controller once: a bad one fails
+    here, before any episode."""
+    built: dict[tuple, str] = {}
+    names = {}
+    for t in tasks:
+        ident = (
+            t.controller if isinstance(t.controller, str) else id(t.controller),
+            _freeze(t.controller_kwargs),
+        )
+        if ident not in built:
+            name = _make_policy(t).name
+            plugin = isinstance(t.controller, str) and plugin_source(t.controller) is not None
+            built[ident] = t.controller if plugin else name
+        names[id(t)] = built[ident]
+    return names
+
+
+def stored_records(
+    tasks: list[Task], records: list[dict[str, Any]]
+) -> tuple[list[dict[str, Any]], int]:
+    """The stored records of ``tasks`` (in task order) among ``records``, and how many tasks
+    have none: a store may hold other suites' episodes and earlier versions' (whose ``config``
+    differs), which a rebuild of one suite must leave out."""
+    names = _record_names(tasks)
+    by_key = {record_key(r): r for r in records}
+    found = [by_key.get(t.key(names[id(t)])) for t in tasks]
+    return [r for r in found if r is not None], sum(r is None for r in found)
 
 
 def _one_thread_per_worker() -> None:

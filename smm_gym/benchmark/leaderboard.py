@@ -120,7 +120,7 @@ VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
         *((c, Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")) for c in ROBUST),
         *(
             (c, Cell(f"FreeCamera6DoF{v}-v0", "paper-table2"))
-            for c in ("photometric-robust", "photometric-illum")
+            for c in ("photometric-robust", *ILLUMINATION)
             for v in ("", "-Lighting")
         ),
     ),
