@@ -61,6 +61,13 @@ def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> 
     return (hv[:, :, None] * hu[:, None, :]).reshape(rows.size, nodes * nodes)
 
 
+def correlation(current: np.ndarray, desired: np.ndarray) -> float:
+    """Zero-mean normalised cross-correlation of two grey-level vectors (0 if one is flat)."""
+    c, d = current - current.mean(), desired - desired.mean()
+    norm = math.sqrt(float(c @ c) * float(d @ d))
+    return float(c @ d) / norm if norm > 0 else 0.0
+
+
 def membrane(nodes: int) -> np.ndarray:
     """``D^T D / nodes^2`` (nodes^2, nodes^2), ``D`` the differences between neighbouring nodes
     of a ``nodes`` x ``nodes`` grid: times the pixel count, a membrane prior per pixel of a
@@ -127,15 +134,16 @@ class IlluminationField:
     Far from the goal the linearised model explains little of ``I - I*`` and a smooth bias
     would absorb the low frequencies of the misregistration that drive the servo from afar, so
     each episode starts with a global gain and bias (``AffineNormalization``) and engages the
-    field once the median absolute residual has fallen to ``engage_ratio`` of its first
-    value (then keeps it)."""
+    field once the images are aligned: their zero-mean normalised cross-correlation over the
+    mask (blind to a global gain and bias) has reached ``engage_correlation`` (then keeps it;
+    -1 engages at once)."""
 
     gain_nodes: int = 1
     bias_nodes: int = 7
     smoothness: float = 0.01
     ridge: float = 1e-3
     max_gain_change: float = 0.75
-    engage_ratio: float = 0.3
+    engage_correlation: float = 0.7
     gain: np.ndarray | None = field(default=None, init=False, repr=False)
     bias: np.ndarray | None = field(default=None, init=False, repr=False)
 
@@ -152,8 +160,9 @@ class IlluminationField:
                 raise ValueError(f"{name} must be a non-negative number, got {value!r}")
         if not 0 < self.max_gain_change < 1:
             raise ValueError(f"max_gain_change must be in (0, 1), got {self.max_gain_change!r}")
-        if not 0 < self.engage_ratio <= 1:
-            raise ValueError(f"engage_ratio must be in (0, 1], got {self.engage_ratio!r}")
+        value = self.engage_correlation
+        if isinstance(value, bool) or not (isinstance(value, int | float) and -1 <= value <= 1):
+            raise ValueError(f"engage_correlation must be in [-1, 1], got {value!r}")
         self._affine = AffineNormalization()
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
@@ -183,7 +192,7 @@ class IlluminationField:
         prior = self.smoothness * n * block_diag(*blocks)
         prior[self._k :, self._k :] += self.ridge * np.eye(self._design.m)
         self._prior = prior * np.outer(self._scale, self._scale)
-        self._first_cost, self.engaged = None, False
+        self.engaged = False
         self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
         self.bias = np.zeros(mask.sum()) if self._bias_basis is not None else None
         self._nodes = {name: np.zeros(b.shape[1]) for name, b in self._whole_bases.items()}
@@ -212,13 +221,9 @@ class IlluminationField:
     ) -> tuple[np.ndarray, dict[str, float]]:
         """The current grey levels (n,) under the desired image's lighting, and diagnostics."""
         if not self.engaged:
-            out, info = self._affine.normalize(current, desired, robust)
-            cost = float(np.median(np.abs(out - desired)))
-            if self._first_cost is None:
-                self._first_cost = cost
-            elif cost <= self.engage_ratio * self._first_cost:
-                self.engaged = True
+            self.engaged = correlation(current, desired) >= self.engage_correlation
             if not self.engaged:
+                out, info = self._affine.normalize(current, desired, robust)
                 return out, {**info, "illumination_field": 0.0}
         valid = unclipped(current)  # a clipped pixel says nothing of the lighting
         residual = self.fit(current - desired, valid)

@@ -70,14 +70,14 @@ def test_joint_fit_removes_smooth_lighting_under_misregistration(texture):
     bias = 15.0 + 0.2 * (cols - 50.0) + spot
     moved = desired + L @ (rng.normal(0, 1, 6) * [6e-3, 6e-3, 6e-3, 6e-3, 6e-3, 1.5e-2])
     current = 0.85 * moved + bias
-    field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
+    field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
     field.setup(mask, desired, L)
     field.fit(current - desired)
     corrected = field.correct(current)
     before = np.abs(current - moved).mean()
     assert np.abs(corrected - moved).mean() < 0.06 * before
     # without the motion columns, the same basis takes part of the motion for lighting
-    alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_ratio=1.0)
+    alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
     alone.setup(mask, desired, np.zeros((desired.size, 0)))
     alone.fit(current - desired)
     assert np.abs(alone.correct(current) - moved).mean() > 1.5 * np.abs(corrected - moved).mean()
@@ -89,11 +89,11 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     rows, cols = np.nonzero(mask)
     patch = (rows < 40) & (cols < 40)
     current[patch] = np.random.default_rng(3).uniform(0, 255, patch.sum())  # a textured patch
-    plain = IlluminationField(engage_ratio=1.0)
+    plain = IlluminationField(engage_correlation=-1.0)
     plain.setup(mask, desired, L)
-    robust = IlluminationField(engage_ratio=1.0)
+    robust = IlluminationField(engage_correlation=-1.0)
     robust.setup(mask, desired, L)
-    for _ in range(2):  # the first call normalises globally, the second engages the field
+    for _ in range(2):
         plain_out = plain.normalize(current, desired, None)[0]
         robust_out = robust.normalize(current, desired, RobustWeights())[0]
     assert plain.engaged and robust.engaged
@@ -104,17 +104,18 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     )
 
 
-def test_global_normalisation_until_the_residual_has_dropped():
+def test_global_normalisation_until_the_images_are_aligned():
     mask, desired, L = desired_view("brick")
-    field = IlluminationField(engage_ratio=0.3)
+    field = IlluminationField(engage_correlation=0.7)
     field.setup(mask, desired, L)
     rng = np.random.default_rng(0)
     far = rng.permutation(desired)  # a misregistered view: unrelated grey levels
     _, info = field.normalize(far, desired, None)
     assert info["illumination_field"] == 0.0 and not field.engaged
-    _, info = field.normalize(0.5 * far + 0.5 * desired, desired, None)  # halved: not yet
+    _, info = field.normalize(0.7 * far + 0.3 * desired, desired, None)  # correlation 0.39
     assert not field.engaged
-    _, info = field.normalize(desired + rng.normal(0, 1, desired.size), desired, None)
+    relit = 0.8 * (desired + rng.normal(0, 1, desired.size)) + 30.0  # aligned, relit globally
+    _, info = field.normalize(relit, desired, None)
     assert field.engaged and info["illumination_field"] == 1.0
     field.setup(mask, desired, L)  # a new episode starts global again
     assert not field.engaged
@@ -129,7 +130,7 @@ def test_global_normalisation_until_the_residual_has_dropped():
         ({"ridge": -1.0}, "ridge must be a non-negative number, got -1.0"),
         ({"smoothness": float("nan")}, "smoothness must be a non-negative number, got nan"),
         ({"max_gain_change": 1.0}, r"max_gain_change must be in \(0, 1\), got 1.0"),
-        ({"engage_ratio": 0.0}, r"engage_ratio must be in \(0, 1\], got 0.0"),
+        ({"engage_correlation": 1.5}, r"engage_correlation must be in \[-1, 1\], got 1.5"),
     ],
 )
 def test_bad_field_arguments(kwargs, message):

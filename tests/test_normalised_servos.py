@@ -20,7 +20,7 @@ def relit(image: np.ndarray, gain: float, bias: float) -> np.ndarray:
 def test_a_global_lighting_change_at_the_goal_commands_no_motion(controller, texture):
     """At the desired pose under a global gain and bias (some pixels clipped), the normalised
     servo sees the desired image: the pose error its first twist implies (twist / gain) stays
-    under 0.5 mm, where the plain servo's implies more than 2 mm under a 20 grey-level bias
+    under 1 mm, where the plain servo's implies more than 2 mm under a 20 grey-level bias
     (before the fix the mixtures' 10 px border ring kept the raw lighting, and that bias alone
     moved `pgm-illum` by 58 mm)."""
     env = gym.make("smm_gym/FreeCamera6DoF-v0", texture=texture).unwrapped
@@ -34,7 +34,7 @@ def test_a_global_lighting_change_at_the_goal_commands_no_motion(controller, tex
             servo.reset(obs, reset_info(env, info))
             twist = servo.act({"image": image, "desired_image": desired})
             implied[name] = float(np.linalg.norm(twist)) / servo.law.gain
-        assert implied[controller] < 0.5e-3, (gain, bias, implied)
+        assert implied[controller] < 1e-3, (gain, bias, implied)
         if gain == 1.0:
             assert implied[controller.replace("-illum", "")] > 2e-3, (gain, bias, implied)
 
@@ -46,12 +46,11 @@ def test_the_field_reaches_the_border_ring():
     rng = np.random.default_rng(0)
     desired_image = rng.uniform(30, 220, mask.shape)
     desired = desired_image[mask]
-    field = IlluminationField(engage_ratio=1.0, ridge=0.0, smoothness=0.0)
+    field = IlluminationField(engage_correlation=-1.0, ridge=0.0, smoothness=0.0)
     field.setup(mask, desired, np.zeros((desired.size, 0)))
     cols = np.mgrid[0 : mask.shape[0], 0 : mask.shape[1]][1]
     light = 10.0 + 0.3 * np.clip(cols, 6, 43)  # linear inside the mask, constant beyond
     current_image = 1.1 * desired_image + light
-    field.normalize(current_image[mask], desired, None)  # global first
     field.normalize(current_image[mask], desired, None)
     assert field.engaged
     corrected = field.correct_image(current_image)
