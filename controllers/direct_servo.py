@@ -196,9 +196,7 @@ class DirectServo:
         desired = self._desired_image_grey
         extra: dict[str, Any] = {}
         if self.normalization is not None:  # estimated on the interior, applied to every pixel
-            _, extra = self.normalization.normalize(
-                grey[self._mask], self._desired_grey, self.robust
-            )
+            extra = self.normalization.estimate(grey[self._mask], self._desired_grey, self.robust)
             grey = censor(self.normalization.correct_image(grey), grey, desired)
         if self.robust is not None and self.robust_on == "pixels":
             whole = np.ones(grey.shape, bool)

@@ -18,10 +18,10 @@ their neighbours; a small ``ridge`` keeps the system regular. Any feature then s
 under the desired image's lighting: the photometric residual, the PGM and SMM mixtures alike.
 With robust weights the fit is reweighted three times per image (IRLS with Tukey's weights on
 its own residual: it is engaged only near the goal), so an occluder is not taken for lighting.
-Clipped pixels (0 or 255) say nothing of the lighting: the fit leaves them out and
-``normalization.censor`` treats them as bounds. The fit runs on the mask (the interior, where
-``L_I`` holds); ``correct_image`` applies the field to every pixel of the image, the nodes'
-field extended at the mask's edge.
+Clipped pixels (0 or 255) say nothing of the lighting: the fit leaves them out (the servo then
+treats them as bounds, ``normalization.censor``). ``estimate`` fits on the mask (the interior,
+where ``L_I`` holds); ``correct`` applies the field to the mask's pixels, ``correct_image`` to
+every pixel of the image, the field beyond the mask taking its values at the mask's edge.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import block_diag
 
-from smm_gym.controllers.normalization import AffineNormalization, censor, unclipped
+from smm_gym.controllers.normalization import AffineNormalization, unclipped
 
 if TYPE_CHECKING:
     from smm_gym.controllers.robust import RobustWeights
@@ -144,8 +144,7 @@ class IlluminationField:
     ridge: float = 1e-3
     max_gain_change: float = 0.75
     engage_correlation: float = 0.7
-    gain: np.ndarray | None = field(default=None, init=False, repr=False)
-    bias: np.ndarray | None = field(default=None, init=False, repr=False)
+    engaged: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("gain_nodes", "bias_nodes"):
@@ -168,34 +167,35 @@ class IlluminationField:
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
         interaction ``interaction`` (n, k) of the desired image."""
-        self._gain_basis = self._bias_basis = None
         whole = np.ones(mask.shape, bool)
-        self._whole_bases = {}  # the same fields over every pixel of the image
+        #: name -> (basis over the mask, basis over every pixel); gain first, as in the design
+        self._bases = {
+            name: (
+                sp.csr_matrix(tent_basis(mask, nodes)),
+                sp.csr_matrix(tent_basis(whole, nodes, mask)),
+            )
+            for name, nodes in (("gain", self.gain_nodes), ("bias", self.bias_nodes))
+            if nodes
+        }
         blocks = []
-        if self.gain_nodes:
-            self._gain_basis = sp.csr_matrix(tent_basis(mask, self.gain_nodes))
-            self._whole_bases["gain"] = sp.csr_matrix(tent_basis(whole, self.gain_nodes, mask))
-            blocks.append(sp.diags(desired) @ self._gain_basis)
-        if self.bias_nodes:
-            self._bias_basis = sp.csr_matrix(tent_basis(mask, self.bias_nodes))
-            self._whole_bases["bias"] = sp.csr_matrix(tent_basis(whole, self.bias_nodes, mask))
-            blocks.append(self._bias_basis)
+        if "gain" in self._bases:
+            blocks.append(sp.diags(desired) @ self._bases["gain"][0])
+        if "bias" in self._bases:
+            blocks.append(self._bases["bias"][0])
         self._design = SplitDesign(interaction, sp.hstack(blocks, format="csr"))
         self._scale = self._design.scale
         self._k = interaction.shape[1]
         n = desired.size
         blocks = [np.zeros((self._k, self._k))]
-        if self._gain_basis is not None:
+        if "gain" in self._bases:
             blocks.append(membrane(self.gain_nodes) * float(np.mean(desired**2)))
-        if self._bias_basis is not None:
+        if "bias" in self._bases:
             blocks.append(membrane(self.bias_nodes))
         prior = self.smoothness * n * block_diag(*blocks)
         prior[self._k :, self._k :] += self.ridge * np.eye(self._design.m)
         self._prior = prior * np.outer(self._scale, self._scale)
         self.engaged = False
-        self.gain = np.zeros(mask.sum()) if self._gain_basis is not None else None
-        self.bias = np.zeros(mask.sum()) if self._bias_basis is not None else None
-        self._nodes = {name: np.zeros(b.shape[1]) for name, b in self._whole_bases.items()}
+        self._nodes = {name: np.zeros(b[0].shape[1]) for name, b in self._bases.items()}
         self._affine.setup(mask, desired, interaction)
 
     def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -205,61 +205,61 @@ class IlluminationField:
         solution = np.linalg.solve(self._design.gram(weights) + self._prior, rhs)
         residual = difference - self._design.matvec(solution)
         theta = (solution * self._scale)[self._k :]
-        self._nodes = {}
-        if self._gain_basis is not None:
-            g = self.gain_nodes**2
-            self._nodes["gain"] = theta[:g]
-            self.gain = np.clip(self._gain_basis @ theta[:g], *self._gain_range)
-            theta = theta[g:]
-        if self._bias_basis is not None:
-            self._nodes["bias"] = theta
-            self.bias = self._bias_basis @ theta
+        for name, (basis, _) in self._bases.items():  # gain nodes first, then bias
+            self._nodes[name], theta = theta[: basis.shape[1]], theta[basis.shape[1] :]
         return residual
 
-    def normalize(
+    def estimate(
         self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
-    ) -> tuple[np.ndarray, dict[str, float]]:
-        """The current grey levels (n,) under the desired image's lighting, and diagnostics."""
+    ) -> dict[str, float]:
+        """Estimate the lighting of the current grey levels (n, over the mask) relative to the
+        desired ones: the global gain and bias until the images are aligned, the field after;
+        returns diagnostics."""
         if not self.engaged:
             self.engaged = correlation(current, desired) >= self.engage_correlation
             if not self.engaged:
-                out, info = self._affine.normalize(current, desired, robust)
-                return out, {**info, "illumination_field": 0.0}
+                return {
+                    **self._affine.estimate(current, desired, robust),
+                    "illumination_field": 0.0,
+                }
         valid = unclipped(current)  # a clipped pixel says nothing of the lighting
         residual = self.fit(current - desired, valid)
         if robust is not None:
             for _ in range(3):
                 weights = robust(residual, update=False, estimator="tukey")
                 residual = self.fit(current - desired, weights * valid)
-        return censor(self.correct(current), current, desired), self.state()
+        return self.state()
 
     def correct(self, current: np.ndarray) -> np.ndarray:
         """``(I - b) / (1 + a)`` of the current grey levels over the mask (n,)."""
-        out = current if self.bias is None else current - self.bias
-        return out if self.gain is None else out / (1.0 + self.gain)
+        return self._apply(current, 0)
 
     def correct_image(self, grey: np.ndarray) -> np.ndarray:
-        """The last estimate applied to every pixel of a grey image (H, W): the fields beyond
-        the mask take their values at its edge; the global normalisation before the field is
-        engaged."""
-        if not self.engaged:
-            return self._affine.correct_image(grey)
-        flat = grey.ravel()
-        if "bias" in self._whole_bases:
-            flat = flat - self._whole_bases["bias"] @ self._nodes["bias"]
-        if "gain" in self._whole_bases:
-            flat = flat / (
-                1.0 + np.clip(self._whole_bases["gain"] @ self._nodes["gain"], *self._gain_range)
-            )
-        return flat.reshape(grey.shape)
+        """The last estimate applied to every pixel of a grey image (H, W), the field beyond
+        the mask taking its values at the mask's edge."""
+        return self._apply(grey.ravel(), 1).reshape(grey.shape)
 
-    @property
-    def _gain_range(self) -> tuple[float, float]:
-        return -self.max_gain_change, self.max_gain_change
+    def _apply(self, values: np.ndarray, where: int) -> np.ndarray:
+        """``(I - b) / (1 + a)`` with the bases over the mask (``where`` 0) or the image (1);
+        the global normalisation before the field is engaged."""
+        if not self.engaged:
+            return self._affine.correct(values)
+        fields = self._fields(where)
+        out = values - fields["bias"] if "bias" in fields else values
+        return out / (1.0 + fields["gain"]) if "gain" in fields else out
+
+    def _fields(self, where: int) -> dict[str, np.ndarray]:
+        """The gain ``a`` (clipped to ``max_gain_change``) and bias ``b`` at the mask's pixels
+        (``where`` 0) or the image's (1)."""
+        fields = {name: bases[where] @ self._nodes[name] for name, bases in self._bases.items()}
+        if "gain" in fields:
+            fields["gain"] = np.clip(fields["gain"], -self.max_gain_change, self.max_gain_change)
+        return fields
 
     def state(self) -> dict[str, float]:
+        fields = self._fields(0)
         return {
             "illumination_field": 1.0,
-            "illumination_gain": float(np.mean(self.gain)) if self.gain is not None else 0.0,
-            "illumination_bias": float(np.mean(self.bias)) if self.bias is not None else 0.0,
+            "illumination_gain": float(np.mean(fields["gain"])) if "gain" in fields else 0.0,
+            "illumination_bias": float(np.mean(fields["bias"])) if "bias" in fields else 0.0,
         }

@@ -48,23 +48,25 @@ class AffineNormalization:
         """Forget the last episode's gain and bias (the interface of ``IlluminationField``)."""
         self._last = 1.0, 0.0
 
-    def normalize(
+    def estimate(
         self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
-    ) -> tuple[np.ndarray, dict[str, float]]:
-        """``a I + b`` of the current grey levels (n,), and the gain and bias (fitted on the
-        pixels that are not clipped: the same pixels of both images)."""
+    ) -> dict[str, float]:
+        """Fit the gain and bias mapping the current grey levels (n,) onto the desired ones, on
+        the pixels that are not clipped (the same pixels of both images); returns them."""
         weights = unclipped(current)
         if robust is not None:
             weights = weights * robust(current - desired, update=False)
-        gain, bias = self.fit(current, desired, weights)
-        self._last = gain, bias
-        out = censor(gain * current + bias, current, desired)
-        return out, {"photometric_gain": gain, "photometric_bias": bias}
+        self._last = self.fit(current, desired, weights)
+        return {"photometric_gain": self._last[0], "photometric_bias": self._last[1]}
+
+    def correct(self, values: np.ndarray) -> np.ndarray:
+        """``a I + b`` with the last gain and bias, for grey levels of any shape."""
+        gain, bias = self._last
+        return gain * values + bias
 
     def correct_image(self, grey: np.ndarray) -> np.ndarray:
         """The last gain and bias applied to every pixel of a grey image (H, W)."""
-        gain, bias = self._last
-        return gain * grey + bias
+        return self.correct(grey)
 
 
 def unclipped(current: np.ndarray) -> np.ndarray:

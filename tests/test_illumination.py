@@ -72,14 +72,14 @@ def test_joint_fit_removes_smooth_lighting_under_misregistration(texture):
     current = 0.85 * moved + bias
     field = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
     field.setup(mask, desired, L)
-    field.fit(current - desired)
+    field.estimate(current, desired, None)
     corrected = field.correct(current)
     before = np.abs(current - moved).mean()
     assert np.abs(corrected - moved).mean() < 0.06 * before
     # without the motion columns, the same basis takes part of the motion for lighting
     alone = IlluminationField(gain_nodes=1, bias_nodes=7, ridge=0.0, engage_correlation=-1.0)
     alone.setup(mask, desired, np.zeros((desired.size, 0)))
-    alone.fit(current - desired)
+    alone.estimate(current, desired, None)
     assert np.abs(alone.correct(current) - moved).mean() > 1.5 * np.abs(corrected - moved).mean()
 
 
@@ -94,8 +94,9 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     robust = IlluminationField(engage_correlation=-1.0)
     robust.setup(mask, desired, L)
     for _ in range(2):
-        plain_out = plain.normalize(current, desired, None)[0]
-        robust_out = robust.normalize(current, desired, RobustWeights())[0]
+        plain.estimate(current, desired, None)
+        robust.estimate(current, desired, RobustWeights())
+    plain_out, robust_out = plain.correct(current), robust.correct(current)
     assert plain.engaged and robust.engaged
     clear = ~patch
     assert np.abs(robust_out - desired)[clear].mean() < 1.0
@@ -110,12 +111,12 @@ def test_global_normalisation_until_the_images_are_aligned():
     field.setup(mask, desired, L)
     rng = np.random.default_rng(0)
     far = rng.permutation(desired)  # a misregistered view: unrelated grey levels
-    _, info = field.normalize(far, desired, None)
+    info = field.estimate(far, desired, None)
     assert info["illumination_field"] == 0.0 and not field.engaged
-    _, info = field.normalize(0.7 * far + 0.3 * desired, desired, None)  # correlation 0.39
+    info = field.estimate(0.7 * far + 0.3 * desired, desired, None)  # correlation 0.39
     assert not field.engaged
     relit = 0.8 * (desired + rng.normal(0, 1, desired.size)) + 30.0  # aligned, relit globally
-    _, info = field.normalize(relit, desired, None)
+    info = field.estimate(relit, desired, None)
     assert field.engaged and info["illumination_field"] == 1.0
     field.setup(mask, desired, L)  # a new episode starts global again
     assert not field.engaged

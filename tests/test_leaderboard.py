@@ -170,13 +170,12 @@ def test_reproduce_table1_markdown():
 
 def test_stored_records_pick_a_suites_episodes_of_this_version():
     tasks = suite_tasks("lighting", ("pbvs",))
-    names = {"pbvs"}
     fake = [dict(zip(KEY_FIELDS, t.key("pbvs"), strict=True)) for t in tasks[:3]]
     older = {**fake[0], "config": "0123456789ab"}  # the same episode, another version's run
     other = {**fake[1], "scenario": "shells"}
     found, missing = stored_records(tasks, [older, other, *fake])
     assert found == fake and missing == len(tasks) - 3
-    assert {r["controller"] for r in found} == names
+    assert stored_records(suite_tasks("lighting", ("ibvs",)), fake) == ([], len(tasks))
 
 
 def test_cli_rebuilds_one_suite_from_a_shared_store(tmp_path, monkeypatch, capsys, run_pbvs):

@@ -51,7 +51,7 @@ def test_the_field_reaches_the_border_ring():
     cols = np.mgrid[0 : mask.shape[0], 0 : mask.shape[1]][1]
     light = 10.0 + 0.3 * np.clip(cols, 6, 43)  # linear inside the mask, constant beyond
     current_image = 1.1 * desired_image + light
-    field.normalize(current_image[mask], desired, None)
+    field.estimate(current_image[mask], desired, None)
     assert field.engaged
     corrected = field.correct_image(current_image)
     np.testing.assert_allclose(corrected[mask], field.correct(current_image[mask]))
