@@ -14,14 +14,16 @@ misregistration (a gain and bias fitted alone take the image difference of a mis
 for a lighting change); only ``a`` and ``b`` are kept, and ``correct`` returns
 ``(I - b) / (1 + a)``. A membrane prior (``smoothness``: the squared differences between
 neighbouring nodes, per pixel of support) lets nodes without data, under an occluder, follow
-their neighbours; a small ``ridge`` keeps the system regular. Any feature then sees an image
+their neighbours; a small ``ridge`` keeps the system regular. Coarse to fine: 7 bias nodes per
+side from the moment the images are aligned, 19 once the fit's own motion estimate is a few
+millimetres (``IlluminationField``). Any feature then sees an image
 under the desired image's lighting: the photometric residual, the PGM and SMM mixtures alike.
 With robust weights the fit is reweighted three times per image (IRLS with Tukey's weights on
 its own residual: it is engaged only near the goal), so an occluder is not taken for lighting.
 Clipped pixels (0 or 255) say nothing of the lighting: the fit leaves them out (the servo then
 treats them as bounds, ``normalization.censor``). ``estimate`` fits on the mask (the interior,
 where ``L_I`` holds); ``correct`` applies the field to the mask's pixels, ``correct_image`` to
-every pixel of the image, the field beyond the mask taking its values at the mask's edge.
+every pixel of the image, the field beyond the mask extrapolating its edge cells linearly.
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ if TYPE_CHECKING:
 
 def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> np.ndarray:
     """(n, nodes^2) bilinear interpolation weights of the ``mask``'s pixels on a ``nodes`` x
-    ``nodes`` grid spanning the bounding box of ``grid`` (default: the mask itself; pixels
-    outside the box take the values at its edge); one column of ones for ``nodes`` = 1. The
+    ``nodes`` grid spanning the bounding box of ``grid`` (default: the mask itself); one column
+    of ones for ``nodes`` = 1. Pixels beyond the box extrapolate the edge cells linearly (a
+    light spot whose slope crosses the box's edge keeps its slope into the border ring). The
     rows sum to 1."""
     if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 1:
         raise ValueError(f"nodes must be a positive integer (grid nodes per side), got {nodes!r}")
@@ -54,8 +57,15 @@ def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> 
 
     def hats(coord: np.ndarray, box: np.ndarray) -> np.ndarray:
         lo, hi = box.min(), box.max()
-        t = np.clip((coord - lo) / max(hi - lo, 1), 0.0, 1.0) * (nodes - 1)
-        return np.maximum(0.0, 1.0 - np.abs(t[:, None] - np.arange(nodes)[None, :]))
+        t = (coord - lo) / max(hi - lo, 1) * (nodes - 1)
+        weights = np.maximum(
+            0.0, 1.0 - np.abs(np.clip(t, 0, nodes - 1)[:, None] - np.arange(nodes))
+        )
+        below, above = t < 0, t > nodes - 1
+        weights[below, 0], weights[below, 1] = 1.0 - t[below], t[below]
+        beyond = t[above] - (nodes - 1)
+        weights[above, -1], weights[above, -2] = 1.0 + beyond, -beyond
+        return weights
 
     hv, hu = hats(rows.astype(np.float64), box_rows), hats(cols.astype(np.float64), box_cols)
     return (hv[:, :, None] * hu[:, None, :]).reshape(rows.size, nodes * nodes)
@@ -136,27 +146,44 @@ class IlluminationField:
     each episode starts with a global gain and bias (``AffineNormalization``) and engages the
     field once the images are aligned: their zero-mean normalised cross-correlation over the
     mask (blind to a global gain and bias) has reached ``engage_correlation`` (then keeps it;
-    -1 engages at once)."""
+    -1 engages at once). The field then refines once the motion that the joint fit estimates,
+    the norm of its twist ``(t, w)`` (m, rad), is below ``refine_motion``: the bias moves to
+    ``fine_bias_nodes`` per side (0: never), fine enough to follow light spots to a tenth of a
+    grey level, which a coarse field cannot and a fine one from the start would not survive (it
+    takes misregistration for lighting)."""
 
     gain_nodes: int = 1
     bias_nodes: int = 7
+    fine_bias_nodes: int = 19
+    refine_motion: float = 3e-3
     smoothness: float = 0.01
     ridge: float = 1e-3
     max_gain_change: float = 0.75
     engage_correlation: float = 0.7
     engaged: bool = field(default=False, init=False, repr=False)
+    refined: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("gain_nodes", "bias_nodes"):
+        for name in ("gain_nodes", "bias_nodes", "fine_bias_nodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         if self.gain_nodes == 0 and self.bias_nodes == 0:
             raise ValueError("an illumination field needs gain_nodes or bias_nodes above 0")
+        if self.fine_bias_nodes and self.fine_bias_nodes <= self.bias_nodes:
+            raise ValueError(
+                f"fine_bias_nodes must be 0 (never refine) or above bias_nodes "
+                f"({self.bias_nodes}), got {self.fine_bias_nodes!r}"
+            )
         for name in ("smoothness", "ridge"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        value = self.refine_motion
+        if isinstance(value, bool) or not (
+            isinstance(value, int | float) and math.isfinite(value) and value > 0
+        ):
+            raise ValueError(f"refine_motion must be a positive number (m, rad), got {value!r}")
         if not 0 < self.max_gain_change < 1:
             raise ValueError(f"max_gain_change must be in (0, 1), got {self.max_gain_change!r}")
         value = self.engage_correlation
@@ -166,7 +193,16 @@ class IlluminationField:
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
-        interaction ``interaction`` (n, k) of the desired image."""
+        interaction ``interaction`` (n, k) of the desired image; a new episode starts global."""
+        self._problem = (mask, desired, interaction)
+        self._build(self.bias_nodes)
+        self.engaged = self.refined = False
+        self._motion = np.full(interaction.shape[1], np.inf)
+        self._affine.setup(mask, desired, interaction)
+
+    def _build(self, bias_nodes: int) -> None:
+        """The design, prior and zero node values for ``bias_nodes`` bias nodes per side."""
+        mask, desired, interaction = self._problem
         whole = np.ones(mask.shape, bool)
         #: name -> (basis over the mask, basis over every pixel); gain first, as in the design
         self._bases = {
@@ -174,7 +210,7 @@ class IlluminationField:
                 sp.csr_matrix(tent_basis(mask, nodes)),
                 sp.csr_matrix(tent_basis(whole, nodes, mask)),
             )
-            for name, nodes in (("gain", self.gain_nodes), ("bias", self.bias_nodes))
+            for name, nodes in (("gain", self.gain_nodes), ("bias", bias_nodes))
             if nodes
         }
         blocks = []
@@ -190,21 +226,21 @@ class IlluminationField:
         if "gain" in self._bases:
             blocks.append(membrane(self.gain_nodes) * float(np.mean(desired**2)))
         if "bias" in self._bases:
-            blocks.append(membrane(self.bias_nodes))
+            blocks.append(membrane(bias_nodes))
         prior = self.smoothness * n * block_diag(*blocks)
         prior[self._k :, self._k :] += self.ridge * np.eye(self._design.m)
         self._prior = prior * np.outer(self._scale, self._scale)
-        self.engaged = False
         self._nodes = {name: np.zeros(b[0].shape[1]) for name, b in self._bases.items()}
-        self._affine.setup(mask, desired, interaction)
 
     def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
-        """Estimate ``a`` and ``b`` from ``I - I*`` (n,) over the mask, with pixel ``weights``;
-        returns the joint model's residual (n,)."""
+        """Estimate ``a`` and ``b`` (and the motion, kept for the refinement rule) from
+        ``I - I*`` (n,) over the mask, with pixel ``weights``; returns the joint model's
+        residual (n,)."""
         rhs = self._design.rmatvec(difference if weights is None else weights * difference)
         solution = np.linalg.solve(self._design.gram(weights) + self._prior, rhs)
         residual = difference - self._design.matvec(solution)
-        theta = (solution * self._scale)[self._k :]
+        unscaled = solution * self._scale
+        self._motion, theta = unscaled[: self._k], unscaled[self._k :]
         for name, (basis, _) in self._bases.items():  # gain nodes first, then bias
             self._nodes[name], theta = theta[: basis.shape[1]], theta[basis.shape[1] :]
         return residual
@@ -213,22 +249,38 @@ class IlluminationField:
         self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
     ) -> dict[str, float]:
         """Estimate the lighting of the current grey levels (n, over the mask) relative to the
-        desired ones: the global gain and bias until the images are aligned, the field after;
-        returns diagnostics."""
+        desired ones: the global gain and bias until the images are aligned, the field after
+        (refined once its motion estimate is small); returns diagnostics."""
         if not self.engaged:
             self.engaged = correlation(current, desired) >= self.engage_correlation
             if not self.engaged:
                 return {
                     **self._affine.estimate(current, desired, robust),
                     "illumination_field": 0.0,
+                    "illumination_refined": 0.0,
                 }
+        self._fit_field(current, desired, robust)
+        if (
+            self.fine_bias_nodes
+            and not self.refined
+            and np.linalg.norm(self._motion) < self.refine_motion
+        ):
+            self.refined = True
+            self._build(self.fine_bias_nodes)
+            self._fit_field(current, desired, robust)
+        return self.state()
+
+    def _fit_field(
+        self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
+    ) -> None:
+        """The joint fit on the unclipped pixels, reweighted three times with Tukey's weights
+        on its own residual when ``robust`` is given."""
         valid = unclipped(current)  # a clipped pixel says nothing of the lighting
         residual = self.fit(current - desired, valid)
         if robust is not None:
             for _ in range(3):
                 weights = robust(residual, update=False, estimator="tukey")
                 residual = self.fit(current - desired, weights * valid)
-        return self.state()
 
     def correct(self, current: np.ndarray) -> np.ndarray:
         """``(I - b) / (1 + a)`` of the current grey levels over the mask (n,)."""
@@ -236,7 +288,7 @@ class IlluminationField:
 
     def correct_image(self, grey: np.ndarray) -> np.ndarray:
         """The last estimate applied to every pixel of a grey image (H, W), the field beyond
-        the mask taking its values at the mask's edge."""
+        the mask extrapolated linearly from its edge cells."""
         return self._apply(grey.ravel(), 1).reshape(grey.shape)
 
     def _apply(self, values: np.ndarray, where: int) -> np.ndarray:
@@ -260,6 +312,7 @@ class IlluminationField:
         fields = self._fields(0)
         return {
             "illumination_field": 1.0,
+            "illumination_refined": float(self.refined),
             "illumination_gain": float(np.mean(fields["gain"])) if "gain" in fields else 0.0,
             "illumination_bias": float(np.mean(fields["bias"])) if "bias" in fields else 0.0,
         }

@@ -122,6 +122,30 @@ def test_global_normalisation_until_the_images_are_aligned():
     assert not field.engaged
 
 
+@pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
+def test_the_field_refines_near_the_goal_only(texture):
+    """Two light spots over an aligned view: the field moves to its fine grid and follows them
+    far closer than the coarse grid alone; the same spots over a view a centimetre off keep the
+    coarse grid (the fit's own motion estimate is above ``refine_motion``)."""
+    mask, desired, L = desired_view(texture)
+    rows, cols = np.nonzero(mask)
+    spots = 40.0 * np.exp(-((rows - 40.0) ** 2 + (cols - 35.0) ** 2) / (2 * 16.0**2))
+    spots += 30.0 * np.exp(-((rows - 65.0) ** 2 + (cols - 70.0) ** 2) / (2 * 20.0**2))
+    misfit = {}
+    for fine in (0, 19):
+        field = IlluminationField(fine_bias_nodes=fine, engage_correlation=-1.0)
+        field.setup(mask, desired, L)
+        info = field.estimate(0.9 * desired + spots, desired, None)
+        assert info["illumination_refined"] == float(fine > 0)
+        misfit[fine] = np.abs(field.correct(0.9 * desired + spots) - desired).mean()
+    assert misfit[19] < 0.3 * misfit[0]
+    moved = desired + L @ np.array([1e-2, 0, 0, 0, 1e-2, 0])
+    field = IlluminationField(engage_correlation=-1.0)
+    field.setup(mask, desired, L)
+    assert field.estimate(0.9 * moved + spots, desired, None)["illumination_refined"] == 0.0
+    assert not field.refined
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -132,6 +156,10 @@ def test_global_normalisation_until_the_images_are_aligned():
         ({"smoothness": float("nan")}, "smoothness must be a non-negative number, got nan"),
         ({"max_gain_change": 1.0}, r"max_gain_change must be in \(0, 1\), got 1.0"),
         ({"engage_correlation": 1.5}, r"engage_correlation must be in \[-1, 1\], got 1.5"),
+        ({"fine_bias_nodes": 7}, r"fine_bias_nodes must be 0 \(never refine\) or above bias_nodes"),
+        ({"fine_bias_nodes": -2}, "fine_bias_nodes must be a non-negative integer, got -2"),
+        ({"refine_motion": 0.0}, r"refine_motion must be a positive number \(m, rad\), got 0.0"),
+        ({"refine_motion": float("inf")}, "refine_motion must be a positive number"),
     ],
 )
 def test_bad_field_arguments(kwargs, message):

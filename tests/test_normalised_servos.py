@@ -41,7 +41,7 @@ def test_a_global_lighting_change_at_the_goal_commands_no_motion(controller, tex
 
 def test_the_field_reaches_the_border_ring():
     """An engaged field corrects every pixel of the image: inside the fit mask as ``correct``,
-    beyond it with the field's values at the mask's edge."""
+    beyond it with the field extrapolated linearly from the mask's edge cells."""
     mask = interior_mask_for((40, 50), 6)
     rng = np.random.default_rng(0)
     desired_image = rng.uniform(30, 220, mask.shape)
@@ -49,7 +49,7 @@ def test_the_field_reaches_the_border_ring():
     field = IlluminationField(engage_correlation=-1.0, ridge=0.0, smoothness=0.0)
     field.setup(mask, desired, np.zeros((desired.size, 0)))
     cols = np.mgrid[0 : mask.shape[0], 0 : mask.shape[1]][1]
-    light = 10.0 + 0.3 * np.clip(cols, 6, 43)  # linear inside the mask, constant beyond
+    light = 10.0 + 0.3 * cols  # a ramp across the whole image, the mask's included
     current_image = 1.1 * desired_image + light
     field.estimate(current_image[mask], desired, None)
     assert field.engaged
@@ -64,14 +64,20 @@ def interior_mask_for(shape: tuple[int, int], border: int) -> np.ndarray:
     return mask
 
 
-def test_tent_basis_beyond_its_grid_takes_the_edge_values():
+def test_tent_basis_beyond_its_grid_extrapolates_linearly():
     grid = interior_mask_for((30, 40), 5)
     whole = np.ones(grid.shape, bool)
     basis = tent_basis(whole, 4, grid)
     np.testing.assert_allclose(basis.sum(axis=1), 1.0)
     np.testing.assert_allclose(basis[grid.ravel()], tent_basis(grid, 4))
-    # the corner pixel (0, 0) is the grid's corner node only
-    assert basis[0, 0] == 1.0 and basis[0, 1:].sum() == 0.0
+    # a bilinear function given at the nodes is continued exactly beyond the grid's box
+    rows, cols = np.nonzero(whole)
+    f = lambda r, c: 3.0 - 0.4 * r + 0.7 * c + 0.02 * r * c  # noqa: E731
+    r_nodes, c_nodes = np.linspace(5, 24, 4), np.linspace(5, 34, 4)
+    nodes = np.array([f(r, c) for r in r_nodes for c in c_nodes])
+    np.testing.assert_allclose(basis @ nodes, f(rows, cols), atol=1e-9)
+    # the corner pixel (0, 0) lies beyond the corner node, on the corner cell's extension
+    assert basis[0, 0] > 1.0 and basis[0, 1] < 0.0
 
 
 def test_censored_pixels_by_hand():
