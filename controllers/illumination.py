@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import block_diag
+from scipy.linalg import block_diag, solveh_banded
 
 from smm_gym.controllers.normalization import AffineNormalization, unclipped
 
@@ -86,6 +86,26 @@ def membrane(nodes: int) -> np.ndarray:
     line = step.T @ step
     eye = np.eye(nodes)
     return (np.kron(eye, line) + np.kron(line, eye)) / (nodes * nodes)
+
+
+def solve_bordered_banded(matrix: np.ndarray, rhs: np.ndarray, start: int, bandwidth: int):
+    """``matrix^-1 rhs`` for a symmetric positive definite ``matrix`` (N, N) whose trailing
+    block from ``start`` is banded (``|i - j| <= bandwidth``): the bias nodes of a tent grid
+    in row-major order couple only with their 8 neighbours, ``bandwidth`` = nodes + 1. By the
+    Schur complement of that block, factorised by banded Cholesky (``solveh_banded``): about
+    N bandwidth^2 operations instead of N^3 / 3 (19 x 19 nodes: 0.1 ms against 3 ms)."""
+    size = matrix.shape[0] - start
+    offsets = np.arange(bandwidth + 1)
+    band = np.zeros((bandwidth + 1, size))  # upper form: band[u - d, j] = B[j - d, j]
+    trailing = matrix[start:, start:]
+    for d in offsets:
+        band[bandwidth - d, d:] = np.diagonal(trailing, d)
+    border = matrix[start:, :start]
+    solved = solveh_banded(band, np.column_stack([border, rhs[start:]]), check_finite=False)
+    inverse_border, inverse_rhs = solved[:, :start], solved[:, start]
+    schur = matrix[:start, :start] - border.T @ inverse_border
+    head = np.linalg.solve(schur, rhs[:start] - border.T @ inverse_rhs)
+    return np.concatenate([head, inverse_rhs - inverse_border @ head])
 
 
 class SplitDesign:
@@ -231,13 +251,22 @@ class IlluminationField:
         prior[self._k :, self._k :] += self.ridge * np.eye(self._design.m)
         self._prior = prior * np.outer(self._scale, self._scale)
         self._nodes = {name: np.zeros(b[0].shape[1]) for name, b in self._bases.items()}
+        # the bias nodes come last: a banded block, solved as such once the grid is large
+        # enough to gain by it (at 7 x 7 the dense solve is faster)
+        self._bandwidth = bias_nodes + 1 if bias_nodes >= 12 else 0
+        self._banded_from = self._k + self._design.m - bias_nodes**2
 
     def fit(self, difference: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
         """Estimate ``a`` and ``b`` (and the motion, kept for the refinement rule) from
         ``I - I*`` (n,) over the mask, with pixel ``weights``; returns the joint model's
         residual (n,)."""
         rhs = self._design.rmatvec(difference if weights is None else weights * difference)
-        solution = np.linalg.solve(self._design.gram(weights) + self._prior, rhs)
+        normal = self._design.gram(weights) + self._prior
+        solution = (
+            solve_bordered_banded(normal, rhs, self._banded_from, self._bandwidth)
+            if self._bandwidth
+            else np.linalg.solve(normal, rhs)
+        )
         residual = difference - self._design.matvec(solution)
         unscaled = solution * self._scale
         self._motion, theta = unscaled[: self._k], unscaled[self._k :]

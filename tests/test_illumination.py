@@ -6,7 +6,12 @@ import pytest
 import scipy.sparse as sp
 
 from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
-from smm_gym.controllers.illumination import IlluminationField, SplitDesign, tent_basis
+from smm_gym.controllers.illumination import (
+    IlluminationField,
+    SplitDesign,
+    solve_bordered_banded,
+    tent_basis,
+)
 from smm_gym.controllers.robust import RobustWeights
 
 
@@ -56,6 +61,28 @@ def test_split_design_products_are_the_dense_matrixs(gain_nodes):
     np.testing.assert_allclose(design.rmatvec(r), X.T @ r, atol=1e-12)
     np.testing.assert_allclose(design.gram(w), X.T @ (X * w[:, None]), atol=1e-12)
     np.testing.assert_allclose(design.gram(None), X.T @ X, atol=1e-12)
+
+
+@pytest.mark.parametrize("gain_nodes, bias_nodes", [(1, 19), (3, 13), (0, 12)])
+def test_bordered_banded_solve_is_the_dense_solve(gain_nodes, bias_nodes):
+    """The refined field's normal equations (weighted, with the prior) solved through the
+    banded bias block against ``np.linalg.solve``; the block is banded indeed."""
+    mask, desired, L = desired_view("brick")
+    field = IlluminationField(gain_nodes=gain_nodes, bias_nodes=bias_nodes, fine_bias_nodes=0)
+    field.setup(mask, desired, L)
+    rng = np.random.default_rng(2)
+    normal = field._design.gram(rng.uniform(size=desired.size)) + field._prior
+    rhs = rng.normal(size=normal.shape[0])
+    start, bandwidth = normal.shape[0] - bias_nodes**2, bias_nodes + 1
+    block = normal[start:, start:]
+    distance = np.abs(np.subtract.outer(np.arange(len(block)), np.arange(len(block))))
+    assert np.all(block[distance > bandwidth] == 0.0) and np.any(block[distance == bandwidth])
+    np.testing.assert_allclose(
+        solve_bordered_banded(normal, rhs, start, bandwidth),
+        np.linalg.solve(normal, rhs),
+        rtol=1e-9,
+        atol=1e-9 * np.abs(np.linalg.solve(normal, rhs)).max(),
+    )
 
 
 @pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
