@@ -114,7 +114,9 @@ class SplitDesign:
     scaled to unit norm (``scale``). ``X v``, ``X^T r`` and the weighted Gram ``X^T diag(w) X``
     without forming ``X``: on 240x320 images with 7x7 bias nodes the dense ``X`` is 34 MB, and
     passes over it were most of the field's time. The Gram's sparse block is one product
-    ``P w``, ``P`` (m^2, n) holding each row's pairwise products over its nonzero columns."""
+    ``P w``, ``P`` holding each row's pairwise products over its nonzero columns, one row of
+    ``P`` per pair of columns that share a pixel (a tent meets its 8 neighbours: about 9 m
+    rows, not m^2)."""
 
     def __init__(self, dense: np.ndarray, sparse: sp.csr_matrix) -> None:
         norms = np.concatenate(
@@ -135,8 +137,9 @@ class SplitDesign:
         pairs = columns[:, :, None] * self.m + columns[:, None, :]
         products = values[:, :, None] * values[:, None, :]
         pixels = np.repeat(np.arange(n), c * c)
+        self._pair_index, rows_of_pairs = np.unique(pairs.ravel(), return_inverse=True)
         self._pairs = sp.csr_matrix(
-            (products.ravel(), (pairs.ravel(), pixels)), shape=(self.m**2, n)
+            (products.ravel(), (rows_of_pairs, pixels)), shape=(self._pair_index.size, n)
         )
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
@@ -152,7 +155,9 @@ class SplitDesign:
         w = np.ones(self.dense.shape[0]) if weights is None else weights
         weighted = self.dense * w[:, None]
         cross = self.sparse_t @ weighted  # (m, k)
-        tent = (self._pairs @ w).reshape(self.m, self.m)
+        tent = np.zeros(self.m * self.m)
+        tent[self._pair_index] = self._pairs @ w
+        tent = tent.reshape(self.m, self.m)
         return np.block([[weighted.T @ self.dense, cross.T], [cross, tent]])
 
 

@@ -9,7 +9,7 @@
   (docs/controllers.md). ``smm-illum`` switches at 0.3 (measured there; 0.5 was not).
 - ``*-illum``: the same estimators and guard (no erosion) and an ``IlluminationField`` (a
   global gain and bias far from the goal, then a smooth gain and bias estimated jointly with
-  the motion), against lighting.
+  the motion on 7 x 7 bias nodes, 19 x 19 once within a few millimetres), against lighting.
 - ``smm-illum`` halves its bandwidth from 2 px down to 0.5 px at each stall of the cost
   (``CoarseToFine``): what is left of a lighting change after the field, smooth, moves a finer
   mixture less (the fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule
