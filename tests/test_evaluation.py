@@ -1,15 +1,19 @@
 """The evaluation harness: JSONL store, resume, malformed lines, failing controllers, workers."""
 
 import json
+import multiprocessing
+import os
 import subprocess
 import sys
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.benchmark import evaluation
+from smm_gym.benchmark.evaluation import ONE_THREAD_ENV, TIMING_FIELDS, evaluate
 from smm_gym.benchmark.results import MalformedRecordWarning, ResultStore, read_records
 
 FAST = {"env_kwargs": {"image_size": (32, 32)}, "max_steps": 60}
@@ -201,3 +205,18 @@ def test_bad_arguments():
         evaluate("pbvs", "Planar3DoF-v0", "paper-table1", workers=0, **FAST)
     with pytest.raises(ValueError, match="is for FreeCamera6DoF"):
         evaluate("pbvs", "Planar3DoF-v0", "visp", **FAST)
+
+
+def test_workers_are_spawned_single_threaded(monkeypatch):
+    """numpy and scipy read their thread counts at import: a worker must be spawned with one
+    thread in its environment, and the parent's environment comes back as it was."""
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    context = multiprocessing.get_context("spawn")
+    with (
+        evaluation._spawned_single_threaded(),
+        ProcessPoolExecutor(1, mp_context=context) as pool,
+    ):
+        seen = {name: pool.submit(os.getenv, name).result() for name in ONE_THREAD_ENV}
+    assert seen == ONE_THREAD_ENV
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "4" and "MKL_NUM_THREADS" not in os.environ

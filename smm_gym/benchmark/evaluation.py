@@ -9,6 +9,7 @@ give identical records (apart from timings).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.util
 import multiprocessing
@@ -250,10 +251,32 @@ def stored_records(
     return [r for r in found if r is not None], sum(r is None for r in found)
 
 
+#: Environment that makes OpenBLAS, MKL and OpenMP run one thread in a process that loads them
+#: with it: numpy and scipy read it once, at import, so a worker must be spawned with it.
+ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _spawned_single_threaded() -> Iterator[None]:
+    """While open, processes spawned from this one compute on one thread (``ONE_THREAD_ENV``);
+    this process's environment is restored on exit. With one BLAS thread per core in every
+    worker, two workers on 2 cores ran a learned controller 4 times slower and the refined
+    illumination field 9 times slower (a 368-unknown solve: 44 ms instead of 0.6 ms, the
+    threads of each worker waiting on the other's)."""
+    saved = {name: os.environ.get(name) for name in ONE_THREAD_ENV}
+    os.environ.update(ONE_THREAD_ENV)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def _one_thread_per_worker() -> None:
-    """Each worker process computes on one thread: with the default (one thread per core in
-    every worker) two workers of a learned controller on 2 cores ran 4 times slower."""
-    os.environ.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    """The libraries that can be set after import, in each worker: OpenCV and torch."""
     cv2.setNumThreads(1)
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
@@ -265,9 +288,12 @@ def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
             yield run_task(task)
         return
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=workers, mp_context=context, initializer=_one_thread_per_worker
-    ) as pool:
+    with (
+        _spawned_single_threaded(),
+        ProcessPoolExecutor(
+            max_workers=workers, mp_context=context, initializer=_one_thread_per_worker
+        ) as pool,
+    ):
         futures = [pool.submit(run_task, task) for task in tasks]
         for future in as_completed(futures):
             yield future.result()
