@@ -11,7 +11,7 @@ with ``a`` and ``b`` on grids of tent (bilinear) functions over the feature's pi
 photometric interaction matrix of the desired image (REFERENCES.md s. 2). ``fit`` solves the
 weighted least squares for ``(v, a, b)`` together, so that the bias does not absorb the
 misregistration (a gain and bias fitted alone take the image difference of a misregistered pair
-for a lighting change); only ``a`` and ``b`` are kept, and ``correct`` returns
+for a lighting change); ``a`` and ``b`` correct the image, ``correct`` returning
 ``(I - b) / (1 + a)``. A membrane prior (``smoothness``: the squared differences between
 neighbouring nodes, per pixel of support) lets nodes without data, under an occluder, follow
 their neighbours; a small ``ridge`` keeps the system regular. Coarse to fine: 7 bias nodes per
@@ -88,12 +88,15 @@ def membrane(nodes: int) -> np.ndarray:
     return (np.kron(eye, line) + np.kron(line, eye)) / (nodes * nodes)
 
 
-def solve_bordered_banded(matrix: np.ndarray, rhs: np.ndarray, start: int, bandwidth: int):
+def solve_bordered_banded(
+    matrix: np.ndarray, rhs: np.ndarray, start: int, bandwidth: int
+) -> np.ndarray:
     """``matrix^-1 rhs`` for a symmetric positive definite ``matrix`` (N, N) whose trailing
     block from ``start`` is banded (``|i - j| <= bandwidth``): the bias nodes of a tent grid
     in row-major order couple only with their 8 neighbours, ``bandwidth`` = nodes + 1. By the
     Schur complement of that block, factorised by banded Cholesky (``solveh_banded``): about
-    N bandwidth^2 operations instead of N^3 / 3 (19 x 19 nodes: 0.1 ms against 3 ms)."""
+    N bandwidth^2 operations instead of N^3 / 3 (19 x 19 nodes, 368 unknowns: 0.6 ms against
+    5 ms on this suite's machine)."""
     size = matrix.shape[0] - start
     offsets = np.arange(bandwidth + 1)
     band = np.zeros((bandwidth + 1, size))  # upper form: band[u - d, j] = B[j - d, j]
