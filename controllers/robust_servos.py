@@ -10,7 +10,10 @@
 - ``*-illum``: the same estimators and guard (no erosion) and an ``IlluminationField`` (a
   global gain and bias far from the goal, then a smooth gain and bias estimated jointly with
   the motion on 7 x 7 bias nodes, 19 x 19 once within a few millimetres), against lighting.
-- ``smm-illum`` halves its bandwidth from 2 px down to 0.5 px at each stall of the cost
+- ``smm-illum`` takes L at the mean of the current and desired images (``smm-lm``'s law with L
+  at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43; it costs
+  ``smm-robust`` its occlusion cells, where the current image carries the repaired patch) and
+  halves its bandwidth from 2 px down to 0.5 px at each stall of the cost
   (``CoarseToFine``): what is left of a lighting change after the field, smooth, moves a finer
   mixture less (the fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule
   out).
@@ -72,7 +75,7 @@ pgm_illum = _variant(pgm, "pgm-illum", {}, robust_on="pixels", normalization="fi
 smm_illum = _variant(
     smm,
     "smm-illum",
-    {**_SMM_LM, "bandwidth": 0.5, "coarse_to_fine": 2.0},
+    {**_SMM_LM, "interaction": "mean", "bandwidth": 0.5, "coarse_to_fine": 2.0},
     robust_on="pixels",
     early="l2",
     switch_ratio=0.3,
