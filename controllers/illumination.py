@@ -98,10 +98,9 @@ def solve_bordered_banded(
     N bandwidth^2 operations instead of N^3 / 3 (19 x 19 nodes, 368 unknowns: 0.6 ms against
     5 ms on this suite's machine)."""
     size = matrix.shape[0] - start
-    offsets = np.arange(bandwidth + 1)
     band = np.zeros((bandwidth + 1, size))  # upper form: band[u - d, j] = B[j - d, j]
     trailing = matrix[start:, start:]
-    for d in offsets:
+    for d in range(bandwidth + 1):
         band[bandwidth - d, d:] = np.diagonal(trailing, d)
     border = matrix[start:, :start]
     solved = solveh_banded(band, np.column_stack([border, rhs[start:]]), check_finite=False)
@@ -225,7 +224,6 @@ class IlluminationField:
         self._problem = (mask, desired, interaction)
         self._build(self.bias_nodes)
         self.engaged = self.refined = False
-        self._motion = np.full(interaction.shape[1], np.inf)
         self._affine.setup(mask, desired, interaction)
 
     def _build(self, bias_nodes: int) -> None:

@@ -62,7 +62,8 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "pgm-illum": (pgm_illum, "pgm-robust with a smooth gain and bias field"),
     "smm-illum": (
         smm_illum,
-        "smm-robust with a smooth gain and bias field, bandwidth 2 -> 0.5 px on stall",
+        "smm-robust with a smooth gain and bias field, L at the mean image, bandwidth 2 -> 0.5 px "
+        "on stall",
     ),
     "homography": (
         HomographyServo,
