@@ -18,8 +18,9 @@ their neighbours; a small ``ridge`` keeps the system regular. Coarse to fine: 7 
 side from the moment the images are aligned, 19 once the fit's own motion estimate is a few
 millimetres (``IlluminationField``). Any feature then sees an image
 under the desired image's lighting: the photometric residual, the PGM and SMM mixtures alike.
-With robust weights the fit is reweighted three times per image (IRLS with Tukey's weights on
-its own residual: it is engaged only near the goal), so an occluder is not taken for lighting.
+With robust weights the fit starts from Tukey's weights of the image relit by the last
+estimate and is reweighted three times per image (IRLS with Tukey's weights on its own
+residual: it is engaged only near the goal), so an occluder is not taken for lighting.
 Clipped pixels (0 or 255) say nothing of the lighting: the fit leaves them out (the servo then
 treats them as bounds, ``normalization.censor``). ``estimate`` fits on the mask (the interior,
 where ``L_I`` holds); ``correct`` applies the field to the mask's pixels, ``correct_image`` to
@@ -40,6 +41,10 @@ from smm_gym.controllers.normalization import AffineNormalization, unclipped
 
 if TYPE_CHECKING:
     from smm_gym.controllers.robust import RobustWeights
+
+
+#: What an ``IlluminationField`` does until it engages: a global gain and bias, or nothing.
+FAR_NORMALIZATIONS = ("affine", "none")
 
 
 def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> np.ndarray:
@@ -170,8 +175,10 @@ class IlluminationField:
 
     Far from the goal the linearised model explains little of ``I - I*`` and a smooth bias
     would absorb the low frequencies of the misregistration that drive the servo from afar, so
-    each episode starts with a global gain and bias (``AffineNormalization``) and engages the
-    field once the images are aligned: their zero-mean normalised cross-correlation over the
+    each episode starts with a global gain and bias (``far="affine"``, ``AffineNormalization``)
+    or with the image as it is (``far="none"``: the photometric servo's choice, for which the
+    moments of a far view, with an occluder in it, are no lighting: a gain of 1.8) and engages
+    the field once the images are aligned: their zero-mean normalised cross-correlation over the
     mask (blind to a global gain and bias) has reached ``engage_correlation`` (then keeps it;
     -1 engages at once). The field then refines once the motion that the joint fit estimates,
     the norm of its twist ``(t, w)`` (m, rad), is below ``refine_motion``: the bias moves to
@@ -187,6 +194,7 @@ class IlluminationField:
     ridge: float = 1e-3
     max_gain_change: float = 0.75
     engage_correlation: float = 0.7
+    far: str = "affine"
     engaged: bool = field(default=False, init=False, repr=False)
     refined: bool = field(default=False, init=False, repr=False)
 
@@ -216,7 +224,12 @@ class IlluminationField:
         value = self.engage_correlation
         if isinstance(value, bool) or not (isinstance(value, int | float) and -1 <= value <= 1):
             raise ValueError(f"engage_correlation must be in [-1, 1], got {value!r}")
-        self._affine = AffineNormalization()
+        if self.far not in FAR_NORMALIZATIONS:
+            raise ValueError(
+                f"far must be one of {', '.join(map(repr, FAR_NORMALIZATIONS))} (the "
+                f"normalisation until the field engages), got {self.far!r}"
+            )
+        self._affine = AffineNormalization() if self.far == "affine" else None
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
@@ -224,7 +237,8 @@ class IlluminationField:
         self._problem = (mask, desired, interaction)
         self._build(self.bias_nodes)
         self.engaged = self.refined = False
-        self._affine.setup(mask, desired, interaction)
+        if self._affine:
+            self._affine.setup(mask, desired, interaction)
 
     def _build(self, bias_nodes: int) -> None:
         """The design, prior and zero node values for ``bias_nodes`` bias nodes per side."""
@@ -286,32 +300,45 @@ class IlluminationField:
         """Estimate the lighting of the current grey levels (n, over the mask) relative to the
         desired ones: the global gain and bias until the images are aligned, the field after
         (refined once its motion estimate is small); returns diagnostics."""
+        relit = self.correct(current) - desired  # under the last estimate (global until engaged)
         if not self.engaged:
             self.engaged = correlation(current, desired) >= self.engage_correlation
             if not self.engaged:
-                return {
-                    **self._affine.estimate(current, desired, robust),
-                    "illumination_field": 0.0,
-                    "illumination_refined": 0.0,
-                }
-        self._fit_field(current, desired, robust)
+                far = self._affine.estimate(current, desired, robust) if self._affine else {}
+                return {**far, "illumination_field": 0.0, "illumination_refined": 0.0}
+        self._fit_field(current, desired, robust, relit)
         if (
             self.fine_bias_nodes
             and not self.refined
             and np.linalg.norm(self._motion) < self.refine_motion
         ):
             self.refined = True
+            relit = self.correct(current) - desired
             self._build(self.fine_bias_nodes)
-            self._fit_field(current, desired, robust)
+            self._fit_field(current, desired, robust, relit)
         return self.state()
 
     def _fit_field(
-        self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
+        self,
+        current: np.ndarray,
+        desired: np.ndarray,
+        robust: RobustWeights | None,
+        relit: np.ndarray,
     ) -> None:
-        """The joint fit on the unclipped pixels, reweighted three times with Tukey's weights
-        on its own residual when ``robust`` is given."""
+        """The joint fit on the unclipped pixels; with ``robust``, started from Tukey's weights
+        of ``relit`` (the image relit by the last estimate, minus the desired one, less its
+        median) and
+        reweighted three times with Tukey's weights on its own residual. A start from least
+        squares would let the bias nodes under a large occluder absorb its mean, after which
+        the occluder's residual is no outlier to Tukey (on the Occluded variant's 25 % patch:
+        `pgm-illum` ended 3.5-45 mm off on the four starts that reached the field)."""
         valid = unclipped(current)  # a clipped pixel says nothing of the lighting
-        residual = self.fit(current - desired, valid)
+        if robust is None:
+            start = valid
+        else:  # centred: a lighting change since the last estimate shifts every pixel alike
+            centred = relit - np.median(relit[valid > 0]) if valid.any() else relit
+            start = valid * robust(centred, update=False, estimator="tukey")
+        residual = self.fit(current - desired, start)
         if robust is not None:
             for _ in range(3):
                 weights = robust(residual, update=False, estimator="tukey")
@@ -330,7 +357,7 @@ class IlluminationField:
         """``(I - b) / (1 + a)`` with the bases over the mask (``where`` 0) or the image (1);
         the global normalisation before the field is engaged."""
         if not self.engaged:
-            return self._affine.correct(values)
+            return self._affine.correct(values) if self._affine else values
         fields = self._fields(where)
         out = values - fields["bias"] if "bias" in fields else values
         return out / (1.0 + fields["gain"]) if "gain" in fields else out

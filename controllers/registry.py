@@ -24,14 +24,7 @@ from smm_gym.controllers.plugins import (
     resolve,
     warn_shadowed,
 )
-from smm_gym.controllers.robust_servos import (
-    pgm_illum,
-    pgm_robust,
-    photometric_illum,
-    photometric_robust,
-    smm_illum,
-    smm_robust,
-)
+from smm_gym.controllers.robust_servos import pgm_robust, photometric_robust, smm_robust
 from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
 
 #: name -> (factory accepting keyword overrides, one-line description)
@@ -52,18 +45,15 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
     "dct": (dct, "photometric VS on the lowest zigzag DCT coefficients (ViSP vpLuminanceDCT)"),
     "pca": (pca, "photometric VS on a PCA basis learned from views around the goal (ViSP)"),
-    "photometric-robust": (photometric_robust, "photometric VS with IRLS (Huber then Tukey)"),
-    "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS (Huber then Tukey)"),
-    "smm-robust": (smm_robust, "SMM on pixels reweighted by IRLS (least squares, then Tukey)"),
-    "photometric-illum": (
-        photometric_illum,
-        "photometric-robust with a smooth gain and bias estimated jointly with the motion",
+    "photometric-robust": (
+        photometric_robust,
+        "photometric VS with eroded IRLS weights and a smooth lighting field",
     ),
-    "pgm-illum": (pgm_illum, "pgm-robust with a smooth gain and bias field"),
-    "smm-illum": (
-        smm_illum,
-        "smm-robust with a smooth gain and bias field, L at the mean image, bandwidth 2 -> 0.5 px "
-        "on stall",
+    "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS, with a smooth lighting field"),
+    "smm-robust": (
+        smm_robust,
+        "SMM on pixels reweighted by IRLS, a smooth lighting field, L at the mean image, "
+        "2 -> 0.5 px",
     ),
     "homography": (
         HomographyServo,

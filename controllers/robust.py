@@ -19,7 +19,8 @@ redescending estimator would reject inliers, so ``RobustWeights`` starts with ``
 
 **Photometric normalisation** (``make_normalization``): ``"affine"``, a global gain and bias
 (``smm_gym.controllers.normalization``), or ``"field"``, a smooth gain and bias estimated
-jointly with the motion (``smm_gym.controllers.illumination``).
+jointly with the motion once the images are aligned (``smm_gym.controllers.illumination``),
+after the global gain and bias (``"affine+field"``) or after nothing.
 """
 
 from __future__ import annotations
@@ -164,18 +165,20 @@ class RobustWeights:
 
 
 #: Accepted ``normalization`` names of the robust controllers.
-NORMALIZATIONS = ("none", "affine", "field")
+NORMALIZATIONS = ("none", "affine", "field", "affine+field")
 
 
 def make_normalization(name: str) -> AffineNormalization | IlluminationField | None:
-    """``"none"``, ``"affine"`` (global gain and bias by moment matching) or ``"field"`` (a
-    smooth gain and bias estimated jointly with the motion, ``IlluminationField``)."""
+    """``"none"``, ``"affine"`` (global gain and bias by moment matching), ``"field"`` (a
+    smooth gain and bias estimated jointly with the motion once the images are aligned,
+    ``IlluminationField``, the image untouched before) or ``"affine+field"`` (the global gain
+    and bias until the field engages)."""
     if name == "none":
         return None
     if name == "affine":
         return AffineNormalization()
-    if name == "field":
-        return IlluminationField()
+    if name in ("field", "affine+field"):
+        return IlluminationField(far="none" if name == "field" else "affine")
     raise ValueError(
         f"unknown normalization {name!r}: expected one of {', '.join(map(repr, NORMALIZATIONS))}"
     )

@@ -1,28 +1,30 @@
-"""The robust variants of the direct controllers (``smm_gym.controllers.robust``).
+"""The robust variants of the direct controllers (``smm_gym.controllers.robust``): IRLS
+weights against occluders and an ``IlluminationField`` against lighting, composed with the
+plain servo's feature and law.
 
-- ``*-robust``: the plain servo with IRLS weights (Huber, then Tukey once the cost has fallen to
-  a tenth), against occluders; no photometric normalisation. ``photometric-robust`` erodes its
-  per-pixel weights over 3x3 pixels (``erosion=1``): the occluder's blurred edge is distrusted
-  too. ``smm-robust`` keeps the weights
-  at 1 until the cost has fallen to 0.5 of its first value, then Tukey: Huber's early
-  reweighting, which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts
-  (docs/controllers.md). ``smm-illum`` switches at 0.3 (measured there; 0.5 was not).
-- ``*-illum``: the same estimators and guard (no erosion) and an ``IlluminationField`` (a
-  global gain and bias far from the goal, then a smooth gain and bias estimated jointly with
-  the motion on 7 x 7 bias nodes, 19 x 19 once within a few millimetres), against lighting.
-- ``smm-illum`` takes L at the mean of the current and desired images (``smm-lm``'s law with L
-  at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43; it costs
-  ``smm-robust`` its occlusion cells, where the current image carries the repaired patch) and
-  halves its bandwidth from 2 px down to 0.5 px at each stall of the cost
-  (``CoarseToFine``): what is left of a lighting change after the field, smooth, moves a finer
-  mixture less (the fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule
-  out).
+- Weights: the photometric feature's residual is per pixel, so its weights act there; the
+  mixtures' components each mix many pixels, so theirs act on the pixels before the mixture
+  (``robust_on="pixels"``; docs/controllers.md compares the two). ``photometric-robust`` and
+  ``pgm-robust`` start with Huber and switch to Tukey once the cost has fallen to a tenth;
+  ``smm-robust`` keeps the weights at 1 until it has fallen to 0.3 (Huber's early reweighting,
+  which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts). ``photometric-robust`` erodes
+  its per-pixel weights over 3x3 pixels (``erosion=1``): the occluder's blurred edge is
+  distrusted too.
+- Lighting: the field (a smooth gain and bias estimated jointly with the motion on 7 x 7 bias
+  nodes once the images are aligned, 19 x 19 within a few millimetres). The mixtures normalise
+  a global gain and bias until it engages (``"affine+field"``); the photometric servo leaves
+  the image as it is until then (``"field"``): the moments of a far view with an occluder in it
+  are no lighting, and matching them cost it 4 of its 6 starts on the Occluded variant.
+- ``smm-robust`` takes L at the mean of the current and desired images (``smm-lm``'s law with
+  L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
+  halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
+  what is left of a lighting change after the field, smooth, moves a finer mixture less (the
+  fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule out).
 
-The photometric feature's residual is per pixel, so its weights act there; the mixtures'
-components each mix many pixels, so theirs act on the pixels before the mixture
-(``robust_on="pixels"``; docs/controllers.md compares the two). The photometric variants run at
-gain 20/s rather than ViSP's 30: on this suite's area-filtered images 30 is past the stability
-limit of the discrete loop (docs/benchmark.md).
+``normalization="none"`` gives the weights alone (the ``-robust`` servos of smm-gym 0.2, whose
+``-illum`` servos were the weights and the field). The photometric variant runs at gain 20/s
+rather than ViSP's 30: on this suite's area-filtered images 30 is past the stability limit of
+the discrete loop (docs/benchmark.md).
 """
 
 from __future__ import annotations
@@ -61,23 +63,19 @@ def _variant(
     return factory
 
 
-photometric_robust = _variant(photometric, "photometric-robust", {"gain": 20.0}, erosion=1)
-pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels")
-#: the SMM variants keep the law they were measured with (``smm-lm``'s): the IRLS weights change
+photometric_robust = _variant(
+    photometric, "photometric-robust", {"gain": 20.0}, erosion=1, normalization="field"
+)
+pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels", normalization="affine+field")
+#: the SMM variant keeps the law it was measured with (``smm-lm``'s): the IRLS weights change
 #: the cost from one iteration to the next, which the adaptive law's gain ratio cannot tell
 #: from a failed step
-_SMM_LM = SMM_PRESETS["smm-lm"][0]
-smm_robust = _variant(smm, "smm-robust", _SMM_LM, robust_on="pixels", early="l2", switch_ratio=0.5)
-photometric_illum = _variant(
-    photometric, "photometric-illum", {"gain": 20.0}, normalization="field"
-)
-pgm_illum = _variant(pgm, "pgm-illum", {}, robust_on="pixels", normalization="field")
-smm_illum = _variant(
+smm_robust = _variant(
     smm,
-    "smm-illum",
-    {**_SMM_LM, "interaction": "mean", "bandwidth": 0.5, "coarse_to_fine": 2.0},
+    "smm-robust",
+    {**SMM_PRESETS["smm-lm"][0], "interaction": "mean", "bandwidth": 0.5, "coarse_to_fine": 2.0},
     robust_on="pixels",
     early="l2",
     switch_ratio=0.3,
-    normalization="field",
+    normalization="affine+field",
 )

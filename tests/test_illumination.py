@@ -13,6 +13,7 @@ from smm_gym.controllers.illumination import (
     tent_basis,
 )
 from smm_gym.controllers.robust import RobustWeights
+from smm_gym.textures import load_texture
 
 
 def desired_view(texture: str):
@@ -132,6 +133,29 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     )
 
 
+@pytest.mark.parametrize("texture", ["camera", "astronaut", "grass"])
+def test_robust_fit_starts_from_the_relit_residual_under_a_large_patch(texture):
+    """A quarter of an aligned, globally relit view covered by a brick patch (the Occluded
+    variant's occluder): a fit started from least squares lets the bias grid absorb the patch's
+    mean, which Tukey then keeps; started from the weights of the image relit by the last
+    estimate it leaves the patch out, relights the clear pixels to a grey level and the patch
+    stays in the corrected image for the servo's weights to reject."""
+    mask, desired, L = desired_view(texture)
+    rows, cols = np.nonzero(mask)
+    patch = (rows >= 30) & (rows < 70) & (cols >= 20) & (cols < 60)  # 25 % of the interior
+    brick = load_texture("brick").astype(np.float64)
+    current = 0.85 * desired + 15.0
+    current[patch] = 0.6 * brick[rows[patch] + 100, cols[patch] + 100] + 60.0
+    field = IlluminationField(engage_correlation=-1.0)
+    field.setup(mask, desired, L)
+    for _ in range(3):  # three servo iterations at the same view
+        field.estimate(current, desired, RobustWeights())
+    out = field.correct(current)
+    clear = ~patch
+    assert np.abs(out - desired)[clear].mean() < 1.0
+    assert np.abs(out - desired)[patch].mean() > 20.0
+
+
 def test_global_normalisation_until_the_images_are_aligned():
     mask, desired, L = desired_view("brick")
     field = IlluminationField(engage_correlation=0.7)
@@ -147,6 +171,13 @@ def test_global_normalisation_until_the_images_are_aligned():
     assert field.engaged and info["illumination_field"] == 1.0
     field.setup(mask, desired, L)  # a new episode starts global again
     assert not field.engaged
+    untouched = IlluminationField(engage_correlation=0.7, far="none")
+    untouched.setup(mask, desired, L)
+    lit = 0.8 * far + 30.0
+    assert "photometric_gain" not in untouched.estimate(lit, desired, None)
+    np.testing.assert_array_equal(untouched.correct(lit), lit)
+    assert "photometric_gain" in field.estimate(lit, desired, None)
+    assert not np.allclose(field.correct(lit), lit)  # the global one relights it
 
 
 @pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
@@ -187,6 +218,7 @@ def test_the_field_refines_near_the_goal_only(texture):
         ({"fine_bias_nodes": -2}, "fine_bias_nodes must be a non-negative integer, got -2"),
         ({"refine_motion": 0.0}, r"refine_motion must be a positive number \(m, rad\), got 0.0"),
         ({"refine_motion": float("inf")}, "refine_motion must be a positive number"),
+        ({"far": "zncc"}, "far must be one of 'affine', 'none' .* got 'zncc'"),
     ],
 )
 def test_bad_field_arguments(kwargs, message):

@@ -118,9 +118,8 @@ def test_quick_suite_covers_the_required_matrix():
         for name, cell in LEARNED["quick"]
         if name in CONTROLLERS
     )
-    # 8 classical x 5 cells, 3 robust on the occluded Table 2, photometric-robust and the 3
-    # illumination-compensated servos on the clean and Lighting Table 2
-    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 10 + 4 * 2 * 10 + learned
+    # 8 classical x 5 cells, the 3 robust servos on the clean, Occluded and Lighting Table 2
+    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 3 * 10 + learned
     assert len(suite_tasks("quick")) == expected
     assert any(c.env.startswith("UR5") for c in cells)
     with pytest.raises(ValueError, match="unknown suite"):

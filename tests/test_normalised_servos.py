@@ -16,27 +16,27 @@ def relit(image: np.ndarray, gain: float, bias: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("texture", ["camera", "brick", "astronaut"])
-@pytest.mark.parametrize("controller", ["pgm-illum", "smm-illum", "photometric-illum"])
+@pytest.mark.parametrize("controller", ["pgm-robust", "smm-robust", "photometric-robust"])
 def test_a_global_lighting_change_at_the_goal_commands_no_motion(controller, texture):
     """At the desired pose under a global gain and bias (some pixels clipped), the normalised
     servo sees the desired image: the pose error its first twist implies (twist / gain) stays
     under 1 mm, where the plain servo's implies more than 2 mm under a 20 grey-level bias
     (before the fix the mixtures' 10 px border ring kept the raw lighting, and that bias alone
-    moved `pgm-illum` by 58 mm)."""
+    moved the lighting-compensated PGM servo by 58 mm)."""
     env = gym.make("smm_gym/FreeCamera6DoF-v0", texture=texture).unwrapped
     obs, info = env.reset(seed=0, options={"start_pose": env.default_desired_pose})
     desired = obs["desired_image"]
     for gain, bias in ((1.0, -20.0), (1.0, 20.0), (1.15, 12.3), (0.85, 7.2)):
         image = relit(desired, gain, bias)
         implied = {}
-        for name in (controller, controller.replace("-illum", "")):
+        for name in (controller, controller.replace("-robust", "")):
             servo = make_controller(name)
             servo.reset(obs, reset_info(env, info))
             twist = servo.act({"image": image, "desired_image": desired})
             implied[name] = float(np.linalg.norm(twist)) / servo.law.gain
         assert implied[controller] < 1e-3, (gain, bias, implied)
         if gain == 1.0:
-            assert implied[controller.replace("-illum", "")] > 2e-3, (gain, bias, implied)
+            assert implied[controller.replace("-robust", "")] > 2e-3, (gain, bias, implied)
 
 
 def test_the_field_reaches_the_border_ring():

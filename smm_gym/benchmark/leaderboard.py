@@ -42,7 +42,6 @@ from smm_gym.benchmark.scenarios import (
 CLASSICAL = ("smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs")
 DIRECT = ("smm", "pgm", "photometric")
 ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
-ILLUMINATION = ("smm-illum", "pgm-illum", "photometric-illum")
 
 
 @dataclass(frozen=True)
@@ -104,7 +103,7 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
         ),
     ),
     "lighting": (
-        (*DIRECT, *ROBUST, *ILLUMINATION),
+        (*DIRECT, *ROBUST),
         (
             Cell("FreeCamera6DoF-v0", "paper-table2"),
             *(Cell("FreeCamera6DoF-v0", f"lighting-{s:g}") for s in LIGHTING_SWEEP),
@@ -113,16 +112,13 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
 }
 
 
-#: Extra (controller, cell) pairs of a suite: the robust and lighting-compensated servos where
-#: they matter, beside the plain ones (the ``occlusion`` and ``lighting`` suites sweep them).
+#: Extra (controller, cell) pairs of a suite: the robust servos where they matter, beside the
+#: plain ones (the ``occlusion`` and ``lighting`` suites sweep them).
 VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
-    "quick": (
-        *((c, Cell("FreeCamera6DoF-Occluded-v0", "paper-table2")) for c in ROBUST),
-        *(
-            (c, Cell(f"FreeCamera6DoF{v}-v0", "paper-table2"))
-            for c in ("photometric-robust", *ILLUMINATION)
-            for v in ("", "-Lighting")
-        ),
+    "quick": tuple(
+        (c, Cell(f"FreeCamera6DoF{v}-v0", "paper-table2"))
+        for c in ROBUST
+        for v in ("", "-Occluded", "-Lighting")
     ),
 }
 VARIANTS["full"] = VARIANTS["quick"]
