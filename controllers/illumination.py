@@ -179,12 +179,17 @@ class IlluminationField:
     or with the image as it is (``far="none"``: the photometric servo's choice, for which the
     moments of a far view, with an occluder in it, are no lighting: a gain of 1.8) and engages
     the field once the images are aligned: their zero-mean normalised cross-correlation over the
-    mask (blind to a global gain and bias) has reached ``engage_correlation`` (then keeps it;
-    -1 engages at once). The field then refines once the motion that the joint fit estimates,
-    the norm of its twist ``(t, w)`` (m, rad), is below ``refine_motion``: the bias moves to
-    ``fine_bias_nodes`` per side (0: never), fine enough to follow light spots to a tenth of a
-    grey level, which a coarse field cannot and a fine one from the start would not survive (it
-    takes misregistration for lighting)."""
+    mask (blind to a global gain and bias) has reached ``engage_correlation`` and, with robust
+    weights, these have switched to their redescending estimator (the guard's own sign that
+    the misregistration is no longer large) or the correlation has reached ``sure_correlation``
+    (a servo started at the goal under a lighting change, whose cost need not fall); then it
+    keeps it (-1 without weights engages at once). A correlation of 0.7 alone is reached
+    46 cm from the goal along the optical axis on ``paper-occlusion``, where the field takes
+    the misregistration for lighting. The field then refines once the motion that the joint
+    fit estimates, the norm of its twist ``(t, w)`` (m, rad), is below ``refine_motion``: the
+    bias moves to ``fine_bias_nodes`` per side (0: never), fine enough to follow light spots to
+    a tenth of a grey level, which a coarse field cannot and a fine one from the start would
+    not survive (it takes misregistration for lighting)."""
 
     gain_nodes: int = 1
     bias_nodes: int = 7
@@ -194,6 +199,7 @@ class IlluminationField:
     ridge: float = 1e-3
     max_gain_change: float = 0.75
     engage_correlation: float = 0.7
+    sure_correlation: float = 0.9
     far: str = "affine"
     engaged: bool = field(default=False, init=False, repr=False)
     refined: bool = field(default=False, init=False, repr=False)
@@ -224,6 +230,14 @@ class IlluminationField:
         value = self.engage_correlation
         if isinstance(value, bool) or not (isinstance(value, int | float) and -1 <= value <= 1):
             raise ValueError(f"engage_correlation must be in [-1, 1], got {value!r}")
+        value = self.sure_correlation
+        if isinstance(value, bool) or not (
+            isinstance(value, int | float) and self.engage_correlation <= value <= 1
+        ):
+            raise ValueError(
+                f"sure_correlation must be in [engage_correlation, 1] = "
+                f"[{self.engage_correlation}, 1], got {value!r}"
+            )
         if self.far not in FAR_NORMALIZATIONS:
             raise ValueError(
                 f"far must be one of {', '.join(map(repr, FAR_NORMALIZATIONS))} (the "
@@ -302,7 +316,9 @@ class IlluminationField:
         (refined once its motion estimate is small); returns diagnostics."""
         relit = self.correct(current) - desired  # under the last estimate (global until engaged)
         if not self.engaged:
-            self.engaged = correlation(current, desired) >= self.engage_correlation
+            ncc = correlation(current, desired)
+            trusted = robust is None or robust.switched or ncc >= self.sure_correlation
+            self.engaged = trusted and ncc >= self.engage_correlation
             if not self.engaged:
                 far = self._affine.estimate(current, desired, robust) if self._affine else {}
                 return {**far, "illumination_field": 0.0, "illumination_refined": 0.0}

@@ -133,6 +133,11 @@ class RobustWeights:
         self._first_cost, self._switched = None, False
 
     @property
+    def switched(self) -> bool:
+        """Whether the cost has fallen below ``switch_ratio`` of its first value (the guard)."""
+        return self._switched
+
+    @property
     def active(self) -> str:
         """The estimator in use."""
         return self.estimator if self._switched else self.early

@@ -73,7 +73,7 @@ def test_a_changed_default_never_reuses_stored_episodes(tmp_path, monkeypatch):
     evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
     evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
     assert len(read_records(out)) == 1  # unchanged: resumed
-    old = (functools.partial(smm_robust, switch_ratio=0.3), "an older default")
+    old = (functools.partial(smm_robust, switch_ratio=0.5), "an older default")
     monkeypatch.setitem(registry.CONTROLLERS, "smm-robust", old)
     evaluate("smm-robust", "Planar3DoF-v0", "paper-table1", **kwargs)
     first, second = read_records(out)

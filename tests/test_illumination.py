@@ -16,6 +16,15 @@ from smm_gym.controllers.robust import RobustWeights
 from smm_gym.textures import load_texture
 
 
+def switched_weights() -> RobustWeights:
+    """Robust weights past their guard (the cost has fallen to a tenth): the field may engage."""
+    weights = RobustWeights()
+    weights(np.full(100, 10.0))
+    weights(np.full(100, 1.0))
+    assert weights.switched
+    return weights
+
+
 def desired_view(texture: str):
     env = gym.make("smm_gym/FreeCamera6DoF-v0", texture=texture).unwrapped
     obs, info = env.reset(seed=0)
@@ -121,9 +130,10 @@ def test_robust_fit_does_not_take_an_occluder_for_lighting():
     plain.setup(mask, desired, L)
     robust = IlluminationField(engage_correlation=-1.0)
     robust.setup(mask, desired, L)
+    weights = switched_weights()
     for _ in range(2):
         plain.estimate(current, desired, None)
-        robust.estimate(current, desired, RobustWeights())
+        robust.estimate(current, desired, weights)
     plain_out, robust_out = plain.correct(current), robust.correct(current)
     assert plain.engaged and robust.engaged
     clear = ~patch
@@ -148,8 +158,9 @@ def test_robust_fit_starts_from_the_relit_residual_under_a_large_patch(texture):
     current[patch] = 0.6 * brick[rows[patch] + 100, cols[patch] + 100] + 60.0
     field = IlluminationField(engage_correlation=-1.0)
     field.setup(mask, desired, L)
+    weights = switched_weights()
     for _ in range(3):  # three servo iterations at the same view
-        field.estimate(current, desired, RobustWeights())
+        field.estimate(current, desired, weights)
     out = field.correct(current)
     clear = ~patch
     assert np.abs(out - desired)[clear].mean() < 1.0
@@ -171,6 +182,16 @@ def test_global_normalisation_until_the_images_are_aligned():
     assert field.engaged and info["illumination_field"] == 1.0
     field.setup(mask, desired, L)  # a new episode starts global again
     assert not field.engaged
+    guarded = RobustWeights()
+    halfway = 0.65 * relit + 0.35 * far  # correlation 0.83: aligned, not surely
+    field.estimate(halfway, desired, guarded)  # and the weights' guard has not switched
+    assert not field.engaged and not guarded.switched
+    field.estimate(relit, desired, guarded)  # surely aligned (a start at the goal)
+    assert field.engaged
+    field.setup(mask, desired, L)
+    field.estimate(halfway, desired, switched_weights())
+    assert field.engaged
+    field.setup(mask, desired, L)
     untouched = IlluminationField(engage_correlation=0.7, far="none")
     untouched.setup(mask, desired, L)
     lit = 0.8 * far + 30.0
@@ -218,6 +239,7 @@ def test_the_field_refines_near_the_goal_only(texture):
         ({"fine_bias_nodes": -2}, "fine_bias_nodes must be a non-negative integer, got -2"),
         ({"refine_motion": 0.0}, r"refine_motion must be a positive number \(m, rad\), got 0.0"),
         ({"refine_motion": float("inf")}, "refine_motion must be a positive number"),
+        ({"sure_correlation": 0.5}, r"sure_correlation must be in \[engage_correlation, 1\]"),
         ({"far": "zncc"}, "far must be one of 'affine', 'none' .* got 'zncc'"),
     ],
 )
