@@ -6,7 +6,7 @@ Usage: python benchmarks/illumination_fit.py [--repeats N]
 Each fit solves ``(X^T W X + prior) s = X^T W r`` and forms the residual ``r - X s`` for the
 desired view of FreeCamera6DoF-v0 (textures camera and brick) at 100x100 and 240x320, with the
 photometric interaction (6 columns), a global gain and 7x7 bias nodes (56 columns), then the
-refined field's 19x19 (368 columns), and random robust weights; a ``-illum`` servo runs four such
+refined field's 19x19 (368 columns), and random robust weights; a ``-robust`` servo runs four such
 fits per step once the field is engaged (eight on the step it refines).
 The dense reference is checked to give the same solution.
 """
