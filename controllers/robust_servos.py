@@ -14,7 +14,7 @@ plain servo's feature and law.
   nodes once the images are aligned, 19 x 19 within a few millimetres). The mixtures normalise
   a global gain and bias until it engages (``"affine+field"``); the photometric servo leaves
   the image as it is until then (``"field"``): the moments of a far view with an occluder in it
-  are no lighting, and matching them cost it 4 of its 6 starts on the Occluded variant.
+  are no lighting, and matching them cut its Occluded-variant starts from 5 to 2.
 - ``smm-robust`` takes L at the mean of the current and desired images (``smm-lm``'s law with
   L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
   halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
