@@ -343,11 +343,11 @@ class IlluminationField:
     ) -> None:
         """The joint fit on the unclipped pixels; with ``robust``, started from Tukey's weights
         of ``relit`` (the image relit by the last estimate, minus the desired one, less its
-        median) and
-        reweighted three times with Tukey's weights on its own residual. A start from least
-        squares would let the bias nodes under a large occluder absorb its mean, after which
-        the occluder's residual is no outlier to Tukey (on the Occluded variant's 25 % patch:
-        `pgm-illum` ended 3.5-45 mm off on the four starts that reached the field)."""
+        median) and reweighted three times with Tukey's weights on its own residual. A start
+        from least squares would let the bias nodes under a large occluder absorb its mean,
+        after which the occluder's residual is no outlier to Tukey (on the Occluded variant's
+        25 % patch 0.2's ``pgm-illum`` ended 3.5-45 mm off on the four starts that reached the
+        field)."""
         valid = unclipped(current)  # a clipped pixel says nothing of the lighting
         if robust is None:
             start = valid
