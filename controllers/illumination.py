@@ -314,14 +314,14 @@ class IlluminationField:
         """Estimate the lighting of the current grey levels (n, over the mask) relative to the
         desired ones: the global gain and bias until the images are aligned, the field after
         (refined once its motion estimate is small); returns diagnostics."""
-        relit = self.correct(current) - desired  # under the last estimate (global until engaged)
         if not self.engaged:
             ncc = correlation(current, desired)
             trusted = robust is None or robust.switched or ncc >= self.sure_correlation
-            self.engaged = trusted and ncc >= self.engage_correlation
-            if not self.engaged:
+            if not (trusted and ncc >= self.engage_correlation):
                 far = self._affine.estimate(current, desired, robust) if self._affine else {}
                 return {**far, "illumination_field": 0.0, "illumination_refined": 0.0}
+        relit = self.correct(current) - desired  # the last estimate: global on engaging
+        self.engaged = True
         self._fit_field(current, desired, robust, relit)
         if (
             self.fine_bias_nodes
