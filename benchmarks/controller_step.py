@@ -4,11 +4,13 @@ Usage: python benchmarks/controller_step.py [--steps N]
 
 Each controller runs on FreeCamera6DoF-v0 (one core) from the third start of the paper's
 Table 2 (100x100, the default scene) and from ViSP's start (320x240, px = 870). The policy time
-is ``act`` alone; the iteration adds the env step (render, integration, info). Set-up at reset
-(the SMM bank factorization, the PCA basis learned from 2000 rendered views, both cached per
-process) is excluded; the first reset, which builds them, is reported apart. The shipped
-learned models trained on FreeCamera6DoF-v0 (``ppo-6dof``, ``student-smm``, ``smm-residual``,
-``posereg-6dof``) are timed on its 100x100 scene.
+is ``act`` alone; the iteration adds the env step (render, integration, info). Set-up cached
+per process is excluded: the PCA basis learned from 2000 rendered views at reset, and the SMM
+bank factorization of each bandwidth, at reset and at each halving of ``smm``'s fine stage
+(0.3 s per level at 100x100, mid-episode). Each controller first runs the same episode once to
+build them; that first run's reset and its policy time per step ("cold") are reported apart.
+The shipped learned models trained on FreeCamera6DoF-v0 (``ppo-6dof``, ``student-smm``,
+``smm-residual``, ``posereg-6dof``) are timed on its 100x100 scene.
 """
 
 from __future__ import annotations
@@ -72,16 +74,24 @@ def main() -> None:
     rows = []
     for scene in SCENES:
         for name in names + (learned if scene == "100x100" else []):
-            warm = measure(name, scene, 2)  # fills the caches (SMM evaluators, PCA basis)
-            rows.append({**measure(name, scene, args.steps), "first_reset_ms": warm["reset_ms"]})
+            # the same episode fills every cache the timed run meets (deterministic env)
+            cold = measure(name, scene, args.steps)
+            rows.append(
+                {
+                    **measure(name, scene, args.steps),
+                    "first_reset_ms": cold["reset_ms"],
+                    "cold_policy_ms": cold["policy_ms"],
+                }
+            )
     print(
         f"{'controller':<14} {'scene':>8} {'policy ms':>10} {'iteration ms':>13} "
-        f"{'reset ms':>9} {'first reset ms':>15}"
+        f"{'reset ms':>9} {'first reset ms':>15} {'cold policy ms':>15}"
     )
     for r in rows:
         print(
             f"{r['controller']:<14} {r['scene']:>8} {r['policy_ms']:>10.3f} "
-            f"{r['iteration_ms']:>13.3f} {r['reset_ms']:>9.1f} {r['first_reset_ms']:>15.1f}"
+            f"{r['iteration_ms']:>13.3f} {r['reset_ms']:>9.1f} {r['first_reset_ms']:>15.1f} "
+            f"{r['cold_policy_ms']:>15.3f}"
         )
     print(
         json.dumps(

@@ -110,7 +110,9 @@ def main() -> None:
     iterations: dict[str, dict[str, float]] = {}
     for scene in SCENES:
         for name in ("smm", "smm-fast", "pgm", "photometric"):
-            servo_iteration_ms(name, scene, 3)  # builds the evaluator cache
+            # the same 60 steps first: they build every evaluator the run meets (the fine
+            # stage factorizes a bank per halving, mid-episode), cached per process
+            servo_iteration_ms(name, scene, 60)
             iterations.setdefault(scene, {})[name] = round(servo_iteration_ms(name, scene, 60), 2)
     print("\nfull servo iteration (render + features + law), one core, ms:")
     print(f"{'controller':>12} {'100x100':>9} {'/ pgm':>7} {'320x240':>9} {'/ ViSP':>7}")
