@@ -251,7 +251,7 @@ class IlluminationField:
         self._problem = (mask, desired, interaction)
         self._build(self.bias_nodes)
         self.engaged = self.refined = False
-        if self._affine:
+        if self._affine is not None:
             self._affine.setup(mask, desired, interaction)
 
     def _build(self, bias_nodes: int) -> None:
@@ -318,7 +318,9 @@ class IlluminationField:
             ncc = correlation(current, desired)
             trusted = robust is None or robust.switched or ncc >= self.sure_correlation
             if not (trusted and ncc >= self.engage_correlation):
-                far = self._affine.estimate(current, desired, robust) if self._affine else {}
+                far = {}
+                if self._affine is not None:
+                    far = self._affine.estimate(current, desired, robust)
                 return {**far, "illumination_field": 0.0, "illumination_refined": 0.0}
         relit = self.correct(current) - desired  # the last estimate: global on engaging
         self.engaged = True
@@ -373,7 +375,7 @@ class IlluminationField:
         """``(I - b) / (1 + a)`` with the bases over the mask (``where`` 0) or the image (1);
         the global normalisation before the field is engaged."""
         if not self.engaged:
-            return self._affine.correct(values) if self._affine else values
+            return self._affine.correct(values) if self._affine is not None else values
         fields = self._fields(where)
         out = values - fields["bias"] if "bias" in fields else values
         return out / (1.0 + fields["gain"]) if "gain" in fields else out
