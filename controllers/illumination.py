@@ -38,13 +38,15 @@ import scipy.sparse as sp
 from scipy.linalg import block_diag, solveh_banded
 
 from smm_gym.controllers.normalization import AffineNormalization, unclipped
+from smm_gym.controllers.offset_tracker import OffsetTracker
 
 if TYPE_CHECKING:
     from smm_gym.controllers.robust import RobustWeights
 
 
-#: What an ``IlluminationField`` does until it engages: a global gain and bias, or nothing.
-FAR_NORMALIZATIONS = ("affine", "none")
+#: What an ``IlluminationField`` does until it engages: a global gain and bias matched to the
+#: desired image, one tracked from frame to frame (``OffsetTracker``), or nothing.
+FAR_NORMALIZATIONS = ("affine", "track", "none")
 
 
 def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> np.ndarray:
@@ -175,9 +177,11 @@ class IlluminationField:
 
     Far from the goal the linearised model explains little of ``I - I*`` and a smooth bias
     would absorb the low frequencies of the misregistration that drive the servo from afar, so
-    each episode starts with a global gain and bias (``far="affine"``, ``AffineNormalization``)
-    or with the image as it is (``far="none"``: the photometric servo's choice, for which the
-    moments of a far view, with an occluder in it, are no lighting: a gain of 1.8) and engages
+    each episode starts with a global gain and bias (``far="affine"``, ``AffineNormalization``),
+    with the global offset since its first frame tracked from frame to frame (``far="track"``,
+    ``OffsetTracker``: the photometric servo's choice, for which the moments of a far view, with
+    an occluder in it, are no lighting: a gain of 1.8) or with the image as it is
+    (``far="none"``) and engages
     the field once the images are aligned: their zero-mean normalised cross-correlation over the
     mask (blind to a global gain and bias) has reached ``engage_correlation`` and, with robust
     weights, these have switched to their redescending estimator (the guard's own sign that
@@ -243,7 +247,8 @@ class IlluminationField:
                 f"far must be one of {', '.join(map(repr, FAR_NORMALIZATIONS))} (the "
                 f"normalisation until the field engages), got {self.far!r}"
             )
-        self._affine = AffineNormalization() if self.far == "affine" else None
+        far_normalizations = {"affine": AffineNormalization, "track": OffsetTracker}
+        self._far = far_normalizations[self.far]() if self.far in far_normalizations else None
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric
@@ -251,8 +256,8 @@ class IlluminationField:
         self._problem = (mask, desired, interaction)
         self._build(self.bias_nodes)
         self.engaged = self.refined = False
-        if self._affine is not None:
-            self._affine.setup(mask, desired, interaction)
+        if self._far is not None:
+            self._far.setup(mask, desired, interaction)
 
     def _build(self, bias_nodes: int) -> None:
         """The design, prior and zero node values for ``bias_nodes`` bias nodes per side."""
@@ -319,8 +324,8 @@ class IlluminationField:
             trusted = robust is None or robust.switched or ncc >= self.sure_correlation
             if not (trusted and ncc >= self.engage_correlation):
                 far = {}
-                if self._affine is not None:
-                    far = self._affine.estimate(current, desired, robust)
+                if self._far is not None:
+                    far = self._far.estimate(current, desired, robust)
                 return {**far, "illumination_field": 0.0, "illumination_refined": 0.0}
         relit = self.correct(current) - desired  # the last estimate: global on engaging
         self.engaged = True
@@ -375,7 +380,7 @@ class IlluminationField:
         """``(I - b) / (1 + a)`` with the bases over the mask (``where`` 0) or the image (1);
         the global normalisation before the field is engaged."""
         if not self.engaged:
-            return self._affine.correct(values) if self._affine is not None else values
+            return self._far.correct(values) if self._far is not None else values
         fields = self._fields(where)
         out = values - fields["bias"] if "bias" in fields else values
         return out / (1.0 + fields["gain"]) if "gain" in fields else out

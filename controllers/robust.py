@@ -34,6 +34,7 @@ import numpy as np
 
 from smm_gym.controllers.illumination import IlluminationField
 from smm_gym.controllers.normalization import AffineNormalization
+from smm_gym.controllers.offset_tracker import OffsetTracker
 
 #: The tuning constants of ViSP's vpRobust.
 TUKEY, HUBER, CAUCHY = 4.6851, 1.2107, 2.3849
@@ -170,20 +171,26 @@ class RobustWeights:
 
 
 #: Accepted ``normalization`` names of the robust controllers.
-NORMALIZATIONS = ("none", "affine", "field", "affine+field")
+NORMALIZATIONS = ("none", "affine", "track", "field", "affine+field", "track+field")
 
 
-def make_normalization(name: str) -> AffineNormalization | IlluminationField | None:
-    """``"none"``, ``"affine"`` (global gain and bias by moment matching), ``"field"`` (a
-    smooth gain and bias estimated jointly with the motion once the images are aligned,
-    ``IlluminationField``, the image untouched before) or ``"affine+field"`` (the global gain
-    and bias until the field engages)."""
+def make_normalization(
+    name: str,
+) -> AffineNormalization | OffsetTracker | IlluminationField | None:
+    """``"none"``, ``"affine"`` (global gain and bias by moment matching), ``"track"`` (the
+    global offset since the episode's first frame, tracked from frame to frame,
+    ``OffsetTracker``), ``"field"`` (a smooth gain and bias estimated jointly with the motion
+    once the images are aligned, ``IlluminationField``, the image untouched before), or
+    ``"affine+field"`` and ``"track+field"`` (the field after the global gain and bias, or
+    after the tracked offset)."""
     if name == "none":
         return None
     if name == "affine":
         return AffineNormalization()
-    if name in ("field", "affine+field"):
-        return IlluminationField(far="none" if name == "field" else "affine")
+    if name == "track":
+        return OffsetTracker()
+    if name in ("field", "affine+field", "track+field"):
+        return IlluminationField(far=name.removesuffix("field").removesuffix("+") or "none")
     raise ValueError(
         f"unknown normalization {name!r}: expected one of {', '.join(map(repr, NORMALIZATIONS))}"
     )

@@ -12,9 +12,11 @@ plain servo's feature and law.
   distrusted too.
 - Lighting: the field (a smooth gain and bias estimated jointly with the motion on 7 x 7 bias
   nodes once the images are aligned, 19 x 19 within a few millimetres). The mixtures normalise
-  a global gain and bias until it engages (``"affine+field"``); the photometric servo leaves
-  the image as it is until then (``"field"``): the moments of a far view with an occluder in it
-  are no lighting, and matching them cut its Occluded-variant starts from 5 to 2.
+  a global gain and bias until it engages (``"affine+field"``); the photometric servo tracks
+  the lighting's offset from its first frame from frame to frame until then
+  (``"track+field"``, ``OffsetTracker``): the moments of a far view with an occluder in it are
+  no lighting, and matching them cut its Occluded-variant starts from 5 to 2, while with the
+  image as it was (``"field"``) the lighting's drift lost it two of its clean starts.
 - ``smm-robust`` takes L at the mean of the current and desired images (``smm-lm``'s law with
   L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
   halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
@@ -64,7 +66,7 @@ def _variant(
 
 
 photometric_robust = _variant(
-    photometric, "photometric-robust", {"gain": 20.0}, erosion=1, normalization="field"
+    photometric, "photometric-robust", {"gain": 20.0}, erosion=1, normalization="track+field"
 )
 pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels", normalization="affine+field")
 #: the SMM variant keeps the law it was measured with (``smm-lm``'s): the IRLS weights change

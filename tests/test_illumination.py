@@ -240,7 +240,7 @@ def test_the_field_refines_near_the_goal_only(texture):
         ({"refine_motion": 0.0}, r"refine_motion must be a positive number \(m, rad\), got 0.0"),
         ({"refine_motion": float("inf")}, "refine_motion must be a positive number"),
         ({"sure_correlation": 0.5}, r"sure_correlation must be in \[engage_correlation, 1\]"),
-        ({"far": "zncc"}, "far must be one of 'affine', 'none' .* got 'zncc'"),
+        ({"far": "zncc"}, "far must be one of 'affine', 'track', 'none' .* got 'zncc'"),
     ],
 )
 def test_bad_field_arguments(kwargs, message):
