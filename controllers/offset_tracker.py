@@ -64,35 +64,35 @@ class OffsetTracker:
         starts from its first frame's lighting. ``desired`` and ``interaction`` are not used
         (the interface of ``IlluminationField``'s far normalisations)."""
         rows, cols = np.nonzero(mask)
-        top, left = rows.min(), cols.min()
-        self._shape = (rows.max() + 1 - top, cols.max() + 1 - left)
+        self._shape = (rows.max() + 1 - rows.min(), cols.max() + 1 - cols.min())
         if rows.size != self._shape[0] * self._shape[1] or min(self._shape) <= 2 * EDGE:
             raise ValueError(
                 f"OffsetTracker needs a rectangular mask wider than {2 * EDGE} px, got "
                 f"{rows.size} pixels in a {self._shape[0]} x {self._shape[1]} box"
             )
-        self._at = (rows - top, cols - left)
-        kept = np.zeros(self._shape, bool)
-        kept[EDGE:-EDGE, EDGE:-EDGE] = True
-        self._kept = kept[self._at].astype(np.float64)
-        half = np.array(self._shape, np.float64) / 2
-        self._v, self._u = ((c - h) / h for c, h in zip(self._at, half, strict=True))
+        # the mask's pixels in row-major order are its box's: vectors reshape to box images
+        self._rows, self._cols = np.indices(self._shape, np.float32)
+        half_v, half_u = (np.float32(n / 2) for n in self._shape)
+        self._v, self._u = (self._rows - half_v) / half_v, (self._cols - half_u) / half_u
+        self._inner = (slice(EDGE, -EDGE), slice(EDGE, -EDGE))
+        self._inner_u = self._u[self._inner].ravel().astype(np.float64)
+        self._inner_v = self._v[self._inner].ravel().astype(np.float64)
         self._previous: np.ndarray | None = None
         self._bias = 0.0
         self.motion = np.zeros(8)
 
     def _image(self, values: np.ndarray) -> np.ndarray:
         """The mask's grey levels (n,) as a box image, smoothed by ``blur``."""
-        image = np.zeros(self._shape, np.float32)
-        image[self._at] = values
+        image = values.reshape(self._shape).astype(np.float32)
         if self.blur:
             image = cv2.GaussianBlur(image, (0, 0), self.blur, borderType=cv2.BORDER_REPLICATE)
         return image
 
     def design(self, grad_u: np.ndarray, grad_v: np.ndarray) -> np.ndarray:
-        """(n, 9) columns of the model over the mask: the 8 of a first-order homography's image
-        motion ``grad . d`` (the gradient ``(grad_u, grad_v)`` per pixel) and the offset."""
-        u, v = self._u, self._v
+        """(n, 9) columns of the model over the mask's inner pixels (``EDGE`` px from its
+        edge): the 8 of a first-order homography's image motion ``grad . d`` (the gradient
+        ``(grad_u, grad_v)`` per pixel) and the offset."""
+        u, v = self._inner_u, self._inner_v
         radial = u * grad_u + v * grad_v
         motion = [grad_u * u, grad_u * v, grad_u, grad_v * u, grad_v * v, grad_v]
         return np.column_stack([*motion, radial * u, radial * v, np.ones_like(u)])
@@ -100,17 +100,14 @@ class OffsetTracker:
     def warp(self, image: np.ndarray, motion: np.ndarray, fraction: float) -> np.ndarray:
         """``image(x + fraction d(x))`` (box image, bicubic) for the homography ``motion``
         (8,), ``d`` in pixels."""
+        if not motion.any():
+            return image
+        m = (fraction * motion).astype(np.float32)
         u, v = self._u, self._v
-        radial = motion[6] * u + motion[7] * v
-        maps = []
-        for coordinate, flow in (
-            (self._at[1], motion[0] * u + motion[1] * v + motion[2] + radial * u),
-            (self._at[0], motion[3] * u + motion[4] * v + motion[5] + radial * v),
-        ):
-            grid = np.zeros(self._shape, np.float32)
-            grid[self._at] = coordinate + fraction * flow
-            maps.append(grid)
-        return cv2.remap(image, *maps, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+        radial = m[6] * u + m[7] * v
+        map_u = self._cols + m[0] * u + m[1] * v + m[2] + radial * u
+        map_v = self._rows + m[3] * u + m[4] * v + m[5] + radial * v
+        return cv2.remap(image, map_u, map_v, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
 
     def estimate(
         self, current: np.ndarray, desired: np.ndarray, robust: RobustWeights | None
@@ -124,18 +121,22 @@ class OffsetTracker:
 
     def _fit(self, current: np.ndarray, robust: RobustWeights | None) -> None:
         previous, now = self._image(self._previous), self._image(current)
-        valid = self._kept * unclipped(current) * unclipped(self._previous)
+        inner = self._inner
+        valid = (
+            unclipped(current.reshape(self._shape)[inner])
+            * unclipped(self._previous.reshape(self._shape)[inner])
+        ).ravel()
         weights, motion = valid, np.zeros(8)
         for _ in range(ITERATIONS):
             p, c = self.warp(previous, motion, 0.5), self.warp(now, motion, -0.5)
             (pu, pv), (cu, cv) = image_gradient(p), image_gradient(c)
             design = self.design(
-                0.5 * (pu[self._at] + cu[self._at]).astype(np.float64),
-                0.5 * (pv[self._at] + cv[self._at]).astype(np.float64),
+                0.5 * (pu[inner] + cu[inner]).ravel().astype(np.float64),
+                0.5 * (pv[inner] + cv[inner]).ravel().astype(np.float64),
             )
             norms = np.maximum(np.linalg.norm(design, axis=0), 1e-12)
             design /= norms
-            difference = (c[self._at] - p[self._at]).astype(np.float64)
+            difference = (c[inner] - p[inner]).ravel().astype(np.float64)
             weighted = design * weights[:, None]
             step = np.linalg.lstsq(weighted.T @ design, weighted.T @ difference, rcond=None)[0]
             residual = difference - design @ step
