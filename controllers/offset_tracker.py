@@ -18,9 +18,10 @@ pixels left out) and subtracts ``b`` from the current image: until the illuminat
 engages, the servo sees its first image's lighting, a constant offset from the desired one's,
 instead of a drifting one.
 
-An offset, not a gain: the renderer's area filter changes a view's contrast with its distance
-to the plane but keeps its mean, so a gain tracked this way reads the motion as lighting (on
-``camera`` without any lighting change it drifted to 1.04-1.08 in 150 steps). Under a gain
+An offset, not a gain: a view's contrast changes as the camera moves while its mean stays
+(likely the renderer's area filter averaging more texture into a pixel as the camera recedes),
+so a gain tracked this way reads the motion as lighting (on ``camera`` without any lighting
+change it drifted to 1.04-1.08 in 150 steps; docs/controllers.md). Under a gain
 drift the offset follows the mean's change and leaves the contrast's. The estimate drifts as a
 random walk of the per-frame errors, and a change that is not global (a light spot moving in)
 is only partly followed; both are the field's to correct once the images are aligned.
