@@ -97,3 +97,37 @@ def test_tracker_rejects_a_mask_it_cannot_fit_on():
     small[10:22, 10:50] = True
     with pytest.raises(ValueError, match="12 x 40 box"):
         OffsetTracker().setup(small, np.zeros(480), np.zeros((480, 6)))
+
+
+def test_photometric_robust_follows_the_lighting_drift_until_its_field_engages():
+    """On the Lighting variant with the gain drift and the spots off, from a Table 2 start
+    (0.75 m away): the offset the servo's tracker reports follows the env's bias drift since
+    the first frame, to 1.5 grey levels (0.77 measured, of a 35 grey-level drift), over the
+    steps before the field engages."""
+    from smm_gym.benchmark.harness import make_env, reset_info
+    from smm_gym.benchmark.scenarios import get_scenario
+    from smm_gym.controllers.registry import make_controller
+
+    env = make_env("FreeCamera6DoF-Lighting-v0", 60, lighting_gain=0.0, lighting_spot_amplitude=0.0)
+    spec = get_scenario("paper-table2").episodes()[3]
+    obs, info = env.reset(
+        seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+    )
+    servo = make_controller("photometric-robust")
+    servo.reset(obs, reset_info(env, info))
+    (lighting,) = env.unwrapped.perturbations
+
+    def bias(step: int) -> float:  # the env's bias at a step (grey levels)
+        phase = 2 * np.pi * step / lighting._periods[1] + lighting._phases[1]
+        return lighting.bias_amplitude * np.sin(phase)
+
+    errors = []
+    for step in range(40):
+        twist = servo.act(obs, info)
+        if servo.diagnostics["illumination_field"]:
+            break
+        errors.append(servo.diagnostics["photometric_bias"] - (bias(step) - bias(0)))
+        obs, _, _, _, info = env.step(twist)
+    drift = max(abs(bias(s) - bias(0)) for s in range(len(errors)))
+    assert len(errors) >= 30 and drift > 5.0, (len(errors), drift)
+    assert np.max(np.abs(errors)) < 1.5, errors  # 0.77 measured, of 35
