@@ -18,6 +18,7 @@ from smm_gym.controllers.feature import (
 from smm_gym.controllers.illumination import IlluminationField
 from smm_gym.controllers.laws import ControlLaw, saturate
 from smm_gym.controllers.normalization import AffineNormalization, censor
+from smm_gym.controllers.offset_tracker import OffsetTracker
 from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
@@ -60,7 +61,8 @@ class DirectServo:
     of ``I - I*`` over every pixel replace outlying pixels of the current image by the
     desired image's, ``I' = w I + (1 - w) I*``, before the feature sees it). ``normalization``
     maps the current image to the desired image's lighting before the feature:
-    ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep)
+    ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep),
+    ``OffsetTracker`` (the global offset since the first frame, tracked from frame to frame)
     or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion),
     estimated on the interior pixels and applied to every pixel (a mixture's components sit on
     the border ring too), clipped pixels taken as censored (``normalization.censor``).
@@ -80,7 +82,7 @@ class DirectServo:
         schedule: ScaleSchedule | None = None,
         robust: RobustWeights | None = None,
         robust_on: str = "feature",
-        normalization: AffineNormalization | IlluminationField | None = None,
+        normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None,
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")

@@ -16,7 +16,7 @@ plain servo's feature and law.
   the lighting's offset from its first frame from frame to frame until then
   (``"track+field"``, ``OffsetTracker``): the moments of a far view with an occluder in it are
   no lighting, and matching them cut its Occluded-variant starts from 5 to 2, while with the
-  image as it was (``"field"``) the lighting's drift lost it two of its clean starts.
+  image as it was (``"field"``) the Lighting variant's drift lost it two of its clean starts.
 - ``smm-robust`` takes L at the mean of the current and desired images (``smm-lm``'s law with
   L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
   halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
