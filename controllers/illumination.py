@@ -45,8 +45,8 @@ if TYPE_CHECKING:
 
 
 #: What an ``IlluminationField`` does until it engages: a global gain and bias matched to the
-#: desired image, one tracked from frame to frame (``OffsetTracker``), or nothing.
-FAR_NORMALIZATIONS = ("affine", "track", "none")
+#: desired image, an offset tracked from frame to frame (``OffsetTracker``), or nothing.
+FAR_NORMALIZATIONS = {"affine": AffineNormalization, "track": OffsetTracker, "none": None}
 
 
 def tent_basis(mask: np.ndarray, nodes: int, grid: np.ndarray | None = None) -> np.ndarray:
@@ -247,8 +247,8 @@ class IlluminationField:
                 f"far must be one of {', '.join(map(repr, FAR_NORMALIZATIONS))} (the "
                 f"normalisation until the field engages), got {self.far!r}"
             )
-        far_normalizations = {"affine": AffineNormalization, "track": OffsetTracker}
-        self._far = far_normalizations[self.far]() if self.far in far_normalizations else None
+        far = FAR_NORMALIZATIONS[self.far]
+        self._far = far() if far is not None else None
 
     def setup(self, mask: np.ndarray, desired: np.ndarray, interaction: np.ndarray) -> None:
         """Bases over ``mask`` for the desired grey levels ``desired`` (n,) and the photometric

@@ -78,9 +78,9 @@ class OffsetTracker:
         self._inner = (slice(EDGE, -EDGE), slice(EDGE, -EDGE))
         self._inner_u = self._u[self._inner].ravel().astype(np.float64)
         self._inner_v = self._v[self._inner].ravel().astype(np.float64)
-        self._previous: np.ndarray | None = None
+        #: the previous frame, smoothed and relit, and its unclipped inner pixels
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._bias = 0.0
-        self.motion = np.zeros(8)
 
     def _image(self, values: np.ndarray) -> np.ndarray:
         """The mask's grey levels (n,) as a box image, smoothed by ``blur``."""
@@ -115,18 +115,19 @@ class OffsetTracker:
     ) -> dict[str, float]:
         """Fit the offset from the previous frame to the current grey levels (n, over the
         mask), relative to the first frame's lighting; returns it."""
+        now = self._image(current)
+        clear = unclipped(current.reshape(self._shape)[self._inner]).ravel()
         if self._previous is not None:
-            self._fit(current, robust)
-        self._previous = self.correct(current)
+            self._fit(now, clear, robust)
+        self._previous = now - np.float32(self._bias), clear  # a constant commutes with blur
         return {"photometric_bias": self._bias}
 
-    def _fit(self, current: np.ndarray, robust: RobustWeights | None) -> None:
-        previous, now = self._image(self._previous), self._image(current)
+    def _fit(self, now: np.ndarray, clear: np.ndarray, robust: RobustWeights | None) -> None:
+        """The offset of ``now`` (the current frame smoothed, a box image) from the previous
+        frame relit; ``clear`` marks the current frame's unclipped inner pixels."""
+        previous, previous_clear = self._previous
         inner = self._inner
-        valid = (
-            unclipped(current.reshape(self._shape)[inner])
-            * unclipped(self._previous.reshape(self._shape)[inner])
-        ).ravel()
+        valid = clear * previous_clear  # clipped in either raw frame: no lighting information
         weights, motion = valid, np.zeros(8)
         for _ in range(ITERATIONS):
             p, c = self.warp(previous, motion, 0.5), self.warp(now, motion, -0.5)
@@ -147,7 +148,6 @@ class OffsetTracker:
                 weights = valid * robust(residual, update=False, estimator="tukey")
         # the previous frame is relit already: the offset is the whole one since the first
         self._bias = float(step[8])
-        self.motion = motion
 
     def correct(self, values: np.ndarray) -> np.ndarray:
         """``I - B``: grey levels of any shape relit to the first frame's lighting."""
