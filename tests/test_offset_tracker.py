@@ -38,7 +38,7 @@ def user_image(tmp_path):
 def test_tracker_recovers_a_drifting_offset_along_a_moving_camera(texture, robust, user_image):
     """Thirty frames of a camera translating and turning (image motion up to 2-3 px per
     frame) under an offset drifting by 0.8 grey levels per frame: the tracked offset follows
-    it to a grey level (0.1-0.7 measured, of 24), and the relit frames carry the first
+    it to a grey level (0.03-0.64 measured at the end, of 24), and the relit frames carry the first
     frame's lighting."""
     images, mask = frames(
         user_image if texture == "user-file" else texture, [0.3, -0.2, 0.15, 0.1, 0.2, 0.3], 30
