@@ -102,7 +102,7 @@ def test_tracker_rejects_a_mask_it_cannot_fit_on():
 def test_photometric_robust_follows_the_lighting_drift_until_its_field_engages():
     """On the Lighting variant with the gain drift and the spots off, from a Table 2 start
     (0.75 m away): the offset the servo's tracker reports follows the env's bias drift since
-    the first frame, to 1.5 grey levels (0.77 measured, of a 35 grey-level drift), over the
+    the first frame, to 1.5 grey levels (0.78 measured, of a 35 grey-level drift), over the
     steps before the field engages."""
     from smm_gym.benchmark.harness import make_env, reset_info
     from smm_gym.benchmark.scenarios import get_scenario
@@ -130,4 +130,4 @@ def test_photometric_robust_follows_the_lighting_drift_until_its_field_engages()
         obs, _, _, _, info = env.step(twist)
     drift = max(abs(bias(s) - bias(0)) for s in range(len(errors)))
     assert len(errors) >= 30 and drift > 5.0, (len(errors), drift)
-    assert np.max(np.abs(errors)) < 1.5, errors  # 0.77 measured, of 35
+    assert np.max(np.abs(errors)) < 1.5, errors  # 0.78 measured, of 35
