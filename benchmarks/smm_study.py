@@ -61,6 +61,7 @@ GROUPS = {
         "smm-single-scale",
     ),
     "law and interaction": ("smm-desired", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
+    "normaliser, floor, shape": ("smm-0.3", "smm-floor-stop", "smm-own", "smm", "smm-iso"),
 }
 CELLS = ("shells", "lookat")
 BINS = {"shells": (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.55), "lookat": (0.0, 0.2, 0.4, 0.6, 0.9)}
@@ -102,7 +103,9 @@ def figure(records: dict[str, dict[str, list[dict]]], path: Path) -> None:
     groups = {g: [n for n in names if n in records] for g, names in GROUPS.items()}
     groups = {g: names for g, names in groups.items() if names}
     sets = list(next(iter(records.values())))
-    fig, axes = plt.subplots(len(groups), len(sets), figsize=(11, 10), dpi=100, squeeze=False)
+    fig, axes = plt.subplots(
+        len(groups), len(sets), figsize=(11, 2.5 * len(groups)), dpi=100, squeeze=False
+    )
     for row, (group, names) in enumerate(groups.items()):
         for col, scenario in enumerate(sets):
             ax = axes[row, col]

@@ -115,6 +115,9 @@ class DirectServo:
             raise ValueError(f"{self.name}: the observation at reset must hold 'desired_image'")
         self._check_image(desired, "desired_image")
         self.feature.setup(self.camera)
+        set_desired = getattr(self.feature, "set_desired", None)  # optional: SMM's normaliser
+        if set_desired is not None:
+            set_desired(desired)
         if self.schedule is not None:
             self.schedule.reset(self.feature)
         self._desired = desired
@@ -183,6 +186,9 @@ class DirectServo:
                 self._prepare_desired()
                 self.law.rescaled()
                 H = g = None  # the next cost is of another scale: nothing to compare it with
+                handback = getattr(self.schedule, "handback_damping", lambda: None)()
+                if handback is not None:  # the finest scale: FinerOnNoise's handback
+                    self.law.arm_handback(handback)
         self.law.taken(velocity, H, g)
         self._applied = velocity
         self.diagnostics["compute_ms"] = 1e3 * (time.perf_counter() - start)

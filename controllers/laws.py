@@ -166,7 +166,8 @@ class AdaptiveLevenbergMarquardt:
     ``handback``: a step rejected with the damping at or above it hands the servo back to plain
     LM at ``mu``, the rule re-armed at ``release_ratio`` of that cost: so high a damping means
     the predicted decrease has drowned in the cost's 8-bit noise, where the constant damping
-    keeps stepping and ends precise (docs/smm-study.md); ``None``: never.
+    keeps stepping and ends precise (docs/smm-study.md); ``None``: never. ``arm_handback``
+    sets it for the rest of the episode (a schedule's finest scale: ``FinerOnNoise``).
     """
 
     remembers_steps = True
@@ -208,6 +209,7 @@ class AdaptiveLevenbergMarquardt:
         """The state of an episode's start."""
         self.damping, self.nu = self.mu, 2.0
         self.rejections = self.handbacks = 0
+        self._handback = self.handback  # armed for this episode (arm_handback)
         self._first: float | None = None  # the episode's first cost
         self.released = False  # Nielsen's rule on (the cost has fallen to release_ratio)
         self._cost: float | None = None  # this iteration's cost, awaiting its step
@@ -228,10 +230,19 @@ class AdaptiveLevenbergMarquardt:
             return True
         self.damping, self.nu = min(self.damping * self.nu, self.mu_max), 2.0 * self.nu
         self.rejections += 1
-        if self.handback is not None and self.damping >= self.handback:
+        if self._handback is not None and self.damping >= self._handback:
             self.damping, self.nu, self.released, self._first = self.mu, 2.0, False, cost
             self.handbacks += 1
         return False
+
+    def arm_handback(self, damping: float) -> None:
+        """Hand back to plain LM at ``damping`` from now on, until the episode ends."""
+        if not (isinstance(damping, int | float) and self.mu < damping <= self.mu_max):
+            raise ValueError(
+                f"handback must be a damping in (mu, mu_max] = ({self.mu:g}, {self.mu_max:g}], "
+                f"got {damping!r}"
+            )
+        self._handback = float(damping)
 
     def velocity(self, H: np.ndarray, g: np.ndarray, iteration: int) -> np.ndarray:
         damped = H + self.damping * np.diag(np.diag(H))

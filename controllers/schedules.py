@@ -88,15 +88,31 @@ class FinerOnNoise:
     carries more of the pose per grey level, while the coarse scale kept the wide basin on the
     way in. The law's damping restarts at each change. Needs a law whose ``state()`` reports
     ``released`` and ``mu`` (``AdaptiveLevenbergMarquardt``).
+
+    ``handback``: at ``final``, where no finer scale is left, the same stall hands the servo
+    back to plain LM (``handback_damping``, armed by the servo with the law's
+    ``arm_handback``): its constant damping keeps stepping through the noise, as ViSP's
+    photometric servo does, instead of stopping (traced on ``moon``: 1.02 mm at 0.5 px).
     """
 
-    def __init__(self, attribute: str, start: float, final: float, damping: float = 1.0) -> None:
+    def __init__(
+        self,
+        attribute: str,
+        start: float,
+        final: float,
+        damping: float = 1.0,
+        handback: bool = False,
+    ) -> None:
         if not (math.isfinite(start) and math.isfinite(final) and 0 < final < start):
             raise ValueError(f"need 0 < final < start, got start={start!r}, final={final!r}")
         if not (math.isfinite(damping) and damping > 0):
             raise ValueError(f"damping must be a positive number, got {damping!r}")
         self.attribute, self.start, self.final = attribute, float(start), float(final)
-        self.damping = float(damping)
+        self.damping, self.handback = float(damping), bool(handback)
+
+    def handback_damping(self) -> float | None:
+        """The damping at which the law hands back to plain LM, once at ``final`` (else None)."""
+        return self.damping if self.handback and self.scale <= self.final else None
 
     def reset(self, feature: Any) -> None:
         self.scale = self.start

@@ -20,6 +20,11 @@ The paper leaves gaps (REFERENCES.md s. 1); ``SMMModel`` resolves each one expli
    with ``covariance="variance"`` (default) ``c_i = sigma_i`` (the same intensity-driven
    variance that sets the dof), or ``"intensity"`` ``c_i = max(I_i, 1) / 255`` (literal).
 5. The univariate formula (eq:t-dist) and "tuning parameter mu" are slips; nothing uses them.
+6. ``L_smm = -grad S^T L_x`` moves the components and holds the proportions' normaliser
+   ``Z = sum_i w_i``, but the current image's ``Z`` changes as texture enters and leaves the
+   view (23-31 % of the predicted change on ``camera`` and a photograph, tests/test_smm.py):
+   the servo divides both mixtures by the desired image's ``Z(I*)`` (``normaliser="desired"``),
+   so that ``L`` is the error's derivative; ``"own"`` is eq:gen_smm's per-image proportions.
 
 ``SMMModel.paper()`` reads the text as literally as a working model allows (uniform weights, raw
 intensities as variances, covariance proportional to intensity).
@@ -36,7 +41,12 @@ import numpy as np
 
 from smm_gym.camera import Camera
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.feature import dense_interaction, interior_mask, to_grey_u8
+from smm_gym.controllers.feature import (
+    dense_interaction,
+    image_gradient,
+    interior_mask,
+    to_grey_u8,
+)
 from smm_gym.controllers.laws import make_law
 from smm_gym.controllers.schedules import CoarseToFine, FinerOnNoise, ScaleSchedule
 from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
@@ -46,7 +56,8 @@ WEIGHTS = ("intensity", "uniform")
 #: the mixture is nearly the grey levels themselves.
 FINE_FLOOR = 0.5
 VARIANCES = ("scaled", "raw")
-COVARIANCES = ("variance", "intensity")
+COVARIANCES = ("variance", "intensity", "constant")
+NORMALISERS = ("own", "own-exact", "desired")
 
 
 @dataclass(frozen=True)
@@ -93,7 +104,12 @@ class SMMModel:
         excess = sigma - 1.0
         dof = np.where(excess > 0, 2.0 * sigma / np.where(excess > 0, excess, 1.0), np.inf)
         dof = np.minimum(dof, self.max_dof) if self.dof is None else np.full(LEVELS, self.dof)
-        c = sigma if self.covariance == "variance" else np.maximum(g, 1.0) / 255.0
+        if self.covariance == "variance":
+            c = sigma
+        elif self.covariance == "intensity":
+            c = np.maximum(g, 1.0) / 255.0
+        else:
+            c = np.ones(LEVELS)
         weight = g if self.weights == "intensity" else np.ones(LEVELS)
         return ComponentBank(weight=weight, scale=self.bandwidth**2 * c, dof=dof)
 
@@ -120,7 +136,11 @@ class SMMFeature:
     ``tolerance`` is the evaluator's relative bank tolerance (1e-7 reproduces the direct sum to
     about 1e-7); ``single`` evaluates in float32 (faster, about 1e-5 relative);
     ``support_radius`` (px) cuts the components' tails off (a model variant, for speed on
-    large images).
+    large images). ``normaliser``: ``"own"`` divides each image's mixture by its own total
+    weight ``Z(I)`` (eq:gen_smm's proportions ``w_i / Z``); ``"desired"`` divides every image's
+    by the desired image's ``Z(I*)``, so that ``L = -grad S^T L_x`` (eq:L_matrix_stack, which
+    moves the components and holds ``Z``) is the derivative of the error: with ``"own"`` the
+    change of ``Z`` as texture enters and leaves the view is a term ``L`` omits.
     """
 
     def __init__(
@@ -130,9 +150,13 @@ class SMMFeature:
         tolerance: float = 1e-7,
         single: bool = False,
         support_radius: float | None = None,
+        normaliser: str = "own",
     ) -> None:
+        if normaliser not in NORMALISERS:
+            raise ValueError(f"normaliser must be one of {NORMALISERS}, got {normaliser!r}")
         self.model, self.border, self.tolerance, self.single = model, border, tolerance, single
-        self.support_radius = support_radius
+        self.support_radius, self.normaliser = support_radius, normaliser
+        self._total: float | None = None
         interior_mask(Camera(1.0, 1.0, 0.0, 0.0, 64, 64), border)  # validates border early
 
     def setup(self, camera: Camera) -> None:
@@ -147,12 +171,37 @@ class SMMFeature:
             self.model, self.camera.shape, self.tolerance, self.single, self.support_radius
         )
 
+    def set_desired(self, image: np.ndarray) -> None:
+        """Take the desired image's total weight ``Z(I*)`` (``normaliser="desired"``)."""
+        if self.normaliser == "desired":
+            grey = to_grey_u8(image)
+            self._total = float(self.model.bank().weight[grey].sum())
+            if not self._total > 0:
+                raise ValueError("the desired image has no pixel of non-zero weight (all black?)")
+
     def compute(self, image: np.ndarray) -> np.ndarray:
-        return self.evaluator.evaluate(to_grey_u8(image))[self.mask].astype(np.float64)
+        values = self.evaluator.evaluate(to_grey_u8(image), self._reference())
+        return values[self.mask].astype(np.float64)
 
     def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
-        du, dv = self.evaluator.gradient(to_grey_u8(image))
-        return dense_interaction(du, dv, self.camera, depth, self.mask)
+        grey = to_grey_u8(image)
+        du, dv = self.evaluator.gradient(grey, self._reference())
+        L = dense_interaction(du, dv, self.camera, depth, self.mask)
+        if self.normaliser == "own-exact":  # S = U / Z: add -S dZ/dr / Z
+            bank = self.model.bank()
+            gu, gv = image_gradient(grey.astype(np.float32))
+            every = np.ones(grey.shape, bool)
+            # dZ/dr = sum_i w'(I_i) dI_i/dr, dI_i/dr the photometric interaction row of pixel i
+            slope = np.gradient(bank.weight)[grey].ravel()
+            mass_rate = slope @ dense_interaction(gu, gv, self.camera, depth, every)
+            values = self.evaluator.evaluate(grey)[self.mask]
+            L -= np.outer(values, mass_rate) / float(bank.weight[grey].sum())
+        return L
+
+    def _reference(self) -> float | None:
+        if self.normaliser == "desired" and self._total is None:
+            raise RuntimeError("normaliser='desired' needs set_desired(desired image) first")
+        return self._total
 
 
 def smm(
@@ -169,6 +218,7 @@ def smm(
     tolerance: float = 1e-7,
     single: bool = False,
     support_radius: float | None = None,
+    normaliser: str = "desired",
     mu: float = 0.01,
     mu_final: float = 0.01,
     mu_switch_iteration: int = 90,
@@ -176,6 +226,7 @@ def smm(
     coarse_to_fine: float | None = None,
     final_bandwidth: float | str | None = "auto",
     stall_damping: float = 1.0,
+    floor_handback: bool = True,
     name: str = "smm",
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
@@ -193,7 +244,11 @@ def smm(
     ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
     to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
     halves, down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the
-    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none."""
+    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none.
+    ``floor_handback``: at the fine stage's floor the same stall hands back to constant-mu LM
+    (``FinerOnNoise``), which steps on through the noise instead of stopping. ``normaliser``:
+    ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own
+    ``Z``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -203,10 +258,18 @@ def smm(
         dof=dof,
     )
     control = make_law(law, gain, mu, mu_final, mu_switch_iteration, handback)
-    schedule = _bandwidth_schedule(law, bandwidth, coarse_to_fine, final_bandwidth, stall_damping)
+    schedule = _bandwidth_schedule(
+        law, bandwidth, coarse_to_fine, final_bandwidth, stall_damping, floor_handback
+    )
+    if isinstance(schedule, FinerOnNoise) and floor_handback:
+        if not control.mu < stall_damping <= control.mu_max:
+            raise ValueError(
+                f"floor_handback hands back at stall_damping, which must be in (mu, mu_max] = "
+                f"({control.mu:g}, {control.mu_max:g}], got {stall_damping!r}"
+            )
     return DirectServo(
         name=name,
-        feature=SMMFeature(model, border, tolerance, single, support_radius),
+        feature=SMMFeature(model, border, tolerance, single, support_radius, normaliser),
         law=control,
         interaction=interaction,
         schedule=schedule,
@@ -219,6 +282,7 @@ def _bandwidth_schedule(
     coarse_to_fine: float | None,
     final_bandwidth: float | str | None,
     stall_damping: float,
+    floor_handback: bool,
 ) -> ScaleSchedule | None:
     """The schedule of ``smm``'s bandwidth: coarse to fine, the fine stage, or none."""
     finite = isinstance(stall_damping, int | float) and math.isfinite(stall_damping)
@@ -249,11 +313,16 @@ def _bandwidth_schedule(
         raise ValueError(
             f"final_bandwidth must be in (0, bandwidth = {bandwidth:g}) px, got {final_bandwidth!r}"
         )
-    return FinerOnNoise("bandwidth", bandwidth, float(final_bandwidth), stall_damping)
+    return FinerOnNoise(
+        "bandwidth", bandwidth, float(final_bandwidth), stall_damping, floor_handback
+    )
 
 
+#: The mixture and the fine stage the presets were measured with (smm-gym 0.3): each image's
+#: own Z, no handback at the fine stage's floor.
+_V03 = {"normaliser": "own", "floor_handback": False}
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
-_DESIRED = {"law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
+_DESIRED = {**_V03, "law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
 #: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
 SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-lm": (
@@ -262,7 +331,7 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         "base)",
     ),
     "smm-lm-mean": (
-        {"law": "lm", "interaction": "mean"},
+        {**_V03, "law": "lm", "interaction": "mean"},
         "constant-mu LM, L at the mean image: smm without the adaptive law's memory (its "
         "action a function of the images alone: student-smm's teacher)",
     ),
@@ -279,20 +348,43 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
     "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
     "smm-mean": (
-        {"law": "adaptive-lm", "interaction": "mean", "final_bandwidth": None},
+        {**_V03, "law": "adaptive-lm", "interaction": "mean", "final_bandwidth": None},
         "smm with L at the mean image throughout (the default before the switch to L*)",
     ),
     "smm-handback": (
-        {"law": "adaptive-lm", "interaction": "mean", "handback": 1.0, "final_bandwidth": None},
+        {
+            **_V03,
+            "law": "adaptive-lm",
+            "interaction": "mean",
+            "handback": 1.0,
+            "final_bandwidth": None,
+        },
         "smm-mean whose adaptive law hands back to constant-mu LM once the damping reaches 1",
     ),
     "smm-single-scale": (
-        {"final_bandwidth": None},
+        {**_V03, "final_bandwidth": None},
         "smm without its fine stage: the bandwidth stays at 2 px (the default before it)",
     ),
     "smm-fine1": (
-        {"final_bandwidth": 1.0},
+        {**_V03, "final_bandwidth": 1.0},
         "smm whose fine stage stops at 1 px (2 -> 1 px; the default goes on to 0.5 px)",
+    ),
+    "smm-iso": (
+        {**_V03, "covariance": "constant", "dof": 3.0},
+        "smm with one component shape for every pixel (Sigma = h^2 I, dof 3): a rank-1 bank",
+    ),
+    "smm-0.3": (_V03, "smm of smm-gym 0.3: each image's own Z, no handback at the floor"),
+    "smm-own": (
+        {"normaliser": "own"},
+        "smm with each image's mixture divided by its own Z(I) (eq:gen_smm's proportions)",
+    ),
+    "smm-own-exact": (
+        {"normaliser": "own-exact"},
+        "smm with each image's own Z(I) and the term -S dZ/Z in L (the density's exact L)",
+    ),
+    "smm-floor-stop": (
+        {"floor_handback": False},
+        "smm whose fine stage stops at its floor instead of handing back to constant-mu LM",
     ),
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},

@@ -284,16 +284,27 @@ class LowRankMixture:
             raise ValueError("the image has no pixel of non-zero mixture weight (all black?)")
         return total
 
-    def evaluate(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
-        """``S`` (H, W) of a uint8 grey image."""
-        total = self._check(image)
+    def evaluate(self, image: NDArray[np.uint8], total: float | None = None) -> NDArray[np.float64]:
+        """``S`` (H, W) of a uint8 grey image, divided by ``total`` if given (else by the
+        image's own total weight ``Z``, eq:gen_smm)."""
+        total = self._normaliser(image, total)
         return self._convolve(image, self.factors.value) / total
 
-    def gradient(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], ...]:
-        """``(dS/du, dS/dv)`` (each H, W) of a uint8 grey image."""
-        total = self._check(image)
+    def gradient(
+        self, image: NDArray[np.uint8], total: float | None = None
+    ) -> tuple[NDArray[np.float64], ...]:
+        """``(dS/du, dS/dv)`` (each H, W) of a uint8 grey image, normalised as ``evaluate``."""
+        total = self._normaliser(image, total)
         grad = self._convolve(image, self.factors.gradient) / total
         return grad[0], grad[1]
+
+    def _normaliser(self, image: NDArray[np.uint8], total: float | None) -> float:
+        own = self._check(image)
+        if total is None:
+            return own
+        if not (np.isfinite(total) and total > 0):
+            raise ValueError(f"total must be a positive total weight, got {total!r}")
+        return float(total)
 
     def error_bound(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
         """Per-pixel bound on ``|S_fast - S| / S`` from the bank truncation (FFT rounding, about

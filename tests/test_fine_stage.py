@@ -128,3 +128,58 @@ def test_the_fine_stage_keeps_precise_episodes_precise(texture, env_id, scenario
     fine = run(smm(), texture, env_id, scenario, index)
     assert single.success and fine.success
     assert fine.final_translation_error < 1e-3 and fine.final_rotation_error < 0.1
+
+
+def test_the_floor_arms_the_handback_once_no_finer_scale_is_left():
+    schedule, feature = FinerOnNoise("bandwidth", 2.0, 0.5, handback=True), ScaledFeature()
+    schedule.reset(feature)
+    stall = {"released": 1.0, "mu": 1.0}
+    assert schedule.handback_damping() is None
+    assert schedule.update(feature, 1.0, stall) and schedule.handback_damping() is None  # 1 px
+    assert schedule.update(feature, 1.0, stall) and schedule.handback_damping() == 1.0  # floor
+    schedule.reset(feature)
+    assert schedule.handback_damping() is None  # a new episode starts coarse, unarmed
+    without = FinerOnNoise("bandwidth", 2.0, 1.0)
+    without.reset(feature)
+    without.update(feature, 1.0, stall)
+    assert without.handback_damping() is None
+
+
+def test_an_armed_law_hands_back_until_the_episode_ends():
+    law = AdaptiveLevenbergMarquardt(gain=75.0, mu=0.01, release_ratio=1.0)
+    law.reset(0.04)
+    H, g = np.eye(2), np.array([1.0, -1.0])
+    law.arm_handback(0.015)
+    law.review(2.0)
+    law.taken(law.velocity(H, g, 0), H, g)
+    assert not law.review(8.0)  # rejected: 0.02 >= 0.015 hands back to LM at mu
+    assert law.damping == 0.01 and not law.released and law.handbacks == 1
+    law.reset(0.04)  # the next episode: unarmed, as constructed
+    law.review(2.0)
+    law.taken(law.velocity(H, g, 0), H, g)
+    assert not law.review(8.0) and law.damping == pytest.approx(0.02) and law.handbacks == 0
+    for bad in (0.01, 2e4, "1"):
+        with pytest.raises(ValueError, match=r"handback must be a damping in \(mu, mu_max\]"):
+            law.arm_handback(bad)
+
+
+def test_the_handback_at_the_floor_steps_through_the_noise_where_the_floor_stops():
+    """moon, 6-DOF shells #19: at 0.5 px every step from 1.02 mm is rejected and the servo
+    stops; handed back to constant-mu LM it goes on to within 0.3 mm (measured 0.13 mm)."""
+    stop = run(smm_preset("smm-floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 19)
+    handback = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 19)
+    assert not stop.success and stop.final_translation_error > 1e-3
+    assert handback.success and handback.final_translation_error < 0.3e-3
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"stall_damping": 0.005}, r"floor_handback hands back at stall_damping.*got 0.005"),
+        ({"normaliser": "mean"}, "normaliser must be one of"),
+    ],
+)
+def test_smm_floor_and_normaliser_bad_input(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        smm(**kwargs)
+    assert smm(stall_damping=0.005, floor_handback=False).schedule.damping == 0.005

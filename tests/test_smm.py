@@ -172,3 +172,71 @@ def test_study_presets_are_registered_and_distinct():
     assert old.law.damping(0) == old.law.damping(500) == 0.01
     with pytest.raises(ValueError, match="unknown SMM preset 'smm-h3'"):
         smm_preset("smm-h3")
+
+
+def _shifted_views(texture: np.ndarray) -> list[np.ndarray]:
+    """Three 100x100 views of a 140 px wide texture, 1 px apart along u."""
+    big = cv2.resize(texture, (140, 100), interpolation=cv2.INTER_AREA).astype(np.float64)
+    big = np.clip(np.rint(cv2.GaussianBlur(big, (0, 0), 1.5)), 0, 255).astype(np.uint8)
+    return [big[:, 20 + d : 120 + d] for d in (-1, 0, 1)]
+
+
+def _prediction_error(views: list[np.ndarray], normaliser: str) -> float:
+    """|central difference of s - what dS/du predicts| / |prediction| for the 1 px shift."""
+    from smm_gym.camera import Camera
+
+    feature = SMMFeature(normaliser=normaliser, border=25)  # 25 px: no border fall-off
+    feature.setup(Camera.from_fov(100, 100, 80.0))
+    feature.set_desired(views[1])
+    change = (feature.compute(views[2]) - feature.compute(views[0])) / 2
+    du, _ = feature.evaluator.gradient(views[1], feature._reference())
+    return float(np.linalg.norm(change - du[feature.mask]) / np.linalg.norm(du[feature.mask]))
+
+
+def _ramp() -> np.ndarray:
+    v, u = np.mgrid[0:100, 0:140]
+    return np.clip(30 + 1.3 * u + 20 * np.sin(v / 9.0) * np.cos(u / 13.0), 0, 255)
+
+
+@pytest.mark.parametrize("texture", ["camera", "astronaut", "coffee", "brick", "ramp", "file"])
+def test_the_desired_normaliser_makes_the_gradient_the_derivative(texture, tmp_path):
+    """A shift brings texture into the view and moves ``Z``; ``grad S`` (what L is built from)
+    holds ``Z``: with ``normaliser="desired"`` it predicts the change of the feature, with
+    ``"own"`` it misses the change of ``Z`` (measured: camera 23 % against 1.4 %, the ramp 93 %
+    and retina 31 % against 0.6 %; brick, whose mass hardly moves, 6.7 % against 5.8 %)."""
+    if texture == "file":  # a photograph passed as a user image file
+        import skimage.data
+
+        path = tmp_path / "retina.png"
+        cv2.imwrite(str(path), cv2.cvtColor(skimage.data.retina(), cv2.COLOR_RGB2BGR))
+        texture = str(path)
+    image = _ramp().astype(np.uint8) if texture == "ramp" else load_texture(texture)
+    views = _shifted_views(image)
+    own, desired = _prediction_error(views, "own"), _prediction_error(views, "desired")
+    assert desired <= own + 1e-3
+    assert desired < 0.15
+    if texture in ("camera", "ramp"):
+        assert desired < own / 4
+
+
+def test_the_desired_normaliser_rescales_by_the_desired_mass():
+    from smm_gym.camera import Camera
+
+    desired, current = real_image("camera", (40, 40)), real_image("astronaut", (40, 40))
+    camera = Camera.from_fov(40, 40, 80.0)
+    own, fixed = SMMFeature(), SMMFeature(normaliser="desired")
+    for feature in (own, fixed):
+        feature.setup(camera)
+    with pytest.raises(RuntimeError, match="set_desired"):
+        fixed.compute(current)
+    fixed.set_desired(desired)
+    weight = SMMModel().bank().weight
+    ratio = weight[current].sum() / weight[desired].sum()
+    np.testing.assert_allclose(fixed.compute(current), own.compute(current) * ratio, rtol=1e-12)
+    np.testing.assert_allclose(fixed.compute(desired), own.compute(desired), rtol=1e-12)
+    with pytest.raises(ValueError, match="normaliser must be one of"):
+        SMMFeature(normaliser="image")
+    with pytest.raises(ValueError, match="all black"):
+        fixed.set_desired(np.zeros((40, 40), np.uint8))
+    with pytest.raises(ValueError, match="total must be a positive"):
+        fixed.evaluator.evaluate(current, total=0.0)
