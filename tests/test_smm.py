@@ -182,15 +182,17 @@ def _shifted_views(texture: np.ndarray) -> list[np.ndarray]:
 
 
 def _prediction_error(views: list[np.ndarray], normaliser: str) -> float:
-    """|central difference of s - what dS/du predicts| / |prediction| for the 1 px shift."""
+    """|central difference of s - what L predicts| / |prediction| for the 1 px shift: the
+    view 1 px further along u is the camera moved by depth / fx along x (column 0 of L)."""
     from smm_gym.camera import Camera
 
+    camera = Camera.from_fov(100, 100, 80.0)
     feature = SMMFeature(normaliser=normaliser, border=25)  # 25 px: no border fall-off
-    feature.setup(Camera.from_fov(100, 100, 80.0))
+    feature.setup(camera)
     feature.set_desired(views[1])
     change = (feature.compute(views[2]) - feature.compute(views[0])) / 2
-    du, _ = feature.evaluator.gradient(views[1], feature._reference())
-    return float(np.linalg.norm(change - du[feature.mask]) / np.linalg.norm(du[feature.mask]))
+    predicted = feature.interaction(views[1], 1.0)[:, 0] / camera.fx
+    return float(np.linalg.norm(change - predicted) / np.linalg.norm(predicted))
 
 
 def _ramp() -> np.ndarray:
@@ -203,7 +205,8 @@ def test_the_desired_normaliser_makes_the_gradient_the_derivative(texture, tmp_p
     """A shift brings texture into the view and moves ``Z``; ``grad S`` (what L is built from)
     holds ``Z``: with ``normaliser="desired"`` it predicts the change of the feature, with
     ``"own"`` it misses the change of ``Z`` (measured: camera 23 % against 1.4 %, the ramp 93 %
-    and retina 31 % against 0.6 %; brick, whose mass hardly moves, 6.7 % against 5.8 %)."""
+    and retina 31 % against 0.6 %; brick, whose mass hardly moves, 6.7 % against 5.8 %);
+    ``"own-exact"`` adds the term to L (camera 1.6 %, the ramp 2.0 %, retina 1.1 %)."""
     if texture == "file":  # a photograph passed as a user image file
         import skimage.data
 
@@ -212,11 +215,11 @@ def test_the_desired_normaliser_makes_the_gradient_the_derivative(texture, tmp_p
         texture = str(path)
     image = _ramp().astype(np.uint8) if texture == "ramp" else load_texture(texture)
     views = _shifted_views(image)
-    own, desired = _prediction_error(views, "own"), _prediction_error(views, "desired")
-    assert desired <= own + 1e-3
-    assert desired < 0.15
-    if texture in ("camera", "ramp"):
-        assert desired < own / 4
+    own, desired, exact = (_prediction_error(views, n) for n in ("own", "desired", "own-exact"))
+    assert desired <= own + 1e-3 and exact <= own + 1e-3
+    assert desired < 0.15 and exact < 0.15
+    if texture in ("camera", "ramp", "file"):
+        assert desired < own / 4 and exact < own / 4
 
 
 def test_the_desired_normaliser_rescales_by_the_desired_mass():
