@@ -318,8 +318,8 @@ def _bandwidth_schedule(
     )
 
 
-#: The mixture and the fine stage the presets were measured with (smm-gym 0.3): each image's
-#: own Z, no handback at the fine stage's floor.
+#: The mixture and the fine stage the presets were measured with (smm-gym 0.3.0-0.3.1, before
+#: commit 3e80d90): each image's own Z, no handback at the fine stage's floor.
 _V03 = {"normaliser": "own", "floor_handback": False}
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
 _DESIRED = {**_V03, "law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
@@ -373,7 +373,7 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         {**_V03, "covariance": "constant", "dof": 3.0},
         "smm with one component shape for every pixel (Sigma = h^2 I, dof 3): a rank-1 bank",
     ),
-    "smm-0.3": (_V03, "smm of smm-gym 0.3: each image's own Z, no handback at the floor"),
+    "smm-0.3": (_V03, "smm of smm-gym 0.3.0: each image's own Z, no handback at the floor"),
     "smm-own": (
         {"normaliser": "own"},
         "smm with each image's mixture divided by its own Z(I) (eq:gen_smm's proportions)",
