@@ -188,7 +188,7 @@ class SMMFeature:
         du, dv = self.evaluator.gradient(grey, self._reference())
         L = dense_interaction(du, dv, self.camera, depth, self.mask)
         if self.normaliser == "own-exact":  # S = U / Z: add -S dZ/dr / Z
-            bank = self.model.bank()
+            bank = self.evaluator.bank
             gu, gv = image_gradient(grey.astype(np.float32))
             every = np.ones(grey.shape, bool)
             # dZ/dr = sum_i w'(I_i) dI_i/dr, dI_i/dr the photometric interaction row of pixel i
