@@ -16,7 +16,11 @@ from smm_gym.camera import Camera
 
 
 class VisualFeature(Protocol):
-    """Dense visual feature ``s(I)``; the error is ``e = s(I) - s(I*)``."""
+    """Dense visual feature ``s(I)``; the error is ``e = s(I) - s(I*)``.
+
+    Optional: ``set_desired(image)``, which ``DirectServo`` calls at every reset after
+    ``setup`` with the desired image (SMM's ``normaliser="desired"`` takes ``Z(I*)`` there).
+    """
 
     def setup(self, camera: Camera) -> None:
         """Prepare for images of this camera (grids, masks); called at every episode reset."""
