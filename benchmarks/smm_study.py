@@ -61,7 +61,14 @@ GROUPS = {
         "smm-single-scale",
     ),
     "law and interaction": ("smm-desired", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
-    "normaliser, floor, shape": ("smm-0.3", "smm-floor-stop", "smm-own", "smm", "smm-iso"),
+    "normaliser, floor, shape": (
+        "smm-0.3",
+        "smm-floor-stop",
+        "smm-own",
+        "smm-own-exact",
+        "smm",
+        "smm-iso",
+    ),
 }
 CELLS = ("shells", "lookat")
 BINS = {"shells": (0.0, 0.075, 0.15, 0.25, 0.35, 0.45, 0.55), "lookat": (0.0, 0.2, 0.4, 0.6, 0.9)}

@@ -177,7 +177,8 @@ class LowRankMixture:
         rho_unique, self._rho_index = np.unique(rho[~outside], return_inverse=True)
         self._inside = ~outside
         self.factors = self._factorize(bank.kernel(rho_unique), bank.slope(rho_unique), max_rank)
-        self._last: tuple[NDArray[np.uint8], list[NDArray[np.floating]]] | None = None
+        #: the last image, its level images' DFTs and its convolutions so far (by kernel set)
+        self._last: tuple[NDArray[np.uint8], list, dict[int, NDArray[np.float64]]] | None = None
 
     @property
     def rank(self) -> int:
@@ -245,34 +246,43 @@ class LowRankMixture:
         grid[self._inside] = kernel[self._rho_index]
         return grid
 
-    def _forward(self, image: NDArray[np.uint8]) -> list[NDArray[np.floating]]:
-        """DFTs of the r level images ``a_k[I]`` (skipping the zero rows), kept for the last
-        image: the gradient of the image just evaluated costs its products only."""
+    def _forward(
+        self, image: NDArray[np.uint8]
+    ) -> tuple[list[NDArray[np.floating]], dict[int, NDArray[np.float64]]]:
+        """DFTs of the r level images ``a_k[I]`` (skipping the zero rows) and the convolutions
+        done so far, kept for the last image: the gradient of the image just evaluated costs
+        its products only, and the same value asked twice costs nothing."""
         if self._last is not None and np.array_equal(self._last[0], image):
-            return self._last[1]
+            return self._last[1], self._last[2]
         h, w = self.shape
         padded = np.zeros(self._fft_shape, self.dtype)
         spectra = []
         for lut in self.factors.levels:
             padded[:h, :w] = cv2.LUT(image, lut)
             spectra.append(cv2.dft(padded, nonzeroRows=h))
-        self._last = (image.copy(), spectra)
-        return spectra
+        self._last = (image.copy(), spectra, {})
+        return spectra, self._last[2]
 
     def _convolve(
         self, image: NDArray[np.uint8], kernels: NDArray[np.floating]
     ) -> NDArray[np.float64]:
         """Linear convolutions of the level images with their kernels (r, *outputs, ny, nx),
-        summed in the frequency domain; one inverse per output, over the image's rows only."""
+        summed in the frequency domain; one inverse per output, over the image's rows only.
+        The result is kept for the last image (read only: callers divide it into a new
+        array)."""
+        spectra, done = self._forward(image)
+        if id(kernels) in done:
+            return done[id(kernels)]
         h, w = self.shape
         outputs = kernels.shape[1:-2]  # () for the value, (2,) for the gradient
         total = np.zeros((*outputs, *self._fft_shape), self.dtype).reshape(-1, *self._fft_shape)
-        for spectrum, kernel in zip(self._forward(image), kernels, strict=True):
+        for spectrum, kernel in zip(spectra, kernels, strict=True):
             for out, k in zip(total, kernel.reshape(-1, *self._fft_shape), strict=True):
                 out += cv2.mulSpectrums(spectrum, k, 0)
         flags = cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
         inverse = [cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w] for t in total]
-        return np.stack(inverse).reshape((*outputs, h, w))
+        done[id(kernels)] = result = np.stack(inverse).reshape((*outputs, h, w))
+        return result
 
     def _check(self, image: NDArray[np.uint8]) -> float:
         if image.shape != self.shape or image.dtype != np.uint8:

@@ -138,6 +138,15 @@ def test_kept_forward_transforms_never_serve_another_image():
     np.testing.assert_array_equal(
         shared.gradient(changed), LowRankMixture(bank, first.shape).gradient(changed)
     )
+    # the kept value (asked again by a feature's L) is the same image's, and stays unchanged
+    again = shared.evaluate(changed)
+    again += 1.0
+    np.testing.assert_array_equal(
+        shared.evaluate(changed), LowRankMixture(bank, first.shape).evaluate(changed)
+    )
+    np.testing.assert_array_equal(
+        shared.evaluate(second), LowRankMixture(bank, first.shape).evaluate(second)
+    )
 
 
 def test_single_precision_is_close():
