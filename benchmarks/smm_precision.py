@@ -1,6 +1,7 @@
 """Is SMM precise wherever the photometric servo is? Start by start, texture by texture.
 
-Usage: python benchmarks/smm_precision.py [--controller smm] [--workers N] [--out DIR]
+Usage: python benchmarks/smm_precision.py [--controller smm] [--controller-kwargs JSON]
+       [--workers N] [--out DIR]
 
 Both controllers run from every start of ``paper-table1`` (5) and ``shells`` (48) on
 Planar3DoF-v0 and FreeCamera6DoF-v0 and of ``paper-table2`` (10) on FreeCamera6DoF-v0, on the
@@ -61,6 +62,12 @@ def cells(photos: list[str]) -> list[tuple[str, str, str | None]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--controller", default="smm")
+    parser.add_argument(
+        "--controller-kwargs",
+        type=json.loads,
+        default={},
+        help='keyword arguments of the controller, as JSON: \'{"interaction": "current"}\'',
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/smm_precision"))
     args = parser.parse_args()
@@ -74,6 +81,7 @@ def main() -> None:
                 env,
                 scenario,
                 env_kwargs={} if texture is None else {"texture": texture},
+                controller_kwargs=args.controller_kwargs if controller != REFERENCE else {},
                 output=args.out / "records.jsonl",
                 workers=args.workers,
                 trajectories=False,
@@ -98,6 +106,7 @@ def main() -> None:
         total_ref += len(reference)
         total_hit += len(reference) - len(missed)
     name = args.controller
+    title = name + (f" {json.dumps(args.controller_kwargs)}" if args.controller_kwargs else "")
     print(
         f"{'texture':<21} {'env':<15} {'scenario':<13} {'starts':>6} {REFERENCE:>11} {name:>11} "
         f"{'where ' + REFERENCE + ' is':>18}  missed starts"
@@ -108,13 +117,14 @@ def main() -> None:
             f"{r[REFERENCE]:>11} {r[name]:>11} {r['both']:>14}/{r[REFERENCE]:<3}  "
             f"{r['missed'] or ''}"
         )
-    print(f"\n{name} precise on {total_hit} of the {total_ref} starts where {REFERENCE} is.")
+    print(f"\n{title} precise on {total_hit} of the {total_ref} starts where {REFERENCE} is.")
     print(
         json.dumps(
             {
                 "benchmark": "smm_precision",
                 "versions": _common.versions(),
                 "controller": name,
+                "controller_kwargs": args.controller_kwargs,
                 "precise_where_reference": [total_hit, total_ref],
                 "cells": rows,
             }

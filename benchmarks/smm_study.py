@@ -60,7 +60,15 @@ GROUPS = {
         "smm",
         "smm-single-scale",
     ),
-    "law and interaction": ("smm-desired", "smm-gn", "smm-lm", "smm-mean", "smm-current"),
+    "law and interaction": (
+        "smm-desired",
+        "smm-gn",
+        "smm-lm",
+        "smm-mean",
+        "smm-current",
+        "smm",
+        "smm-at-current",
+    ),
     "normaliser, floor, shape": (
         "smm-0.3",
         "smm-floor-stop",

@@ -23,7 +23,10 @@ from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
 
-INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired")
+INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired", "current-if-planar")
+#: Twist axes that keep a fronto-parallel plane's depth: with only these, Z* holds at every
+#: image and L at the current image is exact.
+DEPTH_KEEPING_AXES = ("vx", "vy", "wz")
 #: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
 ROBUST_TARGETS = ("feature", "pixels")
 
@@ -51,7 +54,11 @@ class DirectServo:
     (``"mean"``, ESM-like), or the mean until the adaptive law's rule is released (the cost at
     ``release_ratio`` of its first value) and the desired one from then on
     (``"mean-then-desired"``: the mean's wider basin far away, and near the goal the noise-free
-    ``L*``, whose predicted decrease the law's gain ratio can trust). Uses only the images, the
+    ``L*``, whose predicted decrease the law's gain ratio can trust), or ``"current-if-planar"``:
+    the current image's when the env's axes keep the plane's depth (``DEPTH_KEEPING_AXES``,
+    Planar3DoF: the depth Z* then holds at every image, so that the current ``L`` is exact) and
+    ``"mean-then-desired"`` otherwise (the depth at the current image is unknown; at the
+    desired one it is Z*). Uses only the images, the
     intrinsics and the desired depth. An optional ``schedule`` changes the feature's scale on
     the way (coarse to fine); ``s*`` and ``L*`` are recomputed when it does.
 
@@ -86,9 +93,11 @@ class DirectServo:
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
-        if interaction == "mean-then-desired" and not hasattr(law, "released"):
+        if interaction in ("mean-then-desired", "current-if-planar") and not hasattr(
+            law, "released"
+        ):
             raise ValueError(
-                "interaction='mean-then-desired' switches when the adaptive law is released: it "
+                f"interaction={interaction!r} switches when the adaptive law is released: it "
                 f"needs law='adaptive-lm', got {type(law).__name__}"
             )
         if robust_on not in ROBUST_TARGETS:
@@ -108,6 +117,10 @@ class DirectServo:
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         self.camera, self.depth, self.columns, self.limits = read_reset_info(self.name, info)
+        self._mode = self.interaction
+        if self._mode == "current-if-planar":
+            planar = set(info["twist_axes"]) <= set(DEPTH_KEEPING_AXES)
+            self._mode = "current" if planar else "mean-then-desired"
         self.law.reset(info.get("dt"))
         self._shape = (self.camera.height, self.camera.width)
         desired = observation.get("desired_image") if isinstance(observation, dict) else None
@@ -152,7 +165,7 @@ class DirectServo:
         self._check_image(image, "image")
         image, extra = self._prepare_current(image)
         error = self.feature.compute(image) - self._desired_features
-        mode = self.interaction
+        mode = self._mode
         if mode == "mean-then-desired":
             mode = "desired" if self.law.released else "mean"
         if mode == "desired":

@@ -382,6 +382,16 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         {"normaliser": "own-exact"},
         "smm with each image's own Z(I) and the term -S dZ/Z in L (the density's exact L)",
     ),
+    "smm-at-current": (
+        {"interaction": "current"},
+        "smm with L at the current image throughout: with Z(I*) its exact Jacobian, the depth "
+        "held at the desired one",
+    ),
+    "smm-planar-current": (
+        {"interaction": "current-if-planar"},
+        "smm with L at the current image where the axes keep the depth (Planar3DoF), "
+        "mean-then-desired elsewhere",
+    ),
     "smm-floor-stop": (
         {"floor_handback": False},
         "smm whose fine stage stops at its floor instead of handing back to constant-mu LM",

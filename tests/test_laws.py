@@ -190,3 +190,41 @@ def test_mean_then_desired_uses_the_mean_until_the_law_is_released():
     assert {calls for released, calls in phases if released} == {0}
     with pytest.raises(ValueError, match="needs law='adaptive-lm', got LevenbergMarquardt"):
         photometric(law="lm", interaction="mean-then-desired")
+
+
+def _interaction_calls(controller, env_id: str, steps: int) -> list[tuple[bool, int]]:
+    """(law released before the step, L computations in the step) for each step."""
+    spec = get_scenario("paper-table1").episodes()[0]
+    env = make_env(env_id, steps)
+    observation, info = env.reset(
+        seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+    )
+    controller.reset(observation, info)
+    calls = []
+    current_interaction = controller.feature.interaction
+    controller.feature.interaction = lambda *a: calls.append(1) or current_interaction(*a)
+    phases = []
+    for _ in range(steps):
+        released, before = controller.law.released, len(calls)
+        observation, _, terminated, truncated, info = env.step(controller.act(observation, info))
+        phases.append((released, len(calls) - before))
+        if terminated or truncated:
+            break
+    return phases
+
+
+def test_current_if_planar_takes_the_current_image_only_where_the_axes_keep_the_depth():
+    """``interaction="current-if-planar"``: on Planar3DoF (vx, vy, wz keep Z*) L from the
+    current image on every step, after the adaptive rule's release too; on the 6-DOF env it is
+    ``"mean-then-desired"`` (none after the release)."""
+    planar = _interaction_calls(
+        photometric(law="adaptive-lm", interaction="current-if-planar"), "Planar3DoF-v0", 200
+    )
+    assert any(released for released, _ in planar) and {c for _, c in planar} == {1}
+    free = _interaction_calls(
+        photometric(law="adaptive-lm", interaction="current-if-planar"), "FreeCamera6DoF-v0", 200
+    )
+    assert {c for released, c in free if not released} == {1}
+    assert {c for released, c in free if released} == {0}
+    with pytest.raises(ValueError, match=r"'current-if-planar' switches.*got LevenbergMarquardt"):
+        photometric(law="lm", interaction="current-if-planar")
