@@ -59,12 +59,23 @@ def cells(photos: list[str]) -> list[tuple[str, str, str | None]]:
     return [("FreeCamera6DoF-v0", "visp", None), *textured]
 
 
+def json_object(text: str) -> dict:
+    """A JSON object (the controller's keyword arguments), or an argparse error naming it."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({exc}): {text!r}") from exc
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object {{...}}, got {text!r}")
+    return value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--controller", default="smm")
     parser.add_argument(
         "--controller-kwargs",
-        type=json.loads,
+        type=json_object,
         default={},
         help='keyword arguments of the controller, as JSON: \'{"interaction": "current"}\'',
     )
