@@ -207,7 +207,7 @@ class SMMFeature:
 def smm(
     gain: float = 30.0,
     law: str = "adaptive-lm",
-    interaction: str = "mean-then-desired",
+    interaction: str = "current-if-planar",
     bandwidth: float = 2.0,
     weights: str = "intensity",
     variance: str = "scaled",
@@ -231,10 +231,13 @@ def smm(
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    with L at the mean of the desired and current images (ESM-like) until the law's rule is
-    released, at the desired image after (``"mean-then-desired"``; the paper uses the desired
-    image throughout, ``interaction="desired"``; another law needs an interaction that does not
-    wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt at a constant mu (``mu``
+    with L at the current image where the env's axes keep the depth (Planar3DoF: there it is
+    exact), elsewhere at the mean of the desired and current images (ESM-like) until the law's
+    rule is released and at the desired image after (``"current-if-planar"``; up to commit
+    862fd5a ``"mean-then-desired"`` everywhere, the preset ``smm-mean-then-desired``; the paper
+    uses the desired image throughout, ``interaction="desired"``; another law needs an
+    interaction that does not wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt
+    at a constant mu (``mu``
     before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at the
     desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the paper's
     plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
@@ -319,8 +322,9 @@ def _bandwidth_schedule(
 
 
 #: The mixture and the fine stage the presets were measured with (smm-gym 0.3.0-0.3.1, before
-#: commit 3e80d90): each image's own Z, no handback at the fine stage's floor.
-_V03 = {"normaliser": "own", "floor_handback": False}
+#: commit 3e80d90): each image's own Z, no handback at the fine stage's floor, L at the mean
+#: image then at I* on every env.
+_V03 = {"normaliser": "own", "floor_handback": False, "interaction": "mean-then-desired"}
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
 _DESIRED = {**_V03, "law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
 #: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
@@ -375,11 +379,11 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     ),
     "smm-0.3": (_V03, "smm of smm-gym 0.3.0: each image's own Z, no handback at the floor"),
     "smm-own": (
-        {"normaliser": "own"},
+        {"normaliser": "own", "interaction": "mean-then-desired"},
         "smm with each image's mixture divided by its own Z(I) (eq:gen_smm's proportions)",
     ),
     "smm-own-exact": (
-        {"normaliser": "own-exact"},
+        {"normaliser": "own-exact", "interaction": "mean-then-desired"},
         "smm with each image's own Z(I) and the term -S dZ/Z in L (the density's exact L)",
     ),
     "smm-at-current": (
@@ -387,13 +391,12 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         "smm with L at the current image throughout: with Z(I*) its exact Jacobian, the depth "
         "held at the desired one",
     ),
-    "smm-planar-current": (
-        {"interaction": "current-if-planar"},
-        "smm with L at the current image where the axes keep the depth (Planar3DoF), "
-        "mean-then-desired elsewhere",
+    "smm-mean-then-desired": (
+        {"interaction": "mean-then-desired"},
+        "smm up to commit 862fd5a: L at the mean image, then at I*, on Planar3DoF too",
     ),
     "smm-floor-stop": (
-        {"floor_handback": False},
+        {"floor_handback": False, "interaction": "mean-then-desired"},
         "smm whose fine stage stops at its floor instead of handing back to constant-mu LM",
     ),
     "smm-c2f": (

@@ -188,8 +188,9 @@ def test_smm_floor_and_normaliser_bad_input(kwargs, message):
 def test_the_current_image_interaction_wins_the_start_the_desired_one_loses():
     """moon, Planar3DoF Table 1 #2 (0.31 m, 11 deg): with L at the mean image, then at I*,
     smm descends to a spurious minimum 0.35 m and 32 deg off; with L at the current image
-    (exact on Planar3DoF: the depth stays Z*) it converges (measured 0.004 mm)."""
-    desired = run(smm(), "moon", "Planar3DoF-v0", "paper-table1", 2)
-    current = run(smm_preset("smm-planar-current"), "moon", "Planar3DoF-v0", "paper-table1", 2)
+    (exact on Planar3DoF: the depth stays Z*, smm's default there) it converges (measured
+    0.004 mm)."""
+    desired = run(smm_preset("smm-mean-then-desired"), "moon", "Planar3DoF-v0", "paper-table1", 2)
+    current = run(smm(), "moon", "Planar3DoF-v0", "paper-table1", 2)
     assert not desired.success and desired.final_translation_error > 0.1
     assert current.success and current.final_translation_error < 0.1e-3

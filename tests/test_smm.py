@@ -169,7 +169,7 @@ def test_study_presets_are_registered_and_distinct():
 
     default = make_controller("smm")
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
-    assert default.interaction == "mean-then-desired"
+    assert default.interaction == "current-if-planar"
     digests = {parameters_digest(default)}
     for name in SMM_PRESETS:
         preset = make_controller(name)
