@@ -240,8 +240,8 @@ def smm(
     at a constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by
     default; with L at the desired image the suite's ``smm`` before the study, now the preset
     ``smm-lm``); the paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of
-    its Table 2 (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
-    rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
+    its Table 2 (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu
+    LM once a rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
     ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
     ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
     to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
