@@ -231,26 +231,25 @@ def smm(
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    with L at the current image where the env's axes keep the depth (Planar3DoF: there it is
-    exact), elsewhere at the mean of the desired and current images (ESM-like) until the law's
-    rule is released and at the desired image after (``"current-if-planar"``; up to commit
-    862fd5a ``"mean-then-desired"`` everywhere, the preset ``smm-mean-then-desired``; the paper
-    uses the desired image throughout, ``interaction="desired"``; another law needs an
-    interaction that does not wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt
-    at a constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by
-    default; with L at the desired image the suite's ``smm`` before the study, now the preset
-    ``smm-lm``); the paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of
-    its Table 2 (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu
-    LM once a rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
-    ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
-    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
-    to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
-    halves, down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the
-    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none.
-    ``floor_handback``: at the fine stage's floor the same stall hands back to constant-mu LM
-    (``FinerOnNoise``), which steps on through the noise instead of stopping. ``normaliser``:
-    ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own
-    ``Z``."""
+    with L at the current image where the env's axes keep the depth (Planar3DoF: there it is exact),
+    elsewhere at the mean of the desired and current images (ESM-like) until the law's rule is
+    released and at the desired image after (``"current-if-planar"``; up to commit 862fd5a
+    ``"mean-then-desired"`` everywhere, the preset ``smm-mean-then-desired``; the paper uses the
+    desired image throughout, ``interaction="desired"``; another law needs an interaction that does
+    not wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt at a constant mu (``mu``
+    before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at the desired
+    image the suite's ``smm`` before the study, now the preset ``smm-lm``); the paper's plain
+    Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2 (docs/controllers.md).
+    ``handback`` (adaptive law only) returns to constant-mu LM once a rejected step leaves the
+    damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth ``h0`` and halves it on stall
+    down to ``bandwidth``. ``final_bandwidth`` (px, below ``bandwidth``) is the fine stage: each
+    time the released adaptive law has raised its damping to ``stall_damping`` (the cost's 8-bit
+    noise drowns the predicted decrease) the bandwidth halves, down to it (``FinerOnNoise``);
+    ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the adaptive law and no coarse-to-fine
+    schedule, no fine stage otherwise; ``None``: none. ``floor_handback``: at the fine stage's floor
+    the same stall hands back to constant-mu LM (``FinerOnNoise``), which steps on through the noise
+    instead of stopping. ``normaliser``: ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6
+    above), ``"own"`` each by its own ``Z``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
