@@ -58,9 +58,9 @@ class DirectServo:
     the current image's when the env's axes keep the plane's depth (``DEPTH_KEEPING_AXES``,
     Planar3DoF: the depth Z* then holds at every image, so that the current ``L`` is exact) and
     ``"mean-then-desired"`` otherwise (the depth at the current image is unknown; at the
-    desired one it is Z*). Uses only the images, the
-    intrinsics and the desired depth. An optional ``schedule`` changes the feature's scale on
-    the way (coarse to fine); ``s*`` and ``L*`` are recomputed when it does.
+    desired one it is Z*). Uses only the images, the intrinsics and the desired depth. An
+    optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
+    ``L*`` are recomputed when it does.
 
     ``robust`` (``smm_gym.controllers.robust.RobustWeights``) reweights the least squares:
     on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights

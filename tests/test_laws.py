@@ -164,34 +164,6 @@ def test_adaptive_lm_hands_back_to_plain_lm_at_its_handback_damping():
         make_law("lm", 30.0, handback=1.0)
 
 
-def test_mean_then_desired_uses_the_mean_until_the_law_is_released():
-    """``interaction="mean-then-desired"``: L from the current image on every step before the
-    adaptive rule is released, never after (L* is reused)."""
-    spec = get_scenario("paper-table1").episodes()[0]
-    env = make_env("Planar3DoF-v0", 200)
-    observation, info = env.reset(
-        seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
-    )
-    controller = photometric(law="adaptive-lm", interaction="mean-then-desired")
-    controller.reset(observation, info)
-    calls = []
-    current_interaction = controller.feature.interaction
-    controller.feature.interaction = lambda *a: calls.append(1) or current_interaction(*a)
-    phases = []
-    for _ in range(200):
-        released = controller.law.released  # the state the next act reads
-        before = len(calls)
-        action = controller.act(observation, info)
-        phases.append((released, len(calls) - before))
-        observation, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            break
-    assert {calls for released, calls in phases if not released} == {1}
-    assert {calls for released, calls in phases if released} == {0}
-    with pytest.raises(ValueError, match="needs law='adaptive-lm', got LevenbergMarquardt"):
-        photometric(law="lm", interaction="mean-then-desired")
-
-
 def _interaction_calls(controller, env_id: str, steps: int) -> list[tuple[bool, int]]:
     """(law released before the step, L computations in the step) for each step."""
     spec = get_scenario("paper-table1").episodes()[0]
@@ -205,12 +177,24 @@ def _interaction_calls(controller, env_id: str, steps: int) -> list[tuple[bool, 
     controller.feature.interaction = lambda *a: calls.append(1) or current_interaction(*a)
     phases = []
     for _ in range(steps):
-        released, before = controller.law.released, len(calls)
+        released, before = controller.law.released, len(calls)  # the state the next act reads
         observation, _, terminated, truncated, info = env.step(controller.act(observation, info))
         phases.append((released, len(calls) - before))
         if terminated or truncated:
             break
     return phases
+
+
+def test_mean_then_desired_uses_the_mean_until_the_law_is_released():
+    """``interaction="mean-then-desired"``: L from the current image on every step before the
+    adaptive rule is released, never after (L* is reused)."""
+    phases = _interaction_calls(
+        photometric(law="adaptive-lm", interaction="mean-then-desired"), "Planar3DoF-v0", 200
+    )
+    assert {calls for released, calls in phases if not released} == {1}
+    assert {calls for released, calls in phases if released} == {0}
+    with pytest.raises(ValueError, match="needs law='adaptive-lm', got LevenbergMarquardt"):
+        photometric(law="lm", interaction="mean-then-desired")
 
 
 def test_current_if_planar_takes_the_current_image_only_where_the_axes_keep_the_depth():
