@@ -19,6 +19,7 @@ from smm_gym.controllers.illumination import IlluminationField
 from smm_gym.controllers.laws import ControlLaw, saturate
 from smm_gym.controllers.normalization import AffineNormalization, censor
 from smm_gym.controllers.offset_tracker import OffsetTracker
+from smm_gym.controllers.plane_depth import PlaneDepth
 from smm_gym.controllers.robust import RobustWeights
 from smm_gym.controllers.schedules import ScaleSchedule
 from smm_gym.envs.servo_env import TWIST_AXES
@@ -27,6 +28,8 @@ INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired", "current
 #: Twist axes that keep a fronto-parallel plane's depth: with only these, Z* holds at every
 #: image and L at the current image is exact.
 DEPTH_KEEPING_AXES = ("vx", "vy", "wz")
+#: The depth of L at the current image: the desired one, or the plane estimated online.
+CURRENT_DEPTHS = ("desired", "estimated")
 #: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
 ROBUST_TARGETS = ("feature", "pixels")
 
@@ -58,7 +61,11 @@ class DirectServo:
     the current image's when the env's axes keep the plane's depth (``DEPTH_KEEPING_AXES``,
     Planar3DoF: the depth Z* then holds at every image, so that the current ``L`` is exact) and
     ``"mean-then-desired"`` otherwise (the depth at the current image is unknown; at the
-    desired one it is Z*). Uses only the images, the intrinsics and the desired depth. An
+    desired one it is Z*). ``current_depth``: the depth of L at the current image (also in
+    the mean), the desired depth Z* (``"desired"``) or the plane's inverse depth estimated
+    online from the twists applied and the feature's change (``"estimated"``, ``PlaneDepth``;
+    per-pixel features only; where the env's axes keep the depth, Z* is exact and is kept).
+    Uses only the images, the intrinsics, the desired depth and the twists applied. An
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
 
@@ -79,6 +86,9 @@ class DirectServo:
     """
 
     privileged = False
+    #: Set on the instance only when not "desired": the configurations stored before the
+    #: option existed keep their digests (``smm_gym.benchmark.fingerprint``).
+    current_depth = "desired"
 
     def __init__(
         self,
@@ -90,9 +100,19 @@ class DirectServo:
         robust: RobustWeights | None = None,
         robust_on: str = "feature",
         normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None,
+        current_depth: str = "desired",
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
+        if current_depth not in CURRENT_DEPTHS:
+            raise ValueError(
+                f"current_depth must be one of {CURRENT_DEPTHS}, got {current_depth!r}"
+            )
+        if current_depth == "estimated" and interaction == "desired":
+            raise ValueError(
+                "current_depth='estimated' sets the depth of L at the current image, which "
+                "interaction='desired' never uses"
+            )
         if interaction in ("mean-then-desired", "current-if-planar") and not hasattr(
             law, "released"
         ):
@@ -105,6 +125,8 @@ class DirectServo:
         self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
         self.schedule = schedule
         self.robust, self.robust_on, self.normalization = robust, robust_on, normalization
+        if current_depth != DirectServo.current_depth:
+            self.current_depth = current_depth
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
 
@@ -118,8 +140,8 @@ class DirectServo:
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         self.camera, self.depth, self.columns, self.limits = read_reset_info(self.name, info)
         self._mode = self.interaction
+        planar = set(info["twist_axes"]) <= set(DEPTH_KEEPING_AXES)
         if self._mode == "current-if-planar":
-            planar = set(info["twist_axes"]) <= set(DEPTH_KEEPING_AXES)
             self._mode = "current" if planar else "mean-then-desired"
         self.law.reset(info.get("dt"))
         self._shape = (self.camera.height, self.camera.width)
@@ -148,6 +170,10 @@ class DirectServo:
         pixels = getattr(self.feature, "mask", None)
         size = self._desired_features.shape[0]
         self._feature_pixels = pixels if pixels is not None and pixels.sum() == size else None
+        self._plane = None
+        if self.current_depth == "estimated" and not planar:
+            self._plane = self._plane_depth(info)
+        self._comparable = self._observed = False
         self.iteration = 0
         self._applied = np.zeros(len(self.columns))
         self.diagnostics = {}
@@ -171,7 +197,7 @@ class DirectServo:
         if mode == "desired":
             L, H = self._L_desired, self._H_desired
         else:
-            L = self._interaction(image)
+            L = self._current_interaction(image, error + self._desired_features)
             if mode == "mean":
                 L = 0.5 * (L + self._L_desired)
             H = L.T @ L
@@ -197,6 +223,7 @@ class DirectServo:
             self.diagnostics.update(self.schedule.state())
             if self.schedule.update(self.feature, cost, law_state):
                 self._prepare_desired()
+                self._observed = False  # the next features are of another scale
                 self.law.rescaled()
                 H = g = None  # the next cost is of another scale: nothing to compare it with
                 handback = getattr(self.schedule, "handback_damping", lambda: None)()
@@ -204,6 +231,11 @@ class DirectServo:
                     self.law.arm_handback(handback)
         self.law.taken(velocity, H, g)
         self._applied = velocity
+        if self._plane is not None:
+            self._plane.moved(self._twist(velocity))
+            self.diagnostics.update(self._plane.state())
+        # the next image's features compare with this one's if the estimate took them
+        self._comparable, self._observed = self._observed, False
         self.diagnostics["compute_ms"] = 1e3 * (time.perf_counter() - start)
         self.iteration += 1
         return velocity
@@ -229,6 +261,38 @@ class DirectServo:
 
     def _interaction(self, image: np.ndarray) -> np.ndarray:
         return self.feature.interaction(image, self.depth)[:, self.columns]
+
+    def _current_interaction(self, image: np.ndarray, features: np.ndarray) -> np.ndarray:
+        """L at the current image, at the depth Z* or at the estimated plane's (after taking
+        this image's features and the twist since the last into the estimate)."""
+        if self._plane is None:
+            return self._interaction(image)
+        L = self.feature.interaction(image, self.depth)
+        unit_translation = L[:, :3] * self.depth
+        twist = self._twist(self._applied) if self._comparable else None
+        self._plane.observe(features, unit_translation, L[:, 3:], twist)
+        self._observed = True
+        translation = unit_translation * self._plane.inverse_depth()[:, None]
+        return np.column_stack([translation, L[:, 3:]])[:, self.columns]
+
+    def _plane_depth(self, info: dict[str, Any]) -> PlaneDepth:
+        if self._feature_pixels is None:
+            raise ValueError(
+                f"{self.name}: current_depth='estimated' needs a feature with one row per "
+                f"pixel (photometric, PGM, SMM), got {type(self.feature).__name__}"
+            )
+        if "dt" not in info:
+            raise ValueError(f"{self.name}: current_depth='estimated' needs 'dt' in the reset info")
+        plane = PlaneDepth()
+        x, y = (g[self._feature_pixels] for g in self.camera.normalized_grid)
+        plane.reset(x, y, self.depth, float(info["dt"]))
+        return plane
+
+    def _twist(self, velocity: np.ndarray) -> np.ndarray:
+        """The 6-vector twist of a velocity on the env's axes."""
+        twist = np.zeros(len(TWIST_AXES))
+        twist[self.columns] = velocity
+        return twist
 
     def _check_image(self, image: np.ndarray, name: str) -> None:
         if not isinstance(image, np.ndarray) or image.dtype != np.uint8:

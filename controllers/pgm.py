@@ -89,6 +89,7 @@ def pgm(
     stall: float = 0.01,
     patience: int = 10,
     interaction: str = "desired",
+    current_depth: str = "desired",
     law: str = "lm",
     mu: float = 0.01,
     border: int | None = None,
@@ -103,7 +104,8 @@ def pgm(
     with L at the desired image and ViSP's schedule (gain 30/s, mu 0.01 then 1e-4), so that the
     leaderboard compares features, not laws. The authors' law is
     ``pgm(law="gn", interaction="current", gain=4.0)`` (Gauss-Newton, gain 0.16 per 0.04 s
-    iteration, L at the current image).
+    iteration, L at the current image). ``interaction`` and ``current_depth`` as
+    ``DirectServo``'s.
     """
     control = make_law(law, gain, mu)
     schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall, patience)
@@ -112,5 +114,6 @@ def pgm(
         feature=PGMFeature(lambda_final, border, border_lambdas=border_lambdas),
         law=control,
         interaction=interaction,
+        current_depth=current_depth,
         schedule=schedule,
     )

@@ -208,6 +208,7 @@ def smm(
     gain: float = 30.0,
     law: str = "adaptive-lm",
     interaction: str = "current-if-planar",
+    current_depth: str = "desired",
     bandwidth: float = 2.0,
     weights: str = "intensity",
     variance: str = "scaled",
@@ -236,20 +237,22 @@ def smm(
     released and at the desired image after (``"current-if-planar"``; up to commit 862fd5a
     ``"mean-then-desired"`` everywhere, the preset ``smm-mean-then-desired``; the paper uses the
     desired image throughout, ``interaction="desired"``; another law needs an interaction that does
-    not wait for the adaptive rule). ``law="lm"`` is Levenberg-Marquardt at a constant mu (``mu``
-    before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at the desired
-    image the suite's ``smm`` before the study, now the preset ``smm-lm``); the paper's plain
-    Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2 (docs/controllers.md).
-    ``handback`` (adaptive law only) returns to constant-mu LM once a rejected step leaves the
-    damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth ``h0`` and halves it on stall
-    down to ``bandwidth``. ``final_bandwidth`` (px, below ``bandwidth``) is the fine stage: each
-    time the released adaptive law has raised its damping to ``stall_damping`` (the cost's 8-bit
-    noise drowns the predicted decrease) the bandwidth halves, down to it (``FinerOnNoise``);
-    ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the adaptive law and no coarse-to-fine
-    schedule, no fine stage otherwise; ``None``: none. ``floor_handback``: at the fine stage's floor
-    the same stall hands back to constant-mu LM (``FinerOnNoise``), which steps on through the noise
-    instead of stopping. ``normaliser``: ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6
-    above), ``"own"`` each by its own ``Z``."""
+    not wait for the adaptive rule). ``current_depth="estimated"`` puts L at the current image (and
+    in the mean) at the plane's depth estimated online instead of Z* (``PlaneDepth``; the presets
+    ``smm-at-current-estimated``, ``smm-estimated``). ``law="lm"`` is Levenberg-Marquardt at a
+    constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default;
+    with L at the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``);
+    the paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
+    (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
+    rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
+    ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
+    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping to
+    ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth halves,
+    down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the adaptive law
+    and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none. ``floor_handback``: at
+    the fine stage's floor the same stall hands back to constant-mu LM (``FinerOnNoise``), which
+    steps on through the noise instead of stopping. ``normaliser``: ``"desired"`` divides both
+    mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own ``Z``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -274,6 +277,7 @@ def smm(
         law=control,
         interaction=interaction,
         schedule=schedule,
+        current_depth=current_depth,
     )
 
 
@@ -388,6 +392,16 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         {"interaction": "current"},
         "smm with L at the current image throughout: with Z(I*) its exact Jacobian, the depth "
         "held at the desired one",
+    ),
+    "smm-at-current-estimated": (
+        {"interaction": "current", "current_depth": "estimated"},
+        "smm-at-current with the plane's depth estimated online from the servo's motion "
+        "(PlaneDepth) instead of Z*",
+    ),
+    "smm-estimated": (
+        {"current_depth": "estimated"},
+        "smm whose mean interaction on the 6-DOF env takes the current image's L at the plane's "
+        "depth estimated online",
     ),
     "smm-mean-then-desired": (
         {"interaction": "mean-then-desired"},
