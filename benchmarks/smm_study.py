@@ -69,6 +69,12 @@ GROUPS = {
         "smm",
         "smm-at-current",
     ),
+    "depth at the current image": (
+        "smm",
+        "smm-estimated",
+        "smm-at-current",
+        "smm-at-current-estimated",
+    ),
     "normaliser, floor, shape": (
         "smm-0.3",
         "smm-floor-stop",
