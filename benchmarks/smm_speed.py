@@ -3,7 +3,9 @@
 Usage: python benchmarks/smm_speed.py [--repeats N]
 
 Images are desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
-50x50, 100x100 (direct and fast) and 320x240 (fast only). The full iteration (render, features,
+50x50, 100x100 (direct and fast) and 320x240 (fast only), at the default 2 px; at 100x100 the
+fine stage's bandwidths (1 and 0.5 px) are checked against the direct sum too (camera,
+astronaut, coffee), with the pixels whose relative difference exceeds 1e-6. The full iteration (render, features,
 control law) runs the SMM controller on the ViSP scene (320x240, px = 870) from ViSP's start,
 next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3), and at 100x100 from
 the third start of the paper's Table 2 next to PGM's (the issue's 1.5x target).
@@ -24,7 +26,7 @@ from smm_gym.benchmark.harness import make_env
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.feature import to_grey_u8
 from smm_gym.controllers.registry import make_controller
-from smm_gym.controllers.smm import SMMModel
+from smm_gym.controllers.smm import FINE_FLOOR, SMMModel
 from smm_gym.controllers.smm_evaluators import LowRankMixture, direct_mixture
 
 VISP_MS = 8.4
@@ -107,6 +109,35 @@ def main() -> None:
             f"{r['fast_ms']:>9.2f} {speedup:>9} {diff:>13} {bound:>9}"
         )
 
+    # the fine stage's bandwidths (FinerOnNoise halves 2 px down to FINE_FLOOR)
+    fine = []
+    for bandwidth in (1.0, FINE_FLOOR):
+        fine_bank = SMMModel(bandwidth=bandwidth).bank()
+        for texture in ("camera", "astronaut", "coffee"):
+            image = desired_image(texture, (100, 100))
+            fast = LowRankMixture(fine_bank, (100, 100))
+            (direct,) = direct_mixture(image, fine_bank)
+            relative = np.abs(fast.evaluate(image) - direct) / direct
+            fine.append(
+                {
+                    "bandwidth": bandwidth,
+                    "texture": texture,
+                    "rank": fast.rank,
+                    "max_rel_diff": float(relative.max()),
+                    "pixels_over_1e-6": int((relative > 1e-6).sum()),
+                    "error_bound": float(fast.error_bound(image).max()),
+                }
+            )
+    print("\nthe fine stage's bandwidths, 100x100, default tolerance:")
+    print(
+        f"{'h px':>5} {'texture':>10} {'rank':>5} {'max rel diff':>13} {'> 1e-6':>7} {'bound':>9}"
+    )
+    for r in fine:
+        print(
+            f"{r['bandwidth']:>5g} {r['texture']:>10} {r['rank']:>5} {r['max_rel_diff']:>13.1e} "
+            f"{r['pixels_over_1e-6']:>7} {r['error_bound']:>9.1e}"
+        )
+
     iterations: dict[str, dict[str, float]] = {}
     for scene in SCENES:
         for name in ("smm", "smm-fast", "pgm", "photometric"):
@@ -129,6 +160,7 @@ def main() -> None:
                 "benchmark": "smm_speed",
                 "versions": _common.versions(),
                 "features": rows,
+                "fine_stage": fine,
                 "iteration_ms": iterations,
                 "smm_over_pgm_100x100": round(small["smm"] / small["pgm"], 2),
                 "visp_photometric_ms": VISP_MS,
