@@ -39,7 +39,8 @@ from smm_gym.controllers.smm import SMM_PRESETS
 #: basin, L* near the goal, its fine stage down to 0.5 px), the SMM presets of the registry
 #: (``SMM_PRESETS``, one choice changed from ``smm-desired``; ``smm-mean`` is the default ``smm``
 #: up to the adaptive rule's release, where ``smm`` turns to L at the desired image), and
-#: photometric and PGM with their default law and with the adaptive one.
+#: photometric and PGM with their default law and with the adaptive one (PGM also with L at the
+#: current image, at Z* and at the depth estimated online).
 VARIANTS: dict[str, tuple[str, dict]] = {
     "smm": ("smm", {}),
     **{name: ("smm", {**overrides, "name": name}) for name, (overrides, _) in SMM_PRESETS.items()},
@@ -47,6 +48,19 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "photometric-alm": ("photometric", {"law": "adaptive-lm", "name": "photometric-alm"}),
     "pgm": ("pgm", {}),
     "pgm-alm": ("pgm", {"law": "adaptive-lm", "name": "pgm-alm"}),
+    "pgm-current-alm": (
+        "pgm",
+        {"law": "adaptive-lm", "interaction": "current", "name": "pgm-current-alm"},
+    ),
+    "pgm-current-alm-estimated": (
+        "pgm",
+        {
+            "law": "adaptive-lm",
+            "interaction": "current",
+            "current_depth": "estimated",
+            "name": "pgm-current-alm-estimated",
+        },
+    ),
 }
 GROUPS = {
     "model": ("smm-desired", "smm-uniform", "smm-nu3", "smm-gauss"),
@@ -74,6 +88,8 @@ GROUPS = {
         "smm-estimated",
         "smm-at-current",
         "smm-at-current-estimated",
+        "pgm-current-alm",
+        "pgm-current-alm-estimated",
     ),
     "normaliser, floor, shape": (
         "smm-0.3",
