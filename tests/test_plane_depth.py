@@ -40,6 +40,32 @@ def test_moved_carries_the_plane_as_its_points_move():
     assert np.allclose(moved @ plane.plane, 1.0, atol=1e-12)
 
 
+def test_a_step_through_the_plane_restarts_from_the_desired_depth():
+    """A twist that carries the camera past the estimated plane leaves no plane in front: the
+    estimate starts again from ``q*``, with no information."""
+    plane = PlaneDepth()
+    plane.reset(np.zeros(1), np.zeros(1), 2.0, 0.04)
+    plane.plane = np.array([0.0, 0.0, 1.0])  # 1 m ahead
+    plane.moved(np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0]))  # 1.2 m forward
+    assert np.array_equal(plane.plane, [0.0, 0.0, 0.5])
+
+
+def test_an_estimate_behind_a_pixel_is_not_taken():
+    """Data that fit a plane behind some of the feature's pixels leave the estimate as it was."""
+    x = np.array([-0.4, 0.0, 0.4])
+    y = np.zeros(3)
+    A = np.tile([0.0, 0.0, 1.0], (3, 1))  # forward translation only
+    B = np.zeros((3, 3))
+    plane = PlaneDepth()
+    plane.reset(x, y, 2.0, 0.04)
+    features = np.zeros(3)
+    plane.observe(features, A, B, None)
+    twist = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    zeta = np.array([-1.0, 0.5, 2.0])  # steeply tilted: negative at the left pixel
+    plane.observe(features + 0.04 * zeta, A, B, twist)
+    assert np.array_equal(plane.plane, [0.0, 0.0, 0.5])
+
+
 def test_observe_recovers_a_plane_from_an_exact_linear_feature():
     """Features that change exactly as ``A zeta + B`` predicts: three steps of different
     translations determine the plane, up to the prior's pull (1e-3 of the information)."""
