@@ -3,12 +3,12 @@
 Usage: python benchmarks/smm_speed.py [--repeats N]
 
 Images are desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
-50x50, 100x100 (direct and fast) and 320x240 (fast only), at the default 2 px; at 100x100 the
-fine stage's bandwidths (1 and 0.5 px) are checked against the direct sum too (camera,
-astronaut, coffee), with the pixels whose relative difference exceeds 1e-6. The full iteration (render, features,
-control law) runs the SMM controller on the ViSP scene (320x240, px = 870) from ViSP's start,
-next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3), and at 100x100 from
-the third start of the paper's Table 2 next to PGM's (the issue's 1.5x target).
+50x50, 100x100 (direct and fast) and 320x240 (fast only), at the default 2 px; at 100x100 the fine
+stage's bandwidths (1 and 0.5 px) are checked against the direct sum too (camera, astronaut,
+coffee), with the pixels whose relative difference exceeds 1e-6. The full iteration (render,
+features, control law) runs the SMM controller on the ViSP scene (320x240, px = 870) from ViSP's
+start, next to ViSP's measured photometric iteration (8.4 ms, one core, C++ -O3), and at 100x100
+from the third start of the paper's Table 2 next to PGM's (the issue's 1.5x target).
 """
 
 from __future__ import annotations
