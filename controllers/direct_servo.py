@@ -64,8 +64,10 @@ class DirectServo:
     desired one it is Z*). ``current_depth``: the depth of L at the current image (also in
     the mean), the desired depth Z* (``"desired"``) or the plane's inverse depth estimated
     online from the twists applied and the feature's change (``"estimated"``, ``PlaneDepth``;
-    per-pixel features only; where the env's axes keep the depth, Z* is exact and is kept).
-    Uses only the images, the intrinsics, the desired depth and the twists applied. An
+    per-pixel features only; where the env's axes keep the depth, Z* is exact and is kept; the
+    twist executed is the step info's ``executed_twist`` when the env reports it, as a robot's
+    odometry does, else the twist commanded). Uses only the images, the intrinsics, the desired
+    depth and the camera's own motion. An
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
 
@@ -174,6 +176,7 @@ class DirectServo:
         if self.current_depth == "estimated" and not planar:
             self._plane = self._plane_depth(info)
         self._comparable = self._observed = False
+        self._moved = np.zeros(len(TWIST_AXES))
         self.iteration = 0
         self._applied = np.zeros(len(self.columns))
         self.diagnostics = {}
@@ -190,6 +193,9 @@ class DirectServo:
         image = observation["image"]
         self._check_image(image, "image")
         image, extra = self._prepare_current(image)
+        if self._plane is not None and self.iteration > 0:
+            self._moved = self._executed_twist(info)
+            self._plane.moved(self._moved)
         error = self.feature.compute(image) - self._desired_features
         mode = self._mode
         if mode == "mean-then-desired":
@@ -232,7 +238,6 @@ class DirectServo:
         self.law.taken(velocity, H, g)
         self._applied = velocity
         if self._plane is not None:
-            self._plane.moved(self._twist(velocity))
             self.diagnostics.update(self._plane.state())
         # the next image's features compare with this one's if the estimate took them
         self._comparable, self._observed = self._observed, False
@@ -269,7 +274,7 @@ class DirectServo:
             return self._interaction(image)
         L = self.feature.interaction(image, self.depth)
         unit_translation = L[:, :3] * self.depth
-        twist = self._twist(self._applied) if self._comparable else None
+        twist = self._moved if self._comparable else None
         self._plane.observe(features, unit_translation, L[:, 3:], twist)
         self._observed = True
         translation = unit_translation * self._plane.inverse_depth()[:, None]
@@ -288,11 +293,22 @@ class DirectServo:
         plane.reset(x, y, self.depth, float(info["dt"]))
         return plane
 
-    def _twist(self, velocity: np.ndarray) -> np.ndarray:
-        """The 6-vector twist of a velocity on the env's axes."""
-        twist = np.zeros(len(TWIST_AXES))
-        twist[self.columns] = velocity
-        return twist
+    def _executed_twist(self, info: dict[str, Any] | None) -> np.ndarray:
+        """The 6-vector twist the camera executed since the last image: the env's
+        ``executed_twist`` (a robot's odometry: on an arm the joint limits change it), else the
+        twist last commanded."""
+        executed = None if info is None else info.get("executed_twist")
+        if executed is None:
+            twist = np.zeros(len(TWIST_AXES))
+            twist[self.columns] = self._applied
+            return twist
+        executed = np.asarray(executed, dtype=np.float64)
+        if executed.shape != (len(TWIST_AXES),) or not np.all(np.isfinite(executed)):
+            raise ValueError(
+                f"{self.name}: info['executed_twist'] must be 6 finite numbers (m/s, rad/s), "
+                f"got {executed.tolist()}"
+            )
+        return executed
 
     def _check_image(self, image: np.ndarray, name: str) -> None:
         if not isinstance(image, np.ndarray) or image.dtype != np.uint8:

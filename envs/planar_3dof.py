@@ -70,8 +70,10 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     ## Info
     Every step: `camera_pose`, `desired_camera_pose` (4x4 `wTc`), `pose_error` (6-vector: t in m,
     theta-u in rad of the current camera in the desired frame), `translation_error` (m),
-    `rotation_error` (deg), `visible_fraction`, `is_success`, `failure`, `action_clipped`.
-    At reset also `camera` (intrinsics), `desired_depth` (m) and `twist_axes`.
+    `rotation_error` (deg), `visible_fraction`, `is_success`, `failure`, `action_clipped`,
+    `executed_twist` (the 6-vector twist the camera executed over the step, camera frame, m/s
+    and rad/s: here the clipped action's; zeros at reset). At reset also `camera` (intrinsics),
+    `desired_depth` (m) and `twist_axes`.
 
     ## Arguments
     `image_size=(H, W)` (100, 100); `channels` (1); `texture` (a name of
@@ -93,6 +95,8 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     moving light spots), `Planar3DoF-Noisy-v0` (Gaussian noise, std 4 grey levels).
 
     ## Version History
+    - v0 (smm-gym 0.3.1, later): `info["executed_twist"]`; observations, dynamics and
+      rewards unchanged.
     - v0 (smm-gym 0.2.1): a fronto-parallel view renders the same whatever the env rendered
       before. The `"area"` model summed four warps at a footprint's first sight and warped one
       prefiltered texture afterwards (up to 1 grey level apart), so a reused env's episode

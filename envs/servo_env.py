@@ -160,12 +160,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
     def _reset_scene_perturbations(self, rng: np.random.Generator) -> None:
         """Draw the episode's scene perturbations (objects entering the view) from ``rng``."""
 
-    def _advance(self, action: np.ndarray) -> None:
+    def _advance(self, action: np.ndarray) -> np.ndarray:
         """Move the camera by one control period under the (clipped) action: here the twist
-        of ``twist_axes`` through the SE(3) exponential."""
+        of ``twist_axes`` through the SE(3) exponential. Returns the twist the camera executed
+        (6-vector, camera frame, m/s and rad/s): here the action's."""
         twist = np.zeros(6)
         twist[list(self.twist_axes)] = action
         self._pose = self._pose @ se3_exp(twist * self.dt)
+        return twist
 
     def _render_desired(self, wTd: Pose) -> np.ndarray:
         """The desired image (clean)."""
@@ -216,6 +218,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
             perturbation.reset(self._perturbation_rng, self)
         observation = self._observe()
         info = self._info(action_clipped=False)
+        info["executed_twist"] = np.zeros(6)
         self.reward.reset(info)
         info.update(
             camera=self.camera,
@@ -239,10 +242,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         clipped = np.clip(a, self._low, self._high)
-        self._advance(clipped)
+        executed = self._advance(clipped)
         self._steps += 1
         observation = self._observe()
         info = self._info(action_clipped=bool(np.any(clipped != a)))
+        info["executed_twist"] = executed
         failed = info["failure"] is not None
         terminated = failed or (self.terminate_on_success and info["is_success"])
         reward = self.reward(info, self._steps, self._horizon())

@@ -293,7 +293,10 @@ class UR5Env(ServoEnv):
             "in view; reduce the start ranges"
         )
 
-    def _advance(self, action: np.ndarray) -> None:
+    def _advance(self, action: np.ndarray) -> np.ndarray:
+        """Joint velocities from the twist (damped least squares), scaled to the joint speed
+        limit; returns the twist the camera executed, from its motion over the step."""
+        before = self._pose
         if self.action_mode == "joint_velocity":
             qdot = action
         else:
@@ -305,6 +308,7 @@ class UR5Env(ServoEnv):
         self._qdot = qdot
         self._q = self._q + qdot * self.dt
         self._pose = self._kinematics(self._q)
+        return se3_log(invert_pose(before) @ self._pose) / self.dt
 
     def _workspace_failure(self, wTc: Pose) -> str | None:
         if np.any(np.abs(self._q) >= JOINT_LIMIT):

@@ -51,7 +51,10 @@ class UR5TabletopEnv(UR5Env):
     desired view's target points in view); truncation at 400 steps when registered.
 
     ## Info
-    As the textured-plane envs, plus `joint_positions` and `joint_velocities` (rad, rad/s).
+    As the textured-plane envs, plus `joint_positions` and `joint_velocities` (rad, rad/s);
+    `executed_twist` is the camera's realised motion over the step, which the damped least
+    squares and the joint speed limit make differ from the action (what the arm's odometry
+    reports).
 
     ## Arguments
     `image_size=(H, W)`, `channels`, `fovy_deg` (60), `action_mode`, `shadows` and
@@ -63,6 +66,8 @@ class UR5TabletopEnv(UR5Env):
     tolerances, reward scales, `render_mode`).
 
     ## Version History
+    - v0 (smm-gym 0.3.1, later): `info["executed_twist"]`; observations, dynamics and
+      rewards unchanged.
     - v0 (smm-gym 0.2, later): layout and content arguments (`base_height`,
       `desired_offset`, `desired_roll_deg`, `objects`, `table_texture`) for the paper's Table 3
       and robustness experiments; their defaults leave observations and dynamics unchanged.

@@ -269,6 +269,8 @@ def test_out_of_range_actions_are_clipped_and_flagged():
     assert info["action_clipped"] is True
     moved = np.linalg.norm(info["camera_pose"][:3, 3] - info0["camera_pose"][:3, 3])
     assert moved == pytest.approx(1.0 * 0.04)
+    assert np.array_equal(info0["executed_twist"], np.zeros(6))
+    assert np.array_equal(info["executed_twist"], [1.0, 0, 0, 0, 0, 0])  # the clipped action
 
 
 @pytest.mark.parametrize(

@@ -122,11 +122,12 @@ def test_the_estimated_depth_follows_the_camera(controller, texture, tmp_path):
     desired_depth = info["desired_depth"]
     errors, prior_errors = [], []
     for step in range(25):
-        observation, *_, info = env.step(servo.act(observation, info))
-        truth = _camera_depth(env)
+        action = servo.act(observation, info)
+        truth = _camera_depth(env)  # at the image the servo just read
         if step >= 5:
             errors.append(abs(servo.diagnostics["estimated_depth"] / truth - 1))
             prior_errors.append(abs(desired_depth / truth - 1))
+        observation, *_, info = env.step(action)
     assert max(errors) < 0.05 and max(prior_errors) > 0.1
 
 
@@ -143,6 +144,7 @@ def test_the_photometric_estimate_lags_behind():
     servo.reset(observation, info)
     for _ in range(25):
         observation, *_, info = env.step(servo.act(observation, info))
+    servo.act(observation, info)
     assert abs(servo.diagnostics["estimated_depth"] / _camera_depth(env) - 1) > 0.1
 
 
@@ -164,6 +166,34 @@ def test_estimated_depth_keeps_z_star_where_the_axes_keep_the_depth():
         assert "estimated_depth" not in servo.diagnostics
         runs.append(np.array(actions))
     assert np.array_equal(*runs)
+
+
+def test_the_estimate_takes_the_twist_the_env_reports():
+    """The step info's ``executed_twist`` is the motion the estimate carries the plane by: the
+    same episode as the commanded twist where they agree (FreeCamera6DoF), another one when the
+    info reports a different motion; a malformed one is named."""
+    spec = get_scenario("paper-table2").episodes()[1]
+    runs = []
+    for report in ("env", "none", "halved"):
+        env = make_env("FreeCamera6DoF-v0", 20, texture="coffee")
+        observation, info = env.reset(
+            seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+        )
+        servo = smm(interaction="current", current_depth="estimated")
+        servo.reset(observation, info)
+        depths = []
+        for _ in range(10):
+            action = servo.act(observation, info)
+            depths.append(servo.diagnostics["estimated_depth"])
+            observation, *_, info = env.step(action)
+            if report == "none":
+                info = {k: v for k, v in info.items() if k != "executed_twist"}
+            elif report == "halved":
+                info = {**info, "executed_twist": 0.5 * info["executed_twist"]}
+        runs.append(depths)
+    assert runs[0] == runs[1] and runs[2] != runs[0]
+    with pytest.raises(ValueError, match=r"info\['executed_twist'\] must be 6 finite numbers"):
+        servo.act(observation, {**info, "executed_twist": [0.0, np.nan]})
 
 
 def test_estimated_depth_bad_input():

@@ -100,6 +100,19 @@ def test_camera_twist_moves_the_camera_as_commanded():
     assert np.linalg.norm(moved[:3]) < 2e-4 and np.linalg.norm(moved[3:]) < 2e-3
 
 
+def test_executed_twist_is_the_cameras_motion_not_the_command():
+    """``executed_twist`` is the camera's realised motion, by hand from the poses; a twist the
+    joint speed limit scales down is reported scaled."""
+    e = gym.make("smm_gym/UR5Tabletop-v0", terminate_on_success=False)
+    _, info = e.reset(seed=3)
+    twist = np.asarray(info["velocity_limits"], dtype=np.float64)  # every axis at its limit
+    _, _, _, _, after = e.step(twist)
+    motion = se3_log(invert_pose(info["camera_pose"]) @ after["camera_pose"]) / 0.04
+    np.testing.assert_allclose(after["executed_twist"], motion, atol=1e-12)
+    assert np.abs(after["joint_velocities"]).max() == pytest.approx(np.pi)  # the speed limit
+    assert np.linalg.norm(motion) < 0.9 * np.linalg.norm(twist)
+
+
 @pytest.mark.parametrize("env_id", UR5_IDS)
 def test_every_start_keeps_the_target_visible_and_reachable(env_id):
     e = gym.make(env_id)
