@@ -14,6 +14,7 @@ from the third start of the paper's Table 2 next to PGM's (the issue's 1.5x targ
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import json
 import time
@@ -32,10 +33,14 @@ from smm_gym.controllers.smm_evaluators import LowRankMixture, direct_mixture
 VISP_MS = 8.4
 
 
+@functools.cache
 def desired_image(texture: str, shape: tuple[int, int]) -> np.ndarray:
+    """The env's desired view in grey, rendered once per texture and shape (read only)."""
     env = gym.make("smm_gym/FreeCamera6DoF-v0", image_size=shape, texture=texture)
     obs, _ = env.reset(seed=0)
-    return to_grey_u8(obs["desired_image"])
+    image = to_grey_u8(obs["desired_image"]).copy()
+    image.flags.writeable = False
+    return image
 
 
 SCENES = {"100x100": ("paper-table2", 2), "320x240": ("visp", 0)}

@@ -196,14 +196,15 @@ class DirectServo:
         if self._plane is not None and self.iteration > 0:
             self._moved = self._executed_twist(info)
             self._plane.moved(self._moved)
-        error = self.feature.compute(image) - self._desired_features
+        features = self.feature.compute(image)
+        error = features - self._desired_features
         mode = self._mode
         if mode == "mean-then-desired":
             mode = "desired" if self.law.released else "mean"
         if mode == "desired":
             L, H = self._L_desired, self._H_desired
         else:
-            L = self._current_interaction(image, error + self._desired_features)
+            L = self._current_interaction(image, features)
             if mode == "mean":
                 L = 0.5 * (L + self._L_desired)
             H = L.T @ L
