@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.camera import Camera
+from smm_gym.controllers.depth_prior import DepthPrior
 from smm_gym.controllers.feature import (
     VisualFeature,
     dense_interaction,
@@ -66,8 +67,11 @@ class DirectServo:
     online from the twists applied and the feature's change (``"estimated"``, ``PlaneDepth``;
     per-pixel features only; where the env's axes keep the depth, Z* is exact and is kept; the
     twist executed is the step info's ``executed_twist`` when the env reports it, as a robot's
-    odometry does, else the twist commanded). Uses only the images, the intrinsics, the desired
-    depth and the camera's own motion. An
+    odometry does, else the twist commanded). ``depth_prior``: far from the goal, the plane's
+    estimated depth on the optical axis joins the image as one more feature, ``log(Z / Z*)``
+    (2 1/2 D visual servoing), against the camera retreat of image-based servoing
+    (``DepthPrior``; per-pixel features and envs that move the depth only). Uses only the
+    images, the intrinsics, the desired depth and the camera's own motion. An
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
 
@@ -91,6 +95,7 @@ class DirectServo:
     #: Set on the instance only when not "desired": the configurations stored before the
     #: option existed keep their digests (``smm_gym.benchmark.fingerprint``).
     current_depth = "desired"
+    depth_prior = False  # likewise
 
     def __init__(
         self,
@@ -103,6 +108,7 @@ class DirectServo:
         robust_on: str = "feature",
         normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None,
         current_depth: str = "desired",
+        depth_prior: bool = False,
     ) -> None:
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
@@ -114,6 +120,13 @@ class DirectServo:
             raise ValueError(
                 "current_depth='estimated' sets the depth of L at the current image, which "
                 "interaction='desired' never uses"
+            )
+        if not isinstance(depth_prior, bool):
+            raise ValueError(f"depth_prior must be True or False, got {depth_prior!r}")
+        if depth_prior and interaction == "desired":
+            raise ValueError(
+                "depth_prior estimates the plane from L at the current image, which "
+                "interaction='desired' never computes"
             )
         if interaction in ("mean-then-desired", "current-if-planar") and not hasattr(
             law, "released"
@@ -129,6 +142,9 @@ class DirectServo:
         self.robust, self.robust_on, self.normalization = robust, robust_on, normalization
         if current_depth != DirectServo.current_depth:
             self.current_depth = current_depth
+        if depth_prior:
+            self.depth_prior = True
+            self._prior = DepthPrior()
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
 
@@ -173,8 +189,12 @@ class DirectServo:
         size = self._desired_features.shape[0]
         self._feature_pixels = pixels if pixels is not None and pixels.sum() == size else None
         self._plane = None
-        if self.current_depth == "estimated" and not planar:
+        if (self.current_depth == "estimated" or self.depth_prior) and not planar:
             self._plane = self._plane_depth(info)
+        if self.depth_prior:
+            self._prior.reset(self._depth_weight if 2 in self.columns else 0.0)
+            if self._plane is None or 2 not in self.columns:  # the depth is Z* throughout
+                self._prior.end()
         self._comparable = self._observed = False
         self._moved = np.zeros(len(TWIST_AXES))
         self.iteration = 0
@@ -185,6 +205,10 @@ class DirectServo:
         self._desired_features = self.feature.compute(self._desired)
         self._L_desired = self._interaction(self._desired)
         self._H_desired = self._L_desired.T @ self._L_desired
+        if self.depth_prior and 2 in self.columns:  # feature change per unit log depth
+            self._depth_weight = self.depth * float(
+                np.linalg.norm(self._L_desired[:, self.columns.index(2)])
+            )
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any] | None = None):
         if self._desired is None:
@@ -215,6 +239,10 @@ class DirectServo:
             H, g = L.T @ weighted, weighted.T @ error
             extra.update(self.robust.state(), inlier_fraction=float(np.mean(weights > 0.5)))
         cost = float(error @ error)
+        if self.depth_prior:
+            released = bool(getattr(self.law, "released", False))
+            H, g = self._prior.augment(H, g, cost, self._plane, self.columns, released)
+            extra.update(self._prior.state())
         if self.law.review(cost):
             velocity = saturate(self.law.velocity(H, g, self.iteration), self.limits)
         else:  # the law rejected the last step: undo it (a constant twist, reversed)
@@ -232,6 +260,8 @@ class DirectServo:
                 self._prepare_desired()
                 self._observed = False  # the next features are of another scale
                 self.law.rescaled()
+                if self.depth_prior:
+                    self._prior.end()
                 H = g = None  # the next cost is of another scale: nothing to compare it with
                 handback = getattr(self.schedule, "handback_damping", lambda: None)()
                 if handback is not None:  # the finest scale: FinerOnNoise's handback
@@ -278,6 +308,8 @@ class DirectServo:
         twist = self._moved if self._comparable else None
         self._plane.observe(features, unit_translation, L[:, 3:], twist)
         self._observed = True
+        if self.current_depth == "desired":  # the estimate serves the depth prior only
+            return L[:, self.columns]
         translation = unit_translation * self._plane.inverse_depth()[:, None]
         return np.column_stack([translation, L[:, 3:]])[:, self.columns]
 

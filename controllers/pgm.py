@@ -90,6 +90,7 @@ def pgm(
     patience: int = 10,
     interaction: str = "desired",
     current_depth: str = "desired",
+    depth_prior: bool = False,
     law: str = "lm",
     mu: float = 0.01,
     border: int | None = None,
@@ -104,7 +105,7 @@ def pgm(
     with L at the desired image and ViSP's schedule (gain 30/s, mu 0.01 then 1e-4), so that the
     leaderboard compares features, not laws. The authors' law is
     ``pgm(law="gn", interaction="current", gain=4.0)`` (Gauss-Newton, gain 0.16 per 0.04 s
-    iteration, L at the current image). ``interaction`` and ``current_depth`` as
+    iteration, L at the current image). ``interaction``, ``current_depth`` and ``depth_prior`` as
     ``DirectServo``'s.
     """
     control = make_law(law, gain, mu)
@@ -115,5 +116,6 @@ def pgm(
         law=control,
         interaction=interaction,
         current_depth=current_depth,
+        depth_prior=depth_prior,
         schedule=schedule,
     )

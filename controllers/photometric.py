@@ -56,17 +56,19 @@ def photometric(
     mu_switch_iteration: int = 90,
     interaction: str = "desired",
     current_depth: str = "desired",
+    depth_prior: bool = False,
     border: int | None = None,
     law: str = "lm",
     name: str = "photometric",
 ) -> DirectServo:
     """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
     after 90 iterations, L at the desired image); ``law`` as ``controllers.laws.make_law``,
-    ``interaction`` and ``current_depth`` as ``DirectServo``'s."""
+    ``interaction``, ``current_depth`` and ``depth_prior`` as ``DirectServo``'s."""
     return DirectServo(
         name=name,
         feature=PhotometricFeature(border),
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
         interaction=interaction,
         current_depth=current_depth,
+        depth_prior=depth_prior,
     )

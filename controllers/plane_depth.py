@@ -52,6 +52,18 @@ class PlaneDepth:
         """``zeta_i`` (m^-1) of every feature row."""
         return self._basis @ self.plane
 
+    def log_depth_ratio(self) -> float:
+        """``log(Z / Z*)``: the estimated depth on the optical axis, ``Z = 1 / q_z``, against
+        the desired one (2 1/2 D visual servoing's depth feature)."""
+        return float(-np.log(self.plane[2] / self.prior[2]))
+
+    def log_depth_rate(self) -> np.ndarray:
+        """The rate of ``log(Z / Z*)`` per unit twist ``(v, w)`` (6,): the plane moves as
+        ``dq/dt = -w x q + q (q . v)`` (``moved``), so the row is
+        ``(-q_x, -q_y, -q_z, q_y / q_z, -q_x / q_z, 0)``."""
+        qx, qy, qz = self.plane
+        return np.array([-qx, -qy, -qz, qy / qz, -qx / qz, 0.0])
+
     def moved(self, twist: np.ndarray) -> None:
         """The camera moved with the 6-vector ``twist`` (m/s, rad/s) for ``dt``: carry the
         plane and its information into the new camera frame."""

@@ -207,8 +207,9 @@ class SMMFeature:
 def smm(
     gain: float = 30.0,
     law: str = "adaptive-lm",
-    interaction: str = "current-if-planar",
-    current_depth: str = "desired",
+    interaction: str = "current",
+    current_depth: str | None = None,
+    depth_prior: bool | None = None,
     bandwidth: float = 2.0,
     weights: str = "intensity",
     variance: str = "scaled",
@@ -232,14 +233,19 @@ def smm(
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    with L at the current image where the env's axes keep the depth (Planar3DoF: there it is exact),
-    elsewhere at the mean of the desired and current images (ESM-like) until the law's rule is
-    released and at the desired image after (``"current-if-planar"``; up to commit 862fd5a
-    ``"mean-then-desired"`` everywhere, the preset ``smm-mean-then-desired``; the paper uses the
-    desired image throughout, ``interaction="desired"``; another law needs an interaction that does
-    not wait for the adaptive rule). ``current_depth="estimated"`` puts L at the current image (and
-    in the mean) at the plane's depth estimated online instead of Z* (``PlaneDepth``; the presets
-    ``smm-at-current-estimated``, ``smm-estimated``). ``law="lm"`` is Levenberg-Marquardt at a
+    with L at the current image (``interaction="current"``), at the depth of the plane estimated
+    online from the servo's own motion (``current_depth=None``: ``"estimated"``, ``PlaneDepth``;
+    on Planar3DoF, whose axes keep the depth, Z* is exact and kept), and far from the goal that
+    plane's ``log(Z / Z*)`` as one more feature, against image-based servoing's camera retreat
+    (``depth_prior=None``: on; ``DepthPrior``). ``None`` resolves to ``"desired"`` and off with
+    ``interaction="desired"`` (the paper's choice: L at the desired image throughout), which
+    computes no L at the current image. Since the commit after b95631c; before it the default was
+    L at the current image on Planar3DoF and elsewhere at the mean of the desired and current
+    images (ESM-like) until the law's rule is released, then at the desired image
+    (``"current-if-planar"``), at Z*, without the prior: the preset ``smm-without-depth-prior``
+    (``smm-mean-depth-prior`` adds the prior to it; ``"mean-then-desired"`` everywhere up to
+    commit 862fd5a, the preset ``smm-mean-then-desired``). Another law needs an interaction that
+    does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a
     constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default;
     with L at the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``);
     the paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
@@ -277,7 +283,8 @@ def smm(
         law=control,
         interaction=interaction,
         schedule=schedule,
-        current_depth=current_depth,
+        current_depth=current_depth or ("desired" if interaction == "desired" else "estimated"),
+        depth_prior=interaction != "desired" if depth_prior is None else depth_prior,
     )
 
 
@@ -329,8 +336,14 @@ def _bandwidth_schedule(
 _V03 = {"normaliser": "own", "floor_handback": False, "interaction": "mean-then-desired"}
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
 _DESIRED = {**_V03, "law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
-#: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
-SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
+#: The default ``smm`` up to commit b95631c, under every reading measured before the depth prior
+_BEFORE_PRIOR = {
+    "interaction": "current-if-planar",
+    "current_depth": "desired",
+    "depth_prior": False,
+}
+#: Readings measured before the depth prior: name -> (overrides of ``_BEFORE_PRIOR``, summary).
+_MEASURED_BEFORE_PRIOR: dict[str, tuple[dict[str, Any], str]] = {
     "smm-lm": (
         {**_DESIRED, "law": "lm"},
         "smm before the study: constant-mu LM, L at I* (student-smm's teacher, smm-residual's "
@@ -414,6 +427,22 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "smm-c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
         "smm-desired, bandwidth 8 px halved on stall down to 2",
+    ),
+    "smm-without-depth-prior": (
+        {},
+        "smm up to commit b95631c: L at the current image on Planar3DoF, else at the mean then "
+        "I*, at Z*; no depth prior",
+    ),
+}
+#: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
+SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
+    **{
+        name: ({**_BEFORE_PRIOR, **overrides}, summary)
+        for name, (overrides, summary) in _MEASURED_BEFORE_PRIOR.items()
+    },
+    "smm-mean-depth-prior": (
+        {**_BEFORE_PRIOR, "depth_prior": True},
+        "smm-without-depth-prior with the depth prior: L at the mean then I*, at Z*",
     ),
 }
 

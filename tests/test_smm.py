@@ -169,7 +169,10 @@ def test_study_presets_are_registered_and_distinct():
 
     default = make_controller("smm")
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
-    assert default.interaction == "current-if-planar"
+    assert default.interaction == "current" and default.current_depth == "estimated"
+    assert default.depth_prior  # and with interaction="desired" neither applies:
+    desired = smm(interaction="desired")
+    assert desired.current_depth == "desired" and not desired.depth_prior
     digests = {parameters_digest(default)}
     for name in SMM_PRESETS:
         preset = make_controller(name)
