@@ -91,6 +91,12 @@ GROUPS = {
         "pgm-current-alm",
         "pgm-current-alm-estimated",
     ),
+    "depth prior": (
+        "smm",
+        "smm-without-depth-prior",
+        "smm-mean-depth-prior",
+        "smm-at-current-estimated",
+    ),
     "normaliser, floor, shape": (
         "smm-0.3",
         "smm-floor-stop",

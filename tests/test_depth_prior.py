@@ -14,7 +14,7 @@ from smm_gym.controllers.depth_prior import DepthPrior
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
 from smm_gym.controllers.plane_depth import PlaneDepth
-from smm_gym.controllers.smm import smm
+from smm_gym.controllers.smm import smm, smm_preset
 
 
 def test_the_log_depth_rate_is_the_derivative_of_the_carried_plane():
@@ -68,6 +68,26 @@ def test_the_prior_stops_the_retreat_on_coffee():
     plain, guided = _depths("coffee", False, 41), _depths("coffee", True, 41)
     assert max(plain) > 4.0 and abs(plain[40] - 2.0) > 1.0
     assert max(guided[2:]) < guided[0] and abs(guided[40] - 2.0) < 0.01
+
+
+def test_the_default_is_precise_where_the_old_default_retreated():
+    """The default ``smm`` (L at the current image at the estimated depth, the prior on) is
+    precise (1 mm, 0.1 deg) from coffee Table 2 #1 within 60 steps; the old default
+    (``smm-without-depth-prior``) is past 3 m from the plane by then."""
+    spec = get_scenario("paper-table2").episodes()[1]
+    ends = []
+    for servo in (smm(), smm_preset("smm-without-depth-prior")):
+        env = make_env("FreeCamera6DoF-v0", 61, texture="coffee")
+        observation, info = env.reset(
+            seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
+        )
+        servo.reset(observation, info)
+        for _ in range(60):
+            observation, *_, info = env.step(servo.act(observation, info))
+        pose = env.unwrapped._pose
+        ends.append((info["translation_error"], info["rotation_error"], -pose[2, 3] / pose[2, 2]))
+    (t, r, _), (_, _, depth) = ends
+    assert t < 1e-3 and r < 0.1 and depth > 3.0
 
 
 @pytest.mark.parametrize("texture", ["brick", "retina.png"])
