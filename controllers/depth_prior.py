@@ -67,11 +67,13 @@ class DepthPrior:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The normal equations ``(H, g)`` of this iteration's cost, with the depth feature
         while the stage lasts (new arrays; the inputs unchanged)."""
-        if self.active and cost < self._best * (1.0 - self.stall):
+        if not self.active:
+            return H, g
+        if cost < self._best * (1.0 - self.stall):
             self._best, self._since_best = cost, 0
         else:
             self._since_best += 1
-        self.active = self.active and not released and self._since_best < self.patience
+        self.active = not released and self._since_best < self.patience
         if not self.active:
             return H, g
         self._first = cost if self._first is None else self._first

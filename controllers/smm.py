@@ -283,7 +283,11 @@ def smm(
         law=control,
         interaction=interaction,
         schedule=schedule,
-        current_depth=current_depth or ("desired" if interaction == "desired" else "estimated"),
+        current_depth=(
+            ("desired" if interaction == "desired" else "estimated")
+            if current_depth is None
+            else current_depth
+        ),
         depth_prior=interaction != "desired" if depth_prior is None else depth_prior,
     )
 

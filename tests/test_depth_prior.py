@@ -153,25 +153,10 @@ def test_the_prior_ends_on_a_stall():
         prior.reset(float("nan"))
 
 
-def test_the_prior_leaves_planar_episodes_and_stored_digests_alone():
-    """On Planar3DoF the depth is Z* throughout: the same episode with and without the
-    prior. Configurations without it keep their digests (the attribute is set only when on)."""
-    runs = []
-    for depth_prior in (False, True):
-        spec = get_scenario("paper-table1").episodes()[0]
-        env = make_env("Planar3DoF-v0", 30)
-        observation, info = env.reset(
-            seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
-        )
-        servo = smm(depth_prior=depth_prior)
-        servo.reset(observation, info)
-        actions = [servo.act(observation, info)]
-        for _ in range(29):
-            observation, *_, info = env.step(actions[-1])
-            actions.append(servo.act(observation, info))
-        assert "depth_prior_weight" not in servo.diagnostics
-        runs.append(np.array(actions))
-    assert np.array_equal(*runs)
+def test_configurations_without_the_prior_keep_their_digests():
+    """The attribute is set on the servo only when the prior is on, so the configurations
+    stored before it existed keep their digests (Planar3DoF episodes, identical with and
+    without it: tests/test_plane_depth.py)."""
     assert "depth_prior" not in vars(smm(depth_prior=False))
     assert parameters_digest(smm(depth_prior=False)) != parameters_digest(smm(depth_prior=True))
 

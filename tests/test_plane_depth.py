@@ -149,23 +149,24 @@ def test_the_photometric_estimate_lags_behind():
 
 
 def test_estimated_depth_keeps_z_star_where_the_axes_keep_the_depth():
-    """On Planar3DoF the plane stays at Z*: the same episode as with Z*, and no estimate."""
+    """On Planar3DoF the plane stays at Z*: the same episode as with Z*, with or without the
+    depth prior (``DepthPrior``, off there), and neither an estimate nor a prior reported."""
     runs = []
-    for current_depth in ("desired", "estimated"):
+    for current_depth, depth_prior in (("desired", False), ("estimated", False), (None, None)):
         spec = get_scenario("paper-table1").episodes()[0]
         env = make_env("Planar3DoF-v0", 30)
         observation, info = env.reset(
             seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)
         )
-        servo = smm(current_depth=current_depth)
+        servo = smm(current_depth=current_depth, depth_prior=depth_prior)  # None: the default
         servo.reset(observation, info)
         actions = [servo.act(observation, info)]
         for _ in range(29):
             observation, *_, info = env.step(actions[-1])
             actions.append(servo.act(observation, info))
-        assert "estimated_depth" not in servo.diagnostics
+        assert not {"estimated_depth", "depth_prior_weight"} & set(servo.diagnostics)
         runs.append(np.array(actions))
-    assert np.array_equal(*runs)
+    assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
 
 
 def test_the_estimate_takes_the_twist_the_env_reports():
