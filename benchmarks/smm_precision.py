@@ -1,7 +1,7 @@
 """Is SMM precise wherever the photometric servo is? Start by start, texture by texture.
 
 Usage: python benchmarks/smm_precision.py [--controller smm] [--controller-kwargs JSON]
-       [--workers N] [--out DIR]
+       [--textures NAME ...] [--photos NAME_OR_FILE ...] [--no-visp] [--workers N] [--out DIR]
 
 Both controllers run from every start of ``paper-table1`` (5) and ``shells`` (48) on
 Planar3DoF-v0 and FreeCamera6DoF-v0 and of ``paper-table2`` (10) on FreeCamera6DoF-v0, on the
@@ -11,6 +11,10 @@ and two photographs passed as user image files (scikit-image's ``immunohistochem
 each cell the table gives the starts on which ``photometric`` is precise (1 mm, 0.1 deg), how
 many of those the controller is precise on, and the ones it misses. Episodes are stored in
 ``DIR/records.jsonl`` (a rerun resumes).
+
+``--textures`` and ``--photos`` replace the two sets, for a check on scenes nobody tuned on: a
+texture is a name of the suite's set, a photo either the name of an image bundled with
+scikit-image or the path of an image file.
 """
 
 from __future__ import annotations
@@ -21,9 +25,11 @@ from pathlib import Path
 
 import _common
 import cv2
+import numpy as np
 import skimage.data
 
 from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.textures import TEXTURE_NAMES
 
 TEXTURES = ("camera", "astronaut", "coffee", "brick", "moon")
 PHOTOS = ("immunohistochemistry", "retina")
@@ -38,25 +44,57 @@ CELLS = (
 REFERENCE = "photometric"
 
 
-def photo_files(folder: Path) -> list[str]:
-    """The photographs as PNG files, written atomically once."""
-    folder.mkdir(parents=True, exist_ok=True)
+def texture_name(text: str) -> str:
+    """A texture of the suite's set, or an argparse error listing them."""
+    if text not in TEXTURE_NAMES:
+        raise argparse.ArgumentTypeError(
+            f"unknown texture {text!r}; expected one of {TEXTURE_NAMES}"
+        )
+    return text
+
+
+def photo_spec(text: str) -> str:
+    """An image file that exists, or the name of a scikit-image photograph that loads offline."""
+    if Path(text).is_file():
+        return text
+    if text not in skimage.data.__all__ or text == "download_all":
+        raise argparse.ArgumentTypeError(
+            f"photo {text!r} is neither an image file nor an image of skimage.data"
+        )
+    return text
+
+
+def photo_files(specs: list[str], folder: Path) -> list[str]:
+    """Image file paths: files as given, scikit-image photographs written once (atomically)."""
     paths = []
-    for name in PHOTOS:
-        path = folder / f"{name}.png"
+    for spec in specs:
+        if Path(spec).is_file():
+            paths.append(spec)
+            continue
+        path = folder / f"{spec}.png"
         if not path.exists():
-            rgb = getattr(skimage.data, name)()
+            try:
+                image = np.asarray(getattr(skimage.data, spec)())
+            except Exception as exc:  # images fetched through pooch fail offline
+                raise SystemExit(f"skimage.data.{spec} does not load here: {exc!r}") from exc
+            if image.dtype != np.uint8 or image.ndim not in (2, 3):
+                raise SystemExit(f"skimage.data.{spec} is not an 8-bit image ({image.dtype})")
+            if image.ndim == 3:
+                image = cv2.cvtColor(image[..., :3], cv2.COLOR_RGB2BGR)
+            folder.mkdir(parents=True, exist_ok=True)
             partial = path.with_suffix(".tmp.png")
-            cv2.imwrite(str(partial), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            cv2.imwrite(str(partial), image)
             partial.replace(path)
         paths.append(str(path))
     return paths
 
 
-def cells(photos: list[str]) -> list[tuple[str, str, str | None]]:
+def cells(
+    textures: list[str], photos: list[str], visp: bool = True
+) -> list[tuple[str, str, str | None]]:
     """(env, scenario, texture) triples; ``None`` keeps the scenario's own scene (visp)."""
-    textured = [(e, s, t) for t in (*TEXTURES, *photos) for e, s in CELLS]
-    return [("FreeCamera6DoF-v0", "visp", None), *textured]
+    textured = [(e, s, t) for t in (*textures, *photos) for e, s in CELLS]
+    return [("FreeCamera6DoF-v0", "visp", None)] * visp + textured
 
 
 def json_object(text: str) -> dict:
@@ -79,12 +117,15 @@ def main() -> None:
         default={},
         help='keyword arguments of the controller, as JSON: \'{"interaction": "current"}\'',
     )
+    parser.add_argument("--textures", nargs="+", type=texture_name, default=list(TEXTURES))
+    parser.add_argument("--photos", nargs="*", type=photo_spec, default=list(PHOTOS))
+    parser.add_argument("--no-visp", action="store_true", help="leave out the visp scene")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/smm_precision"))
     args = parser.parse_args()
-    photos = photo_files(args.out / "photos")
+    photos = photo_files(args.photos, args.out / "photos")
     rows, total_ref, total_hit = [], 0, 0
-    for env, scenario, texture in cells(photos):
+    for env, scenario, texture in cells(args.textures, photos, visp=not args.no_visp):
         precise = {}
         for controller in (REFERENCE, args.controller):
             records = evaluate(

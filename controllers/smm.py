@@ -207,7 +207,7 @@ class SMMFeature:
 def smm(
     gain: float = 30.0,
     law: str = "adaptive-lm",
-    interaction: str = "current",
+    interaction: str = "current-if-planar",
     current_depth: str | None = None,
     depth_prior: bool | None = None,
     bandwidth: float = 2.0,
@@ -233,18 +233,22 @@ def smm(
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
     Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    with L at the current image (``interaction="current"``), at the depth of the plane estimated
-    online from the servo's own motion (``current_depth=None``: ``"estimated"``, ``PlaneDepth``;
-    on Planar3DoF, whose axes keep the depth, Z* is exact and kept), and far from the goal that
-    plane's ``log(Z / Z*)`` as one more feature, against image-based servoing's camera retreat
-    (``depth_prior=None``: on; ``DepthPrior``). ``None`` resolves to ``"desired"`` and off with
+    with L at the current image on Planar3DoF (whose axes keep the depth, so Z* is exact) and
+    elsewhere at the mean of the desired and current images (ESM-like) until the law's rule is
+    released, then at the desired image (``interaction="current-if-planar"``), at Z*; and far from
+    the goal the depth ``log(Z / Z*)`` of the plane estimated online from the servo's own motion
+    (``PlaneDepth``) as one more feature, against image-based servoing's camera retreat
+    (``depth_prior=None``: on; ``DepthPrior``). ``current_depth=None`` resolves to
+    ``"estimated"`` (L at the current image at that plane's depth) with ``interaction="current"``
+    and to ``"desired"`` (Z*) otherwise; ``depth_prior=None`` to off with
     ``interaction="desired"`` (the paper's choice: L at the desired image throughout), which
-    computes no L at the current image. Since the commit after b95631c; before it the default was
-    L at the current image on Planar3DoF and elsewhere at the mean of the desired and current
-    images (ESM-like) until the law's rule is released, then at the desired image
-    (``"current-if-planar"``), at Z*, without the prior: the preset ``smm-without-depth-prior``
-    (``smm-mean-depth-prior`` adds the prior to it; ``"mean-then-desired"`` everywhere up to
-    commit 862fd5a, the preset ``smm-mean-then-desired``). Another law needs an interaction that
+    computes no L at the current image. Since the commit after 60831de (the preset
+    ``smm-mean-depth-prior`` is the same configuration). From the commit after b95631c to 60831de
+    the default was L at the current image at the estimated depth, with the prior: the preset
+    ``smm-at-current-depth-prior``, which lost more starts on scenes nobody tuned on
+    (docs/smm-study.md, "Held-out scenes"); before it, today's default without the prior: the
+    preset ``smm-without-depth-prior`` (``"mean-then-desired"`` everywhere up to commit 862fd5a,
+    the preset ``smm-mean-then-desired``). Another law needs an interaction that
     does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a
     constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default;
     with L at the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``);
@@ -284,7 +288,7 @@ def smm(
         interaction=interaction,
         schedule=schedule,
         current_depth=(
-            ("desired" if interaction == "desired" else "estimated")
+            ("estimated" if interaction == "current" else "desired")
             if current_depth is None
             else current_depth
         ),
@@ -446,7 +450,13 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     },
     "smm-mean-depth-prior": (
         {**_BEFORE_PRIOR, "depth_prior": True},
-        "smm-without-depth-prior with the depth prior: L at the mean then I*, at Z*",
+        "smm-without-depth-prior with the depth prior: L at the mean then I*, at Z* (the "
+        "default smm's configuration since the commit after 60831de)",
+    ),
+    "smm-at-current-depth-prior": (
+        {"interaction": "current", "current_depth": "estimated", "depth_prior": True},
+        "smm from the commit after b95631c to 60831de: L at the current image at the plane's "
+        "depth estimated online, with the depth prior",
     ),
 }
 

@@ -169,9 +169,18 @@ def test_study_presets_are_registered_and_distinct():
 
     default = make_controller("smm")
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
-    assert default.interaction == "current" and default.current_depth == "estimated"
-    assert default.depth_prior  # and with interaction="desired" neither applies:
-    desired = smm(interaction="desired")
+    assert default.interaction == "current-if-planar" and default.current_depth == "desired"
+    assert default.depth_prior
+    same = make_controller("smm-mean-depth-prior")  # the default's configuration, measured
+    same.name = "smm"
+    assert parameters_digest(same) == parameters_digest(default)
+    current = smm(interaction="current")  # L at the current image: at the estimated depth
+    assert current.current_depth == "estimated" and current.depth_prior
+    current.name = "smm-at-current-depth-prior"  # the default up to 60831de
+    assert parameters_digest(current) == parameters_digest(
+        make_controller("smm-at-current-depth-prior")
+    )
+    desired = smm(interaction="desired")  # and with interaction="desired" neither applies
     assert desired.current_depth == "desired" and not desired.depth_prior
     digests = {parameters_digest(default)}
     for name in SMM_PRESETS:
