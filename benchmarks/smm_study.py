@@ -94,7 +94,7 @@ GROUPS = {
     "depth prior": (
         "smm",
         "smm-without-depth-prior",
-        "smm-mean-depth-prior",
+        "smm-at-current-depth-prior",
         "smm-at-current-estimated",
     ),
     "normaliser, floor, shape": (

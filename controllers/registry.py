@@ -31,10 +31,10 @@ from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_p
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
     "smm": (
         smm,
-        "Student's t mixture model VS (seed paper): adaptive LM, L at the current image at the "
-        "plane's depth estimated online, that depth as a feature far from the goal (depth prior), "
-        "both mixtures over Z(I*), 2 px halved at each noise stall down to 0.5 px, then "
-        "constant-mu LM",
+        "Student's t mixture model VS (seed paper): adaptive LM, L at the mean image then at I* "
+        "(at the current image on Planar3DoF), the depth of the plane estimated online as a "
+        "feature far from the goal (depth prior), both mixtures over Z(I*), 2 px halved at each "
+        "noise stall down to 0.5 px, then constant-mu LM",
     ),
     **{
         name: (functools.partial(smm_preset, name), summary)
