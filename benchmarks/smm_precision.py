@@ -94,7 +94,7 @@ def cells(
 ) -> list[tuple[str, str, str | None]]:
     """(env, scenario, texture) triples; ``None`` keeps the scenario's own scene (visp)."""
     textured = [(e, s, t) for t in (*textures, *photos) for e, s in CELLS]
-    return [("FreeCamera6DoF-v0", "visp", None)] * visp + textured
+    return [("FreeCamera6DoF-v0", "visp", None), *textured] if visp else textured
 
 
 def json_object(text: str) -> dict:
