@@ -4,7 +4,9 @@ The features are the projections ``s = U_k^T (I - m)`` of the interior grey leve
 ``components`` leading principal directions ``U_k`` of views rendered around the desired pose
 (``controllers.luminance_mapping``, ``L_s = U_k^T L_I``). The views are learned at reset from
 the env's own renderer (``info["render_view"]``, which ``smm_gym.benchmark.harness`` adds) and
-cached per scene (desired image, camera, depth, axes and sampling parameters).
+cached per scene: the desired image and pose, one sampled view (two scenes that look the same
+from the goal but not around it get two bases), the camera, depth, axes and sampling
+parameters. The basis is a function of the scene alone, never of the episodes before.
 
 Sampling, ViSP's ``photometricMappingVisualServoing`` example expressed in the desired
 camera's frame and its view's footprint ``(F_w, F_h) = Z* (w / fx, h / fy)``: the camera centre
@@ -127,7 +129,7 @@ class PCAServo(DirectServo):
         if desired is None:
             raise ValueError(f"{self.name}: the observation at reset must hold 'desired_image'")
         self.feature.setup(camera)
-        key = self._scene_key(desired, camera, depth, tuple(info["twist_axes"]))
+        key = self._scene_key(desired, camera, depth, info)
         if key not in _CACHE:
             _CACHE[key] = self._learn(camera, depth, info)
             while len(_CACHE) > _CACHE_SIZE:
@@ -159,8 +161,20 @@ class PCAServo(DirectServo):
             "(lower spread)"
         )
 
-    def _scene_key(self, desired: np.ndarray, camera: Camera, depth: float, axes: tuple) -> str:
+    def _scene_key(
+        self, desired: np.ndarray, camera: Camera, depth: float, info: dict[str, Any]
+    ) -> str:
+        axes = tuple(info["twist_axes"])
+        wTd = np.asarray(info["desired_camera_pose"], dtype=np.float64)
         digest = hashlib.blake2b(np.ascontiguousarray(desired).tobytes(), digest_size=16)
+        digest.update(np.ascontiguousarray(wTd).tobytes())
+        probe = view_offsets(
+            camera, depth, axes, 1, self.spread, self.roll_deg, np.random.default_rng(self.seed)
+        )[0]
+        try:
+            digest.update(np.ascontiguousarray(info["render_view"](wTd @ probe)).tobytes())
+        except ValueError:  # a pose the arm cannot reach: the other parts tell the scene
+            digest.update(b"unreachable")
         parameters = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
         settings = (depth, axes, self.components, self.samples, self.spread, self.roll_deg)
         digest.update(repr((parameters, settings, self.seed, self.feature.border)).encode())

@@ -331,11 +331,12 @@ class UR5Env(ServoEnv):
         return np.array(points)
 
     def _render_view(self, wTc: Pose) -> np.ndarray:
-        """The view at any camera pose the arm can reach (for figures and animations)."""
+        """The clean view (no occluder) at any camera pose the arm can reach: it depends on
+        the pose alone, never on the episode's state (``pca`` learns its basis from it)."""
         q, residual = self.solve_ik(wTc)
         if residual > 1e-6:
             raise ValueError(f"the arm cannot reach camera pose {np.round(wTc[:3, 3], 4).tolist()}")
-        image = self._render_at(q)[0]
+        image = self._render_at(q, clean=True)[0]
         self._kinematics(self._q)
         return image
 
@@ -370,8 +371,9 @@ class UR5Env(ServoEnv):
                 ) from exc
         return self._renderer
 
-    def _scene_hook(self, rendering_desired: bool) -> None:
-        """Adjust the scene before a render (the occluded variant moves its cube here)."""
+    def _scene_hook(self, clean: bool) -> None:
+        """Adjust the scene before a render of the current view, or of the clean scene (the
+        desired view, ``render_view``): the occluded variant moves its cube here."""
 
     def _update_scene(self, renderer: mujoco.Renderer, wTc: Pose) -> None:
         """The renderer's scene at camera pose ``wTc``, without the geoms whose bounding
@@ -388,11 +390,12 @@ class UR5Env(ServoEnv):
         finally:
             self.model.geom_group[:] = groups
 
-    def _render_at(self, q: np.ndarray, with_target: bool = False):
-        """Image at joint angles ``q`` (grey or RGB); with ``with_target`` also the metric
+    def _render_at(self, q: np.ndarray, with_target: bool = False, clean: bool = False):
+        """Image at joint angles ``q`` (grey or RGB) of the clean scene if ``clean`` or
+        ``with_target``, else as the episode shows it; with ``with_target`` also the metric
         depth and the mask of the target objects' pixels."""
         wTc = self._kinematics(q)
-        self._scene_hook(rendering_desired=with_target)
+        self._scene_hook(clean=clean or with_target)
         mujoco.mj_kinematics(self.model, self.data)
         renderer = self._renderer_for()
         self._update_scene(renderer, wTc)

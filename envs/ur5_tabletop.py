@@ -107,11 +107,11 @@ class UR5TabletopEnv(UR5Env):
         roll = make_pose_euler((0.0, 0.0, 0.0), (0.0, 0.0, self.desired_roll_deg))
         return look_down_at(GROUP_CENTRE, self.desired_offset) @ roll
 
-    def _scene_hook(self, rendering_desired: bool) -> None:
+    def _scene_hook(self, clean: bool) -> None:
         if not self.occluded:
             return
         mocap = self.model.body("occluder").mocapid[0]
-        if rendering_desired or not hasattr(self, "_cube_path"):
+        if clean or not hasattr(self, "_cube_path"):
             self.data.mocap_pos[mocap] = (0.0, 0.0, -5.0)
             return
         start, end = self._cube_path

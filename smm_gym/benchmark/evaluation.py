@@ -1,10 +1,13 @@
 """Evaluate any policy on any registered env over a scenario set, serially or in processes.
 
-``evaluate`` expands a scenario into episode tasks, skips those already in the output file,
-runs the rest (in ``workers`` processes, each building its own env and renderer) and streams
-one record per finished episode to the append-only JSONL store. Records carry the suite and
-library versions, the git commit and the machine. Serial and parallel runs of the same seeds
-give identical records (apart from timings).
+``evaluate`` expands a scenario into episode tasks, skips those already in the output file
+(written by the same code: ``fingerprint.source_digest``), runs the rest (in ``workers``
+processes, each building its own env and renderer) and streams one record per finished episode
+to the append-only JSONL store, which several runs may share (``results.ResultStore``). Records
+carry the suite and library versions, the code's digest, the git commit and the machine. An
+episode's record does not depend on the episodes run before it, their order or the number of
+workers (apart from timings): each episode runs on a freshly reset env with one thread per
+library (BLAS, OpenCV, torch) in every process, serial or not.
 """
 
 from __future__ import annotations
@@ -12,13 +15,15 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib.util
+import itertools
 import multiprocessing
 import os
 import platform
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import time
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,8 +32,10 @@ import cv2
 import gymnasium
 import numpy as np
 import scipy
+import threadpoolctl
 
 import smm_gym
+from smm_gym.benchmark.fingerprint import factory_fingerprint, source_digest
 from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, run_episode
 from smm_gym.benchmark.policy import Policy
 from smm_gym.benchmark.results import ResultStore, config_digest, record_key
@@ -86,6 +93,7 @@ def metadata() -> dict[str, Any]:
         "scipy": scipy.__version__,
         "opencv": cv2.__version__,
         "python": platform.python_version(),
+        "source": source_digest(),
         "git_commit": commit or None,
         "machine": f"{platform.node()} {platform.machine()} {platform.processor()}".strip(),
     }
@@ -111,18 +119,19 @@ def _make_policy(task: Task) -> Policy:
 
 
 def run_task(task: Task) -> dict[str, Any]:
-    """Run one task (in this process) and return its record."""
+    """Run one task (in this process, on one thread per library) and return its record."""
     env = _cached_env(task.env_id, _freeze(task.env_kwargs), task.max_steps)
     policy = _make_policy(task)
-    result = run_episode(
-        env,
-        policy,
-        task.spec,
-        scenario=task.scenario,
-        episode=task.episode,
-        stop_rule=task.stop_rule,
-        record_trajectory=task.trajectories,
-    )
+    with _one_thread():
+        result = run_episode(
+            env,
+            policy,
+            task.spec,
+            scenario=task.scenario,
+            episode=task.episode,
+            stop_rule=task.stop_rule,
+            record_trajectory=task.trajectories,
+        )
     record = result.to_dict()
     record.update(
         env=task.env_id,
@@ -136,6 +145,25 @@ def run_task(task: Task) -> dict[str, Any]:
     if source is not None:  # a plug-in is named as the user named it, with its origin
         record.update(controller=task.controller, plugin=source)
     return record
+
+
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    """One thread for BLAS and OpenMP (``threadpoolctl``), OpenCV and torch while open, as in
+    the workers (``ONE_THREAD_ENV``): a parallel reduction sums in another order, and a
+    marginal episode then ends elsewhere with 1 and with 2 workers."""
+    torch = sys.modules.get("torch")
+    saved = cv2.getNumThreads(), torch.get_num_threads() if torch else None
+    cv2.setNumThreads(1)
+    if torch:
+        torch.set_num_threads(1)
+    try:
+        with threadpoolctl.threadpool_limits(limits=1):
+            yield
+    finally:
+        cv2.setNumThreads(saved[0])
+        if torch and saved[1] is not None:
+            torch.set_num_threads(saved[1])
 
 
 def tasks_for(
@@ -161,7 +189,7 @@ def tasks_for(
     built = (
         controller_fingerprint(controller, **controller_kwargs)
         if isinstance(controller, str)
-        else None
+        else factory_fingerprint(controller, **controller_kwargs)
     )
     config = config_digest(
         env_kwargs=env_kwargs,
@@ -169,7 +197,7 @@ def tasks_for(
         max_steps=max_steps,
         scenario_version=spec.version,
         suite=smm_gym.__version__,
-        **({"controller": built} if built is not None else {}),
+        controller=built,
     )
     return [
         Task(
@@ -196,28 +224,106 @@ def run_tasks(
     progress: Callable[[dict[str, Any]], None] | None = None,
     ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run tasks not already stored in ``output``; return every task's record in task order.
+    """Run tasks not already stored in ``output`` by this code; return every task's record in
+    task order.
 
-    ``workers`` > 1 runs them in local processes; ``ray_address`` on a Ray cluster instead
-    (``"local"`` starts a local Ray instance; needs the ``ray`` extra)."""
+    Records of the same episodes written by other code (another ``source_digest``) are not
+    reused: they are counted on stderr and the episodes run again. Other runs may share
+    ``output``: each claims an episode before running it and waits for the episodes others
+    claimed (``results.ResultStore``). ``workers`` > 1 runs them in local processes;
+    ``ray_address`` on a Ray cluster instead (``"local"`` starts a local Ray instance; needs
+    the ``ray`` extra)."""
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if ray_address is not None and importlib.util.find_spec("ray") is None:
         raise ValueError("running on Ray needs the ray extra: pip install 'smm-gym[ray]'")
-    store = ResultStore(output) if output is not None else None
     names = _record_names(tasks)
-    stored = {record_key(r): r for r in store.records} if store else {}
-    todo = [t for t in tasks if t.key(names[id(t)]) not in stored]
-    fresh: dict[tuple, dict[str, Any]] = {}
-    runner = _execute(todo, workers) if ray_address is None else _execute_ray(todo, ray_address)
-    for record in runner:
-        fresh[record_key(record)] = record
-        if store is not None:
+    keys = {id(t): t.key(names[id(t)]) for t in tasks}
+
+    def execute(todo: Iterable[Task]) -> Iterator[dict[str, Any]]:
+        if ray_address is None:
+            return _execute(todo, workers)
+        return _execute_ray(list(todo), ray_address)
+
+    if output is None:
+        records = {}
+        for record in execute(tasks):
+            records[record_key(record)] = record
+            if progress is not None:
+                progress(record)
+        return [records[keys[id(t)]] for t in tasks]
+    store = ResultStore(output)
+    stale = {
+        record_key(r) for r in store.records if not _current(r) and record_key(r) in keys.values()
+    }
+    found = _current_records(store.records)
+    if stale - found.keys():
+        print(
+            f"{output}: {len(stale - found.keys())} stored episodes were written by other "
+            f"code than this ({source_digest()}): running them again",
+            file=sys.stderr,
+        )
+    pending = [t for t in tasks if keys[id(t)] not in found]
+    while pending:
+        waiting: list[Task] = []
+
+        def claimed(batch: list[Task] = pending, waiting: list[Task] = waiting) -> Iterator[Task]:
+            for task in batch:
+                found.update(_current_records(store.refresh()))
+                if keys[id(task)] in found:
+                    continue
+                if store.claim(keys[id(task)]):
+                    yield task
+                else:
+                    waiting.append(task)
+
+        for record in execute(claimed()):
             store.append(record)
-        if progress is not None:
-            progress(record)
-    merged = {**stored, **fresh}
-    return [merged[t.key(names[id(t)])] for t in tasks]
+            store.release(record_key(record))
+            found[record_key(record)] = record
+            if progress is not None:
+                progress(record)
+        pending = _await_others(store, waiting, keys, found, progress)
+    return [found[keys[id(t)]] for t in tasks]
+
+
+def _current(record: dict[str, Any]) -> bool:
+    """Whether a stored record was written by this code."""
+    return record.get("meta", {}).get("source") == source_digest()
+
+
+def _current_records(records: list[dict[str, Any]]) -> dict[tuple, dict[str, Any]]:
+    return {record_key(r): r for r in records if _current(r)}
+
+
+def _await_others(
+    store: ResultStore,
+    waiting: list[Task],
+    keys: dict[int, tuple],
+    found: dict[tuple, dict[str, Any]],
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> list[Task]:
+    """Wait until the episodes other writers claimed are stored; return those whose claim
+    was given up or whose writer died before storing them, for this run to take over."""
+    while waiting:
+        wanted = {keys[id(t)] for t in waiting}
+        for record in store.refresh():
+            key = record_key(record)
+            if _current(record) and key not in found:
+                found[key] = record
+                if progress is not None and key in wanted:
+                    progress(record)
+        waiting = [t for t in waiting if keys[id(t)] not in found]
+        orphans = [t for t in waiting if store.claim(keys[id(t)])]
+        if orphans:
+            return orphans
+        if waiting:
+            time.sleep(POLL_SECONDS)
+    return []
+
+
+#: How often a run waiting for another writer's episodes reads the store again (s).
+POLL_SECONDS = 0.2
 
 
 def _record_names(tasks: list[Task]) -> dict[int, str]:
@@ -282,8 +388,11 @@ def _one_thread_per_worker() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
-    if workers == 1 or len(tasks) <= 1:
+def _execute(tasks: Iterable[Task], workers: int) -> Iterator[dict[str, Any]]:
+    """Records of ``tasks``, drawn one at a time as a worker frees up (an episode is claimed
+    only when it starts), in the order they finish."""
+    tasks = iter(tasks)
+    if workers == 1:
         for task in tasks:
             yield run_task(task)
         return
@@ -294,9 +403,12 @@ def _execute(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
             max_workers=workers, mp_context=context, initializer=_one_thread_per_worker
         ) as pool,
     ):
-        futures = [pool.submit(run_task, task) for task in tasks]
-        for future in as_completed(futures):
-            yield future.result()
+        running = {pool.submit(run_task, task) for task in itertools.islice(tasks, workers)}
+        while running:
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+                running.update(pool.submit(run_task, t) for t in itertools.islice(tasks, 1))
 
 
 def _execute_ray(tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:

@@ -1,11 +1,14 @@
 """What identifies a built controller's behaviour, for the results store's keys: a digest of its
 configuration, so that a changed default (not only a changed argument) never reuses stored
-episodes."""
+episodes; and a digest of the suite's own code, so that changed code never does either."""
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -56,3 +59,77 @@ def describe(value: Any, depth: int = 0, seen: frozenset[int] = frozenset()) -> 
     if attributes is None:
         return f"<{kind.__module__}.{kind.__qualname__}>"
     return f"{kind.__module__}.{kind.__qualname__}({inner(attributes)})"
+
+
+def factory_fingerprint(factory: Any, **kwargs: Any) -> str:
+    """What identifies a controller given as a callable rather than a registry name: the
+    callable (qualified name; a function's code and closure too) and the parameters of the
+    policy it builds with ``kwargs`` (``parameters_digest``)."""
+    text = describe(factory)
+    code = getattr(factory, "__code__", None)
+    if code is not None:
+        closure = [cell.cell_contents for cell in getattr(factory, "__closure__", None) or ()]
+        text += f" {_code_text(code)} {describe(closure)} {describe(factory.__defaults__)}"
+    identity = hashlib.sha256(text.encode()).hexdigest()[:12]
+    return f"callable-{identity}-{parameters_digest(factory(**kwargs))}"
+
+
+def _code_text(code: Any) -> str:
+    """A code object's bytecode, names and constants (nested code objects included)."""
+    consts = [_code_text(c) if hasattr(c, "co_code") else repr(c) for c in code.co_consts]
+    return f"{code.co_code.hex()} {code.co_names} {consts}"
+
+
+#: Modules that present results and never change an episode: left out of ``source_digest``.
+PRESENTATION = frozenset(
+    {
+        "smm_gym/cli.py",
+        "smm_gym/benchmark/leaderboard.py",
+        "smm_gym/benchmark/figures.py",
+        "smm_gym/benchmark/reproduce.py",
+        "smm_gym/baselines/model_card.py",
+    }
+)
+#: The packages whose code runs an episode.
+SOURCE_PACKAGES = (
+    "smm_gym",
+    "smm_gym.benchmark",
+    "smm_gym.envs",
+    "smm_gym.controllers",
+    "smm_gym.baselines",
+)
+
+
+@functools.cache
+def source_digest() -> str:
+    """Short sha256 (12 hex) of the suite's code that runs an episode: the syntax tree of every
+    module of ``SOURCE_PACKAGES`` but ``PRESENTATION``, docstrings removed, so that comments,
+    formatting and documentation do not count and any change of code does. A stored record is
+    reused only by the code that wrote it (``evaluation.run_tasks``)."""
+    digest = hashlib.sha256()
+    for package in SOURCE_PACKAGES:
+        spec = importlib.util.find_spec(package)
+        if spec is None or not spec.submodule_search_locations:
+            raise RuntimeError(f"the suite's package {package} is not importable")
+        folder = Path(next(iter(spec.submodule_search_locations)))
+        for path in sorted(folder.glob("*.py")):
+            name = f"{package.replace('.', '/')}/{path.name}"
+            if name in PRESENTATION:
+                continue
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            digest.update(f"{name}\n{ast.dump(_without_docstrings(tree))}\n".encode())
+    return digest.hexdigest()[:12]
+
+
+def _without_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]
+    return tree
