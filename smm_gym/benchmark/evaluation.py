@@ -252,39 +252,33 @@ def run_tasks(
             if progress is not None:
                 progress(record)
         return [records[keys[id(t)]] for t in tasks]
-    store = ResultStore(output)
-    stale = {
-        record_key(r) for r in store.records if not _current(r) and record_key(r) in keys.values()
-    }
-    found = _current_records(store.records)
-    if stale - found.keys():
+    store = ResultStore(output, accept=_current)
+    stale = {record_key(r) for r in store.records if not _current(r)} & set(keys.values())
+    stale = {k for k in stale if k not in store}
+    if stale:
         print(
-            f"{output}: {len(stale - found.keys())} stored episodes were written by other "
-            f"code than this ({source_digest()}): running them again",
+            f"{output}: {len(stale)} stored episodes were written by other code than this "
+            f"({source_digest()}): running them again",
             file=sys.stderr,
         )
-    pending = [t for t in tasks if keys[id(t)] not in found]
+    pending = [t for t in tasks if keys[id(t)] not in store]
     while pending:
         waiting: list[Task] = []
 
         def claimed(batch: list[Task] = pending, waiting: list[Task] = waiting) -> Iterator[Task]:
             for task in batch:
-                found.update(_current_records(store.refresh()))
-                if keys[id(task)] in found:
-                    continue
                 if store.claim(keys[id(task)]):
                     yield task
-                else:
+                elif keys[id(task)] not in store:  # another writer runs it
                     waiting.append(task)
 
         for record in execute(claimed()):
             store.append(record)
             store.release(record_key(record))
-            found[record_key(record)] = record
             if progress is not None:
                 progress(record)
-        pending = _await_others(store, waiting, keys, found, progress)
-    return [found[keys[id(t)]] for t in tasks]
+        pending = _await_others(store, waiting, keys, progress)
+    return [store.get(keys[id(t)]) for t in tasks]
 
 
 def _current(record: dict[str, Any]) -> bool:
@@ -292,28 +286,20 @@ def _current(record: dict[str, Any]) -> bool:
     return record.get("meta", {}).get("source") == source_digest()
 
 
-def _current_records(records: list[dict[str, Any]]) -> dict[tuple, dict[str, Any]]:
-    return {record_key(r): r for r in records if _current(r)}
-
-
 def _await_others(
     store: ResultStore,
     waiting: list[Task],
     keys: dict[int, tuple],
-    found: dict[tuple, dict[str, Any]],
     progress: Callable[[dict[str, Any]], None] | None,
 ) -> list[Task]:
-    """Wait until the episodes other writers claimed are stored; return those whose claim
-    was given up or whose writer died before storing them, for this run to take over."""
+    """Wait until the episodes other writers claimed are stored; return those whose writer
+    died (or gave them up) before storing them, for this run to take over."""
     while waiting:
-        wanted = {keys[id(t)] for t in waiting}
-        for record in store.refresh():
-            key = record_key(record)
-            if _current(record) and key not in found:
-                found[key] = record
-                if progress is not None and key in wanted:
-                    progress(record)
-        waiting = [t for t in waiting if keys[id(t)] not in found]
+        store.refresh()
+        for task in [t for t in waiting if keys[id(t)] in store]:
+            waiting.remove(task)
+            if progress is not None:
+                progress(store.get(keys[id(task)]))
         orphans = [t for t in waiting if store.claim(keys[id(t)])]
         if orphans:
             return orphans
@@ -352,7 +338,7 @@ def stored_records(
     have none: a store may hold other suites' episodes and earlier versions' (whose ``config``
     differs), which a rebuild of one suite must leave out."""
     names = _record_names(tasks)
-    by_key = {record_key(r): r for r in records}
+    by_key = {record_key(r): r for r in sorted(records, key=_current)}  # this code's last
     found = [by_key.get(t.key(names[id(t)])) for t in tasks]
     return [r for r in found if r is not None], sum(r is None for r in found)
 

@@ -14,7 +14,7 @@ import json
 import os
 import socket
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -132,24 +132,34 @@ class ResultStore:
     episode the other has claimed. A claim whose process has died on this host is taken over;
     ``refresh`` reads what other writers appended since."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(
+        self, path: str | Path, accept: Callable[[dict[str, Any]], bool] | None = None
+    ) -> None:
+        """``accept`` tells the records that count as done (all, by default): an episode
+        whose only records it refuses can be claimed and run again."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.claims = self.path.with_name(self.path.name + ".claims")
         self._lock = filelock.FileLock(self.path.with_name(self.path.name + ".lock"))
+        self._accept = accept or (lambda record: True)
         self.records: list[dict[str, Any]] = []
-        self._keys: set[tuple] = set()
+        self._accepted: dict[tuple, dict[str, Any]] = {}
         self._offset = self._line = 0
         self.refresh()
 
     def __contains__(self, key: tuple) -> bool:
-        return key in self._keys
+        """Whether an accepted record of episode ``key`` is stored (as of the last read)."""
+        return key in self._accepted
+
+    def get(self, key: tuple) -> dict[str, Any] | None:
+        """The last accepted record of episode ``key`` (as of the last read), or None."""
+        return self._accepted.get(key)
 
     def refresh(self) -> list[dict[str, Any]]:
         """Read the records appended since the last read; return them."""
         new, self._offset, self._line = _read_from(self.path, self._offset, self._line)
         self.records += new
-        self._keys.update(record_key(r) for r in new)
+        self._accepted.update((record_key(r), r) for r in new if self._accept(r))
         return new
 
     def append(self, record: dict[str, Any]) -> None:
@@ -173,9 +183,12 @@ class ResultStore:
     def claim(self, key: tuple) -> bool:
         """Whether this process may run the episode ``key``: True once it holds the claim
         (made now, already its own, or taken over from a process that died on this host),
-        False while another live writer holds it."""
+        False while another live writer holds it or once an accepted record of it is stored."""
         path = self._claim_path(key)
         with self._lock:
+            self.refresh()
+            if key in self._accepted:
+                return False
             if path.exists():
                 owner = _read_owner(path)
                 if owner == _OWNER:
