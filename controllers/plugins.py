@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import inspect
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -52,6 +53,26 @@ def resolve(path: str) -> Callable[..., Any]:
             "class returning a Policy"
         )
     return target
+
+
+def check_parameters(factory: Callable[..., Any], overrides: dict[str, Any], name: str) -> None:
+    """A ValueError naming the parameters if ``factory`` cannot be called with ``overrides``
+    (a keyword it does not take, or a required one missing), before it is called: a
+    TypeError raised inside a factory is a bug, and surfaces with its traceback."""
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):  # no signature to read (a builtin): the call will tell
+        return
+    try:
+        signature.bind(**overrides)
+    except TypeError as exc:
+        takes = ", ".join(
+            p.name for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD
+        )
+        raise ValueError(
+            f"bad parameters {overrides} for controller {name!r}: {exc} (it takes: "
+            f"{takes or 'no parameters'})"
+        ) from None
 
 
 def check_policy(policy: Any, name: str) -> Policy:
@@ -98,7 +119,9 @@ def entry_point_controllers() -> dict[str, tuple[Callable[..., Policy], str]]:
 
 def _lazy(path: str) -> Callable[..., Policy]:
     def factory(**overrides: Any) -> Policy:
-        return resolve(path)(**overrides)
+        target = resolve(path)
+        check_parameters(target, overrides, path)
+        return target(**overrides)
 
     factory.import_path = path  # type: ignore[attr-defined]
     return factory

@@ -17,6 +17,7 @@ from smm_gym.controllers.pca import pca
 from smm_gym.controllers.pgm import pgm
 from smm_gym.controllers.photometric import photometric
 from smm_gym.controllers.plugins import (
+    check_parameters,
     check_policy,
     entry_point_controllers,
     is_import_path,
@@ -120,8 +121,6 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
             f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}, "
             "sb3:PATH or an import path module:factory"
         )
-    try:
-        policy = factory(**overrides)
-    except TypeError as exc:
-        raise ValueError(f"bad parameters {overrides} for controller {name!r}: {exc}") from None
+    check_parameters(factory, overrides, name)
+    policy = factory(**overrides)  # a TypeError from inside is a bug: it keeps its traceback
     return policy if name in BUILTIN else check_policy(policy, name)

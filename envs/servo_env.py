@@ -317,8 +317,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         }
 
 
+#: The largest image side (px) an env renders: 4096 x 4096 grey images take 16 MiB each and
+#: a direct servo's interaction matrix 800 MiB; larger ones end in a MemoryError deep in numpy.
+MAX_IMAGE_SIDE = 4096
+
+
 def parse_image_size(image_size: Any) -> tuple[int, int]:
-    """``(height, width)`` as positive ints, or a ValueError naming the bad value."""
+    """``(height, width)`` as ints in ``[1, MAX_IMAGE_SIDE]``, or a ValueError naming the bad
+    value."""
     try:
         height, width = image_size
     except (TypeError, ValueError):
@@ -326,6 +332,10 @@ def parse_image_size(image_size: Any) -> tuple[int, int]:
     for name, value in (("height", height), ("width", width)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
             raise ValueError(f"image_size {name} must be a positive integer, got {value!r}")
+        if value > MAX_IMAGE_SIDE:
+            raise ValueError(
+                f"image_size {name} {value} px is beyond the suite's bound of {MAX_IMAGE_SIDE} px"
+            )
     return int(height), int(width)
 
 

@@ -155,6 +155,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 ("teacher", args.teacher),
                 ("base", args.base),
                 ("from_student", args.from_student),
+                (
+                    "recipe_overrides" if args.algo == "posereg" else "overrides",
+                    _key_values(args.recipe_arg, "--recipe-arg"),
+                ),
             )
             if v
         },
@@ -278,6 +282,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN",
         help="dagger: fine-tune the student saved in RUN (its model.zip and model.json) "
         "instead of running the DAgger rounds again",
+    )
+    tr.add_argument(
+        "--recipe-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="replace a key of the recipe (baselines/hyperparams/ALGO.toml; VALUE as JSON), "
+        "recorded in the model's metadata; repeatable",
     )
     tr.add_argument("--out", help="run directory (default runs/ALGO_ENV_SEED)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")

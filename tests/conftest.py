@@ -1,4 +1,8 @@
-"""Shared fixtures: small textures and scenes made in the test, from fixed seeds."""
+"""Shared fixtures: small textures and scenes made in the test, from fixed seeds; under
+``CI=true`` the extras that ``.ci/run`` installs must import."""
+
+import importlib
+import os
 
 import cv2
 import numpy as np
@@ -12,6 +16,21 @@ def smooth_texture() -> np.ndarray:
     smooth = cv2.GaussianBlur(noise, (0, 0), 12)
     smooth = (smooth - smooth.min()) / (smooth.max() - smooth.min())
     return np.round(20 + 215 * smooth).astype(np.uint8)
+
+
+def assert_figure(path, min_height=200, min_width=200):
+    """A PNG that decodes to a picture at least ``min_height x min_width`` px with content:
+    more than 8 grey levels or colours (an empty or blank figure has one or two)."""
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert image is not None, f"{path} does not decode as an image"
+    assert image.shape[0] >= min_height and image.shape[1] >= min_width, image.shape
+    colours = np.unique(image.reshape(-1, 3), axis=0)
+    assert len(colours) > 8, f"{path}: {len(colours)} colours, a blank figure"
+
+
+@pytest.fixture
+def check_figure():
+    return assert_figure
 
 
 @pytest.fixture
@@ -31,3 +50,36 @@ def run_pbvs():
         "image_size=[32, 32]",
     ]
     return lambda *extra: main([*base, *extra])
+
+
+#: Modules of the extras and the example plug-in that ``.ci/run`` installs: under ``CI=true`` a
+#: missing one is an error, not the quiet skip of the tests that need it.
+CI_MODULES = ("stable_baselines3", "torch", "ray", "rl_zoo3", "smm_gym_example_plugin")
+
+
+def pytest_configure(config):
+    if os.environ.get("CI") != "true":
+        return
+    missing = []
+    for name in CI_MODULES:
+        try:
+            importlib.import_module(name)
+        except Exception as exc:  # an extra that is installed but broken counts too
+            missing.append(f"{name} ({type(exc).__name__}: {exc})")
+    if missing:
+        raise pytest.UsageError(
+            "CI=true: modules that .ci/run installs do not import: " + "; ".join(missing)
+        )
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under ``CI=true`` a test skipped because a module does not import fails."""
+    outcome = yield
+    report = outcome.get_result()
+    if (
+        os.environ.get("CI") == "true"
+        and report.skipped
+        and "could not import" in str(report.longrepr)
+    ):
+        report.outcome = "failed"

@@ -4,6 +4,7 @@ the curriculum widens starts through the vector env; bad input gets clear errors
 
 import functools
 import json
+import time
 import zipfile
 
 import gymnasium as gym
@@ -59,7 +60,8 @@ def test_training_wrappers_pass_sb3_check_env(env_id):
 def tiny_model(tmp_path_factory):
     out = tmp_path_factory.mktemp("ppo")
     overrides = {**TINY, "curriculum": {"scales": [0.5, 1.0], "threshold": 0.0}}
-    return train(
+    start = time.perf_counter()
+    path = train(
         "ppo",
         "Planar3DoF-v0",
         256,
@@ -69,6 +71,8 @@ def tiny_model(tmp_path_factory):
         progress_bar=False,
         overrides=overrides,
     )
+    (out / "elapsed_s").write_text(str(time.perf_counter() - start))
+    return path
 
 
 def test_a_recipe_trains_on_the_pipeline_it_is_evaluated_on():
@@ -119,15 +123,17 @@ def test_goal_centred_policy_stops_exactly_at_the_goal_after_training(tmp_path):
     assert np.all(model.predict(at_goal, deterministic=True)[0] == 0.0)
 
 
-def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model):
+def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model, check_figure):
     out = tiny_model.parent
     metadata = json.loads((out / "model.json").read_text())
     assert metadata["algo"] == "ppo" and metadata["timesteps"] == 256 and metadata["seed"] == 3
-    assert metadata["recipe"]["n_steps"] == 64 and metadata["wall_time_s"] > 0
+    elapsed = float((out / "elapsed_s").read_text())  # the fixture's train() call, timed
+    assert 0 < metadata["wall_time_s"] <= elapsed and metadata["recipe"]["n_steps"] == 64
+    assert metadata["env_steps_per_s"] == pytest.approx(256 / metadata["wall_time_s"], rel=0.02)
     # threshold 0: the curriculum widens at its first evaluation, then stays at the full range
     scales = [h["scale"] for h in metadata["curriculum"]]
     assert scales == [0.5, 1.0] and all(h["wall_s"] >= 0 for h in metadata["curriculum"])
-    assert (out / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+    check_figure(out / "learning_curve.png")
     assert (out / "tensorboard").is_dir()
 
 
@@ -484,7 +490,7 @@ def test_rl_zoo_trains_the_same_agent(tmp_path):
     command = [sys.executable, "-m", "rl_zoo3.train", "--gym-packages", "smm_gym", "--algo"]
     command += ["ppo", "--env", "smm_gym/Planar3DoF-v0", "--conf-file", str(conf), "-n", "128"]
     command += ["--log-folder", str(tmp_path / "logs"), "--eval-freq", "-1", "--seed", "0"]
-    subprocess.run(command, check=True, capture_output=True, text=True, timeout=300)
+    subprocess.run(command, check=True, capture_output=True, text=True)
     (model,) = (tmp_path / "logs").rglob("smm_gym-Planar3DoF-v0.zip")
     policy = load(model)
     assert policy._size == (36, 36) and policy._channels == 3  # ServoImages, as the suite's

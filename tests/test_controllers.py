@@ -208,7 +208,8 @@ def test_controllers_reset_clears_state():
     a = run_episode(env, policy, spec[0])
     b = run_episode(env, policy, spec[1])
     c = run_episode(env, photometric(), spec[1])
-    assert a.seed != b.seed
+    assert (a.seed, b.seed) == (spec[0].seed, spec[1].seed)
+    assert a.initial_pose_error != b.initial_pose_error  # two starts: a kept state would show
     assert b.final_pose_error == c.final_pose_error
 
 
@@ -267,8 +268,27 @@ def test_registry():
     assert make_controller("pbvs", gain=3.0).gain == 3.0
     with pytest.raises(ValueError, match="unknown controller"):
         make_controller("magic")
-    with pytest.raises(ValueError, match="bad parameters"):
+    with pytest.raises(ValueError, match=r"bad parameters \{'speed': 1\}.*it takes: gain"):
         make_controller("pbvs", speed=1)
+
+
+def test_a_type_error_inside_a_factory_is_a_bug_with_its_traceback(monkeypatch):
+    """A bad keyword is the user's error (ValueError); a TypeError raised inside a factory
+    is the factory's bug and surfaces as it is."""
+    from smm_gym.controllers import registry
+
+    def broken(gain: float = 1.0):
+        return len(gain)  # TypeError: object of type 'float' has no len()
+
+    monkeypatch.setitem(registry.CONTROLLERS, "broken", (broken, "a factory with a bug"))
+    with pytest.raises(TypeError, match="has no len") as caught:
+        make_controller("broken")
+    assert caught.traceback[-1].name == "broken"
+    with pytest.raises(ValueError, match="bad parameters"):
+        make_controller("broken", speed=2)
+
+
+def test_registry_overrides():
     assert math.isfinite(make_controller("photometric", gain=10.0).law.gain)
     # a variant may be renamed: the controller's own ``name`` is an override like any other
     variant = make_controller("smm", name="smm-nu3", dof=3.0)

@@ -2,6 +2,7 @@
 
 import math
 import pickle
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -53,9 +54,15 @@ def test_gymnasium_checker(env_id):
 
 @pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
 def test_sb3_checker(env_id):
+    """SB3's checker passes with one warning only: the actions are in physical units (m/s,
+    rad/s), not a symmetric normalised box (the RL baselines rescale them with a wrapper)."""
     sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    with pytest.warns(UserWarning):  # SB3 recommends normalized actions; the env keeps SI units
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         sb3_env_checker.check_env(make(env_id).unwrapped, warn=True)
+    messages = [str(w.message) for w in caught]
+    assert any("symmetric and normalized" in m for m in messages), messages
+    assert all("symmetric and normalized" in m for m in messages), messages
 
 
 @pytest.mark.parametrize("env_id", smm_gym.ENV_IDS)
@@ -357,3 +364,11 @@ def test_start_scale_shrinks_the_sampled_offsets(env_id):
     assert start_spread() < 0.2 * full
     with pytest.raises(ValueError, match=r"start scale must be in \(0, 1\], got 0"):
         envs.envs[0].unwrapped.set_start_scale(0)
+
+
+@pytest.mark.parametrize("env_id", ["smm_gym/Planar3DoF-v0", "smm_gym/UR5Tabletop-v0"])
+@pytest.mark.parametrize("size", [[100000, 100000], [100, 4097]])
+def test_an_image_size_beyond_the_bound_is_a_one_line_error(env_id, size):
+    with pytest.raises(ValueError, match=r"beyond the suite's bound of 4096 px") as caught:
+        gym.make(env_id, image_size=size)
+    assert "\n" not in str(caught.value)

@@ -5,7 +5,6 @@ import multiprocessing
 import os
 import subprocess
 import sys
-import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 
@@ -168,20 +167,20 @@ def test_serial_and_parallel_runs_are_identical():
 
 
 def test_resume_after_a_killed_run(tmp_path):
+    """The child reports each stored episode on its stdout; it is killed after the third
+    report (an event, not a deadline), then the run resumes."""
     out = tmp_path / "killed.jsonl"
     code = (
         "from smm_gym.benchmark.evaluation import evaluate\n"
         f"evaluate('photometric', 'FreeCamera6DoF-v0', 'random', episodes=40, output={str(out)!r},"
-        " env_kwargs={'image_size': (32, 32)}, max_steps=200)\n"
+        " env_kwargs={'image_size': (32, 32)}, max_steps=200,"
+        " progress=lambda r: print(r['episode'], flush=True))\n"
     )
-    process = subprocess.Popen([sys.executable, "-c", code])
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if out.exists() and out.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.05)
+    process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    reported = [process.stdout.readline() for _ in range(3)]
     process.kill()
     process.wait()
+    assert all(line.strip() for line in reported), reported
     written = len(read_records(out))
     assert 3 <= written < 40, "the run must be killed mid-way"
     records = evaluate(

@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from smm_gym.benchmark.evaluation import evaluate, run_tasks, stored_records
+from smm_gym.benchmark import leaderboard
+from smm_gym.benchmark.evaluation import evaluate, run_tasks, stored_records, tasks_for
 from smm_gym.benchmark.leaderboard import (
     LEARNED,
     README_END,
@@ -61,7 +62,7 @@ def test_summary_by_hand():
     assert rows["b"]["success"] == 0.0 and math.isnan(rows["b"]["final_t_mm"][0])
 
 
-def test_build_writes_every_file_and_updates_the_readme(tmp_path):
+def test_build_writes_every_file_and_updates_the_readme(tmp_path, check_figure):
     records = evaluate(
         "pbvs",
         "Planar3DoF-v0",
@@ -87,12 +88,13 @@ def test_build_writes_every_file_and_updates_the_readme(tmp_path):
     assert "old" not in text and "| pbvs (oracle) | 100 %" in text and text.endswith("after\n")
     rows = list(csv.DictReader(written["csv"].open()))
     assert {r["controller"] for r in rows} == {"pbvs", "ibvs"}
-    assert written["panel"].read_bytes()[:4] == b"\x89PNG"
+    for key in ("displacement", "overlap", "panel"):
+        check_figure(written[key])
     with pytest.raises(ValueError, match="no records"):
         build([], tmp_path / "empty")
 
 
-def test_sweep_records_get_a_success_versus_severity_figure(tmp_path):
+def test_sweep_records_get_a_success_versus_severity_figure(tmp_path, check_figure):
     records = []
     for scenario, successes in (("occlusion-0.1", (1, 1)), ("occlusion-0.3", (1, 0))):
         for episode, ok in enumerate(successes):
@@ -101,7 +103,7 @@ def test_sweep_records_get_a_success_versus_severity_figure(tmp_path):
     written = build(records, tmp_path)
     figure = written["occluder_coverage"]
     assert figure.name == "success_vs_occluder_coverage.png"
-    assert figure.read_bytes()[:4] == b"\x89PNG"
+    check_figure(figure)
     assert "lighting_severity" not in written
 
 
@@ -140,7 +142,16 @@ def test_full_suite_builds_every_cell():
     cells = {(t.env_id, t.scenario) for t in tasks}
     assert ("smm_gym/FreeCamera6DoF-v0", "lookat") in cells
     assert ("smm_gym/UR5Tabletop-v0", "paper-table3") in cells
-    assert len(tasks) > 2000
+    controllers, suite_cells = SUITES["full"]
+    expected = sum(
+        len(controllers) * len(tasks_for("pbvs", c.env, c.scenario, episodes=c.episodes))
+        for c in suite_cells
+    )
+    expected += sum(
+        len(tasks_for("pbvs", c.env, c.scenario, episodes=c.episodes))
+        for _, c in (*leaderboard.VARIANTS["full"], *leaderboard.LEARNED["full"])
+    )
+    assert len(tasks) == expected == 3447
 
 
 def test_cli_leaderboard_from_stored_records_and_run_output(tmp_path, capsys, run_pbvs):

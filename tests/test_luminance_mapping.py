@@ -132,13 +132,13 @@ def test_pca_learns_once_per_scene(monkeypatch):
         return policy.feature.basis.copy()
 
     first = reset(pca(samples=60, components=8))
-    assert len(calls) == 60
+    assert len(calls) == 1 + 60  # the probe view that keys the scene, then the 60 learned
     again = reset(pca(samples=60, components=8))
-    assert len(calls) == 60
+    assert len(calls) == 62  # the probe alone: the basis is the cached one
     np.testing.assert_array_equal(first, again)
     env = make_env("Planar3DoF-v0", 5, texture="brick")
     other = reset(pca(samples=60, components=8))
-    assert len(calls) == 120 and not np.allclose(other, first)
+    assert len(calls) == 62 + 61 and not np.allclose(other, first)
 
 
 @pytest.mark.parametrize("texture", ["camera", "astronaut", "rocket", "user-file"])

@@ -55,12 +55,13 @@ def tiny_posereg(tmp_path_factory):
     return path
 
 
-def test_training_saves_weights_metadata_and_curve(tiny_posereg):
+def test_training_saves_weights_metadata_and_curve(tiny_posereg, check_figure):
     meta = json.loads(tiny_posereg.with_suffix(".json").read_text())
     assert meta["algo"] == "posereg" and meta["axes"] == ["vx", "vy", "wz"]
     assert meta["recipe"]["epochs"] == 1 and meta["timesteps"] == 400
-    assert len(meta["history"]) == 1 and 0.0 <= meta["history"][0]["success"] <= 1.0
-    assert (tiny_posereg.parent / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+    # one evaluation episode: its success rate is 0 or 1, nothing between
+    assert len(meta["history"]) == 1 and meta["history"][0]["success"] in (0.0, 1.0)
+    check_figure(tiny_posereg.parent / "learning_curve.png")
     assert not list(tiny_posereg.parent.glob("*.tmp"))
 
 

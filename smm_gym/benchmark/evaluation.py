@@ -262,6 +262,7 @@ def run_tasks(
             file=sys.stderr,
         )
     pending = [t for t in tasks if keys[id(t)] not in store]
+    fresh: dict[tuple, dict[str, Any]] = {}  # this run's records, whatever code a worker ran
     while pending:
         waiting: list[Task] = []
 
@@ -275,10 +276,11 @@ def run_tasks(
         for record in execute(claimed()):
             store.append(record)
             store.release(record_key(record))
+            fresh[record_key(record)] = record
             if progress is not None:
                 progress(record)
         pending = _await_others(store, waiting, keys, progress)
-    return [store.get(keys[id(t)]) for t in tasks]
+    return [fresh.get(keys[id(t)]) or store.get(keys[id(t)]) for t in tasks]
 
 
 def _current(record: dict[str, Any]) -> bool:

@@ -86,22 +86,17 @@ def record_key(record: dict[str, Any]) -> tuple:
 
 def read_records(path: str | Path) -> list[dict[str, Any]]:
     """Every well-formed record of a JSONL file (a MalformedRecordWarning for each bad line)."""
-    return _read_from(Path(path), 0, 0, final=True)[0]
+    return _read_from(Path(path), 0, 0)[0]
 
 
-def _read_from(
-    path: Path, offset: int, line: int, final: bool = False
-) -> tuple[list[dict[str, Any]], int, int]:
+def _read_from(path: Path, offset: int, line: int) -> tuple[list[dict[str, Any]], int, int]:
     """The records of the lines from byte ``offset`` (line ``line``) on, with the offset and
-    line number after them. Unless ``final``, a last line without its newline (still being
-    written) is left for the next read."""
+    line number after them."""
     if not path.exists():
         return [], offset, line
     with path.open("rb") as handle:
         handle.seek(offset)
         data = handle.read()
-    if not final:
-        data = data[: data.rfind(b"\n") + 1]
     records = []
     lines = data.split(b"\n")
     for number, text in enumerate(lines, start=line + 1):
@@ -156,8 +151,11 @@ class ResultStore:
         return self._accepted.get(key)
 
     def refresh(self) -> list[dict[str, Any]]:
-        """Read the records appended since the last read; return them."""
-        new, self._offset, self._line = _read_from(self.path, self._offset, self._line)
+        """Read the records appended since the last read; return them. Writers append under
+        the lock, so a line without its newline seen under it was left by a killed writer:
+        it is reported as malformed."""
+        with self._lock:
+            new, self._offset, self._line = _read_from(self.path, self._offset, self._line)
         self.records += new
         self._accepted.update((record_key(r), r) for r in new if self._accept(r))
         return new
