@@ -1,0 +1,133 @@
+"""How many injected bugs do the tests catch? Mutation testing (cosmic-ray) of the modules the
+records and the control laws rest on.
+
+Usage: python benchmarks/mutation_score.py [--module NAME ...] [--out DIR]
+       (needs the mutation extra: pip install -e ".[test,mutation]")
+
+For each module cosmic-ray makes every mutant its operators allow (a comparison flipped, a
+number changed, a statement removed, ...), applies it to the file on disk, runs the module's
+own tests (``MODULES``, stopping at the first failure) and restores the file. A mutant is
+killed when the tests fail or time out. Sessions are kept in ``DIR/NAME.sqlite``: a rerun
+resumes where an interrupted one stopped. The survivors are written to ``DIR/survivors.txt``.
+
+It edits the checkout's files while it runs: run it in a clean checkout, not beside other
+work (``git checkout -- .`` restores a run that was killed). Not part of CI: it takes tens of
+minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -p no:randomly"
+#: module -> the tests that are about it
+MODULES = {
+    "metrics": ("smm_gym/benchmark/metrics.py", "tests/test_metrics.py tests/test_harness.py"),
+    "results": (
+        "smm_gym/benchmark/results.py",
+        "tests/test_records.py tests/test_evaluation.py -k 'not two_processes and not ur5 and "
+        "not order_or_workers and not killed and not spawned and not every_suite'",
+    ),
+    "geometry": ("smm_gym/geometry.py", "tests/test_geometry.py"),
+    "laws": ("controllers/laws.py", "tests/test_laws.py"),
+}
+#: seconds a mutant's test run may take before it counts as killed (an infinite loop)
+TIMEOUT = 120
+#: Operators left out (``cr-filter-operators``): replacing an arithmetic operator by a bitwise,
+#: shift, power, modulo, floor-division or matrix one, or a comparison by an identity or
+#: membership test, mostly makes code that cannot run on floats (an "incompetent" mutant); the
+#: arithmetic (+ - * /) and order (< <= > >= == !=) swaps stay.
+EXCLUDED_OPERATORS = (
+    r"core/ReplaceBinaryOperator_\w+_(BitOr|BitAnd|BitXor|LShift|RShift|MatMult|Pow|Mod|FloorDiv)$",
+    r"core/ReplaceComparisonOperator_\w+_(Is|IsNot|In|NotIn)$",
+)
+
+
+def run(*command: str) -> str:
+    return subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+
+
+def session(name: str, out: Path) -> Path:
+    """Initialise (once) and execute the module's session; its sqlite file."""
+    path, tests = MODULES[name]
+    config = out / f"{name}.toml"
+    config.write_text(
+        "[cosmic-ray]\n"
+        f'module-path = "{path}"\n'
+        f"timeout = {TIMEOUT}\n"
+        "excluded-modules = []\n"
+        f'test-command = "{PYTEST} {tests}"\n'
+        '[cosmic-ray.distributor]\nname = "local"\n'
+        "[cosmic-ray.filters.operators-filter]\n"
+        f"exclude-operators = {json.dumps(list(EXCLUDED_OPERATORS))}\n"
+    )
+    database = out / f"{name}.sqlite"
+    if not database.exists():
+        run("cosmic-ray", "init", str(config), str(database))
+        run("cr-filter-pragma", str(database))  # lines marked `# pragma: no mutate`
+        run("cr-filter-operators", str(database), str(config))
+    run("cosmic-ray", "exec", str(config), str(database))
+    return database
+
+
+def outcomes(database: Path) -> list[tuple[dict, str]]:
+    """(mutation, outcome) of every mutant: killed, survived, skipped or incompetent."""
+    found = []
+    for line in run("cosmic-ray", "dump", str(database)).splitlines():
+        item, result = json.loads(line)
+        mutation = item["mutations"][0]
+        if result is None:
+            outcome = "pending"
+        elif result["worker_outcome"] == "skipped":
+            outcome = "skipped"
+        else:
+            outcome = result["test_outcome"]
+        found.append((mutation, outcome))
+    return found
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--module", action="append", choices=sorted(MODULES))
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "mutation")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows, survivors = {}, []
+    for name in args.module or MODULES:
+        counts = {"killed": 0, "survived": 0, "incompetent": 0, "skipped": 0, "pending": 0}
+        for mutation, outcome in outcomes(session(name, args.out)):
+            counts[outcome] += 1
+            if outcome == "survived":
+                line = mutation["start_pos"][0]
+                survivors.append(
+                    f"{mutation['module_path']}:{line}: {mutation['operator_name']} "
+                    f"#{mutation['occurrence']}"
+                )
+        tested = counts["killed"] + counts["survived"]
+        rows[name] = {**counts, "score": counts["killed"] / tested if tested else float("nan")}
+    (args.out / "survivors.txt").write_text("\n".join(survivors) + "\n")
+    print(f"{'module':<10} {'mutants':>8} {'killed':>7} {'survived':>9} {'score':>7}")
+    for name, row in rows.items():
+        total = row["killed"] + row["survived"]
+        print(
+            f"{name:<10} {total:>8} {row['killed']:>7} {row['survived']:>9} "
+            f"{100 * row['score']:>6.1f}%"
+        )
+    killed = sum(r["killed"] for r in rows.values())
+    tested = killed + sum(r["survived"] for r in rows.values())
+    print(
+        f"all {tested} mutants: {100 * killed / tested:.1f} % killed; survivors in "
+        f"{args.out / 'survivors.txt'}"
+    )
+    print(
+        json.dumps({"modules": rows, "killed": killed, "mutants": tested, "score": killed / tested})
+    )
+
+
+if __name__ == "__main__":
+    main()
