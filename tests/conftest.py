@@ -72,14 +72,21 @@ def pytest_configure(config):
         )
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_makereport(item, call):
-    """Under ``CI=true`` a test skipped because a module does not import fails."""
-    outcome = yield
-    report = outcome.get_result()
-    if (
-        os.environ.get("CI") == "true"
-        and report.skipped
-        and "could not import" in str(report.longrepr)
+def _import_skip_fails(report) -> None:
+    """Under ``CI=true`` a test or module skipped because a module does not import fails."""
+    if os.environ.get("CI") == "true" and report.skipped and "could not import" in str(
+        report.longrepr
     ):
         report.outcome = "failed"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    _import_skip_fails(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    _import_skip_fails(outcome.get_result())
