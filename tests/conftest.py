@@ -74,8 +74,10 @@ def pytest_configure(config):
 
 def _import_skip_fails(report) -> None:
     """Under ``CI=true`` a test or module skipped because a module does not import fails."""
-    if os.environ.get("CI") == "true" and report.skipped and "could not import" in str(
-        report.longrepr
+    if (
+        os.environ.get("CI") == "true"
+        and report.skipped
+        and "could not import" in str(report.longrepr)
     ):
         report.outcome = "failed"
 
