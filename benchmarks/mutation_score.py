@@ -18,6 +18,7 @@ minutes.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import subprocess
 import sys
@@ -71,8 +72,40 @@ def session(name: str, out: Path) -> Path:
         run("cosmic-ray", "init", str(config), str(database))
         run("cr-filter-pragma", str(database))  # lines marked `# pragma: no mutate`
         run("cr-filter-operators", str(database), str(config))
+    skip_annotations(database, ROOT / path)
     run("cosmic-ray", "exec", str(config), str(database))
     return database
+
+
+def annotation_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """(start, end) positions (line, column) of every type annotation of a module."""
+    spans = []
+    for node in ast.walk(ast.parse(source)):
+        found = []
+        if isinstance(node, ast.arg | ast.AnnAssign) and node.annotation is not None:
+            found.append(node.annotation)
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.returns:
+            found.append(node.returns)
+        spans += [((a.lineno, a.col_offset), (a.end_lineno, a.end_col_offset)) for a in found]
+    return spans
+
+
+def skip_annotations(database: Path, module: Path) -> None:
+    """Mark the mutants inside type annotations skipped: under ``from __future__ import
+    annotations`` Python never evaluates them, so such a mutant cannot change what runs (an
+    equivalent mutant, ``int | float`` made ``int + float``)."""
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    spans = annotation_spans(module.read_text())
+    with use_db(str(database), mode=WorkDB.Mode.open) as db:
+        for item in db.work_items:
+            start = tuple(item.mutations[0].start_pos)
+            if any(low <= start < high for low, high in spans):
+                db.set_result(
+                    item.job_id,
+                    WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="annotation"),
+                )
 
 
 def outcomes(database: Path) -> list[tuple[dict, str]]:

@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 from smm_gym.geometry import (
     check_pose,
     invert_pose,
+    look_at,
     make_pose,
     make_pose_euler,
     pose_error,
@@ -111,3 +112,52 @@ def test_invert_pose():
 def test_check_pose_rejects(bad, message):
     with pytest.raises(ValueError, match=message):
         check_pose(bad, "start_pose")
+
+
+@pytest.mark.parametrize("angle", [9e-5, 3e-5])
+def test_small_angle_series_match_the_matrix_exponential(angle):
+    """Below 1e-4 rad the closed forms give way to Taylor series: they must agree with an
+    independent reference (scipy's expm and rotvec) to rounding, not to the series' order."""
+    from scipy.linalg import expm
+
+    axis = np.array([0.6, -0.48, 0.64])  # unit
+    w = angle * axis
+    np.testing.assert_allclose(so3_log(so3_exp(w)), w, rtol=1e-13)
+    R = Rotation.from_rotvec(w).as_matrix()
+    np.testing.assert_allclose(so3_log(R), Rotation.from_matrix(R).as_rotvec(), rtol=1e-13)
+    twist = np.r_[300.0, -200.0, 1000.0, w]  # a long translation makes a's and b's terms show
+    generator = np.zeros((4, 4))
+    generator[:3, :3], generator[:3, 3] = skew(w), twist[:3]
+    np.testing.assert_allclose(se3_exp(twist), expm(generator), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(se3_log(expm(generator)), twist, rtol=1e-12)
+
+
+def test_default_pose_and_look_at_by_hand():
+    np.testing.assert_array_equal(make_pose(), np.eye(4))
+    # 2 m behind the origin looking at it: the camera frame is the world frame
+    np.testing.assert_allclose(look_at(np.array([0.0, 0.0, -2.0])), make_pose((0, 0, -2)))
+    # from above and behind, 45 deg down: x stays world +x, y = z cross x
+    pose = look_at(np.array([0.0, -3.0, -3.0]))
+    h = math.sqrt(0.5)
+    np.testing.assert_allclose(pose[:3, :3], [[1, 0, 0], [0, h, h], [0, -h, h]], atol=1e-12)
+    np.testing.assert_array_equal(pose[:3, 3], [0.0, -3.0, -3.0])
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.diag([1.0, 1.0, -1.0, 1.0]), "det \\+1"),  # a reflection
+        (make_pose((0.1, 0, 0)) + np.diag([0, 0, 0, 1.0]), "last row"),
+        (np.r_[np.eye(4)[:3], [[0.0, 0.0, 1.0, 1.0]]], "last row"),
+        (np.eye(4) + np.diag([2e-5, 0, 0, 0]), "orthonormal"),
+    ],
+)
+def test_check_pose_rejects_reflections_bad_rows_and_drift(bad, message):
+    with pytest.raises(ValueError, match=message):
+        check_pose(bad)
+
+
+def test_check_pose_accepts_rounding():
+    T = make_pose((1.0, 2.0, 3.0), (0.3, -0.2, 0.1))
+    T[:3, :3] *= 1 + 1e-8  # rounding, far below the 1e-6 tolerance
+    np.testing.assert_array_equal(check_pose(T), T)

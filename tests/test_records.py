@@ -307,3 +307,69 @@ def test_non_object_lines_are_reported_like_malformed_ones(tmp_path, line, reaso
         warnings.simplefilter("ignore", MalformedRecordWarning)
         again = evaluate("pbvs", "Planar3DoF-v0", "paper-table1", episodes=1, output=out, **FAST)
         assert len(again) == 1 and len(read_records(out)) == 1  # reused, not run again
+
+
+# ---------------------------------------------------------------------------- the store itself
+
+
+def test_canonical_keeps_plain_json_and_names_what_it_hashes(tmp_path):
+    plain = {"a": None, "b": True, "c": 3, "d": 2.5, "e": "camera", "f": [1, (2, 3)]}
+    assert canonical(plain) == {**plain, "f": [1, [2, 3]]}
+    assert canonical(np.float32(0.5)) == 0.5 and canonical(np.int64(3)) == 3
+    assert canonical("a\0b") == "a\0b"  # no path can hold a NUL byte
+    assert canonical(Scaled(2.0))["__object__"].endswith("Scaled({'diagnostics': {}, 'gain': 2.0})")
+    digest = config_digest(x=1)
+    assert len(digest) == 12 and int(digest, 16) >= 0
+    big = tmp_path / "big.bin"
+    big.write_bytes(bytes(range(256)) * 8193)  # more than one 1 MiB block
+    import hashlib
+
+    assert canonical(big)["__file__"] == [str(big), hashlib.sha256(big.read_bytes()).hexdigest()]
+
+
+def test_a_store_sees_what_another_writer_appended(tmp_path):
+    out = tmp_path / "deep" / "er" / "r.jsonl"  # missing folders are made
+    ours, theirs = ResultStore(out), ResultStore(out)
+    records = [
+        {"env": "e", "controller": "c", "scenario": "s", "episode": i, "seed": i, "config": "x"}
+        for i in range(3)
+    ]
+    theirs.append(records[0])
+    assert ours.refresh() == [records[0]] and ours.refresh() == []
+    theirs.extend(records[1:])
+    assert ours.refresh() == records[1:] and len(ours.records) == 3
+    assert ours.get(("e", "c", "s", 2, 2, "x")) == records[2]
+    with out.open("a") as handle:
+        handle.write("{broken\n")
+    with pytest.warns(MalformedRecordWarning, match=r"r\.jsonl:4: ") as caught:
+        ours.refresh()  # numbered from the file's start, not from the last read
+    assert caught[0].filename == __file__  # reported where the store is used
+    assert out.read_bytes().count(b"\n") == 4  # one line per record, no blank line added
+    with pytest.warns(MalformedRecordWarning) as caught:
+        read_records(out)
+    assert caught[0].filename == __file__
+
+
+def test_a_claim_is_refused_only_while_its_process_lives(tmp_path, monkeypatch):
+    from smm_gym.benchmark import results
+
+    store = ResultStore(tmp_path / "r.jsonl")
+    key = ("e", "c", "s", 0, 0, "x")
+    path = store._claim_path(key)
+    path.parent.mkdir()
+    here = results._OWNER["host"]
+    path.write_text(json.dumps({"host": here + "-zz", "pid": 2**22 + 7}))
+    assert not store.claim(key)  # another host: taken to be alive, whatever its pid
+    path.write_text("not json")
+    assert store.claim(key)  # an unreadable claim is nobody's
+    assert json.loads(path.read_text())["pid"] == results._OWNER["pid"]
+    assert store.claim(key)  # already ours
+    path.write_text(json.dumps({"host": here, "pid": 1}))
+
+    def refused(pid, signal):
+        raise PermissionError("another user's process")
+
+    monkeypatch.setattr(results.os, "kill", refused)
+    assert not store.claim(key)  # alive, though not ours to signal
+    store.release(key)
+    assert path.exists()  # not ours to release
