@@ -141,6 +141,9 @@ def test_default_pose_and_look_at_by_hand():
     h = math.sqrt(0.5)
     np.testing.assert_allclose(pose[:3, :3], [[1, 0, 0], [0, h, h], [0, -h, h]], atol=1e-12)
     np.testing.assert_array_equal(pose[:3, 3], [0.0, -3.0, -3.0])
+    for position in ([0.0, -3.0, 0.0], [0.0, 0.0, 0.0]):  # along world y, or no axis at all
+        with pytest.raises(ValueError, match="along world y"):
+            look_at(np.array(position))
 
 
 @pytest.mark.parametrize(
