@@ -1,14 +1,16 @@
 """How many injected bugs do the tests catch? Mutation testing (cosmic-ray) of the modules the
 records and the control laws rest on.
 
-Usage: python benchmarks/mutation_score.py [--module NAME ...] [--out DIR]
+Usage: python benchmarks/mutation_score.py [--module NAME ...] [--out DIR] [--retest-survivors]
        (needs the mutation extra: pip install -e ".[test,mutation]")
 
 For each module cosmic-ray makes every mutant its operators allow (a comparison flipped, a
 number changed, a statement removed, ...), applies it to the file on disk, runs the module's
 own tests (``MODULES``, stopping at the first failure) and restores the file. A mutant is
 killed when the tests fail or time out. Sessions are kept in ``DIR/NAME.sqlite``: a rerun
-resumes where an interrupted one stopped. The survivors are written to ``DIR/survivors.txt``.
+resumes where an interrupted one stopped, and ``--retest-survivors`` runs the survivors again
+against today's tests (after new tests are written). Mutants inside type annotations are
+skipped (never evaluated). The survivors are written to ``DIR/survivors.txt``.
 
 It edits the checkout's files while it runs: run it in a clean checkout, not beside other
 work (``git checkout -- .`` restores a run that was killed). Not part of CI: it takes tens of
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -53,7 +56,7 @@ def run(*command: str) -> str:
     return subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True).stdout
 
 
-def session(name: str, out: Path) -> Path:
+def session(name: str, out: Path, retest_survivors: bool = False) -> Path:
     """Initialise (once) and execute the module's session; its sqlite file."""
     path, tests = MODULES[name]
     config = out / f"{name}.toml"
@@ -73,6 +76,9 @@ def session(name: str, out: Path) -> Path:
         run("cr-filter-pragma", str(database))  # lines marked `# pragma: no mutate`
         run("cr-filter-operators", str(database), str(config))
     skip_annotations(database, ROOT / path)
+    if retest_survivors:
+        with sqlite3.connect(database) as db:
+            db.execute("DELETE FROM work_results WHERE test_outcome = 'survived'")
     run("cosmic-ray", "exec", str(config), str(database))
     return database
 
@@ -128,12 +134,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--module", action="append", choices=sorted(MODULES))
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "mutation")
+    parser.add_argument(
+        "--retest-survivors", action="store_true", help="run the survivors again (new tests)"
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows, survivors = {}, []
     for name in args.module or MODULES:
         counts = {"killed": 0, "survived": 0, "incompetent": 0, "skipped": 0, "pending": 0}
-        for mutation, outcome in outcomes(session(name, args.out)):
+        for mutation, outcome in outcomes(session(name, args.out, args.retest_survivors)):
             counts[outcome] += 1
             if outcome == "survived":
                 line = mutation["start_pos"][0]

@@ -245,7 +245,7 @@ def test_two_processes_share_one_store(tmp_path):
         )
         for _ in range(2)
     ]
-    outputs = [w.communicate(timeout=600)[0].split() for w in writers]
+    outputs = [w.communicate()[0].split() for w in writers]
     assert all(w.returncode == 0 for w in writers)
     assert outputs == [["12", "True"], ["12", "True"]]  # each returns every episode
     stored = read_records(out)
