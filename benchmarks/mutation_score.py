@@ -78,7 +78,7 @@ def session(name: str, out: Path, retest_survivors: bool = False) -> Path:
     skip_annotations(database, ROOT / path)
     if retest_survivors:
         with sqlite3.connect(database) as db:
-            db.execute("DELETE FROM work_results WHERE test_outcome = 'survived'")
+            db.execute("DELETE FROM work_results WHERE upper(test_outcome) = 'SURVIVED'")
     run("cosmic-ray", "exec", str(config), str(database))
     return database
 
