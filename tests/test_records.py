@@ -3,6 +3,7 @@ shared by several writers."""
 
 import functools
 import json
+import math
 import subprocess
 import sys
 import warnings
@@ -373,3 +374,49 @@ def test_a_claim_is_refused_only_while_its_process_lives(tmp_path, monkeypatch):
     assert not store.claim(key)  # alive, though not ours to signal
     store.release(key)
     assert path.exists()  # not ours to release
+
+
+def test_digests_ignore_argument_order_and_odd_names():
+    assert config_digest(a=1, b={"x": 1, "y": 2}) == config_digest(b={"y": 2, "x": 1}, a=1)
+    long_name = "x" * 5000  # too long for a path: OSError from the file system, kept as text
+    assert canonical(long_name) == long_name
+
+
+def test_the_store_keeps_numpy_values_nan_and_reads_past_blank_lines(tmp_path):
+    out = tmp_path / "r.jsonl"
+    store = ResultStore(out)
+    base = {"env": "e", "controller": "c", "scenario": "s", "seed": 0, "config": "x"}
+    store.append({**base, "episode": 0, "error": np.float64(0.5), "pose": np.arange(3.0)})
+    store.append({**base, "episode": 1, "error": float("nan")})
+    with out.open("a") as handle:
+        handle.write("\n\n")
+    ResultStore(out).append({**base, "episode": 2})
+    first, second, third = read_records(out)
+    assert first["error"] == 0.5 and first["pose"] == [0.0, 1.0, 2.0]
+    assert math.isnan(second["error"]) and third["episode"] == 2
+
+
+def test_a_live_writers_claim_is_kept_and_its_process_left_alone(tmp_path):
+    from smm_gym.benchmark import results
+
+    store = ResultStore(tmp_path / "r.jsonl")
+    key = ("e", "c", "s", 0, 0, "x")
+    path = store._claim_path(key)
+    path.parent.mkdir()
+    writer = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        path.write_text(json.dumps({"host": results._OWNER["host"], "pid": writer.pid}))
+        assert not store.claim(key)
+        assert writer.poll() is None  # only asked whether it lives: no signal sent
+        for host in ("0-first", "~last"):  # other hosts, before and after this one's name
+            path.write_text(json.dumps({"host": host, "pid": 2**22 + 7}))
+            assert not store.claim(key)
+        for unreadable in ('{"pid": 1}', "[1]"):  # no host, not an object: nobody's
+            path.write_text(unreadable)
+            assert store.claim(key)
+        path.unlink()
+        path.mkdir()  # unreadable as a file
+        assert results._read_owner(path) is None
+    finally:
+        writer.kill()
+        writer.wait()
