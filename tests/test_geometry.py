@@ -160,7 +160,15 @@ def test_check_pose_rejects_reflections_bad_rows_and_drift(bad, message):
         check_pose(bad)
 
 
-def test_check_pose_accepts_rounding():
+@pytest.mark.parametrize("scale", [1 + 1e-8, 1 - 1e-8])
+def test_check_pose_accepts_rounding(scale):
+    """Rounding far below the tolerance passes either way (a determinant just below 1 too)."""
     T = make_pose((1.0, 2.0, 3.0), (0.3, -0.2, 0.1))
-    T[:3, :3] *= 1 + 1e-8  # rounding, far below the 1e-6 tolerance
+    T[:3, :3] *= scale
     np.testing.assert_array_equal(check_pose(T), T)
+
+
+@pytest.mark.parametrize("shape", [(5, 5), (4, 5), (3, 4)])
+def test_check_pose_names_a_wrong_shape(shape):
+    with pytest.raises(ValueError, match="4x4"):
+        check_pose(np.eye(*shape))
