@@ -113,3 +113,10 @@ def test_degenerate_inputs_give_nan_without_numpy_warnings():
         mean, half = mean_ci([5.0])
         assert mean == 5.0 and math.isnan(half)
         assert path_length(np.zeros((0, 3))) == 0.0
+
+
+def test_a_ratio_of_exactly_a_tenth_fails():
+    """0.05 / 0.5 and 2 / 20 are exactly 0.1 in floating point: not below it."""
+    assert not success_inria(0.5, 20.0, 0.05, 1.5)
+    assert not success_inria(0.3, 20.0, 0.02, 2.0)
+    assert not success_cns(0.5, 0.05, 1.0)

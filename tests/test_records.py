@@ -407,7 +407,8 @@ def test_a_live_writers_claim_is_kept_and_its_process_left_alone(tmp_path):
     try:
         path.write_text(json.dumps({"host": results._OWNER["host"], "pid": writer.pid}))
         assert not store.claim(key)
-        assert writer.poll() is None  # only asked whether it lives: no signal sent
+        with pytest.raises(subprocess.TimeoutExpired):  # only asked whether it lives: no
+            writer.wait(timeout=0.5)  # signal sent (a SIGHUP would end it at once)
         for host in ("0-first", "~last"):  # other hosts, before and after this one's name
             path.write_text(json.dumps({"host": host, "pid": 2**22 + 7}))
             assert not store.claim(key)
@@ -420,3 +421,14 @@ def test_a_live_writers_claim_is_kept_and_its_process_left_alone(tmp_path):
     finally:
         writer.kill()
         writer.wait()
+
+
+def test_a_stored_episode_cannot_be_claimed_and_a_one_byte_half_line_is_closed(tmp_path):
+    out = tmp_path / "r.jsonl"
+    out.write_bytes(b"x")  # a killed writer's first byte
+    with pytest.warns(MalformedRecordWarning):
+        store = ResultStore(out)
+    record = {"env": "e", "controller": "c", "scenario": "s", "episode": 0, "seed": 0}
+    store.append({**record, "config": "x"})
+    assert out.read_bytes().startswith(b"x\n{")
+    assert not store.claim(("e", "c", "s", 0, 0, "x"))  # stored: nothing left to run
