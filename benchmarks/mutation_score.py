@@ -38,7 +38,7 @@ MODULES = {
         "not order_or_workers and not killed and not spawned and not every_suite'",
     ),
     "geometry": ("smm_gym/geometry.py", "tests/test_geometry.py"),
-    "laws": ("controllers/laws.py", "tests/test_laws.py"),
+    "laws": ("controllers/laws.py", "tests/test_laws.py tests/test_law_rules.py"),
 }
 #: seconds a mutant's test run may take before it counts as killed (an infinite loop)
 TIMEOUT = 120
