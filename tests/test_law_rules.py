@@ -195,3 +195,38 @@ def test_rescaled_restarts_the_damping_and_forgets_the_pending_step():
     law.rescaled()
     assert (law.damping, law.nu, law._pending) == (0.01, 2.0, None)
     assert law.released  # the rule stays on
+
+
+def test_edges_the_first_pass_missed():
+    """Mutation survivors: each is a value on the wrong side of a bound."""
+    np.testing.assert_allclose(saturate(np.array([1.5, 0.0]), np.ones(2)), [1.0, 0.0])
+    for build in (
+        lambda: GaussNewton(-1.0),
+        lambda: AdaptiveLevenbergMarquardt(mu_min=-1.0),
+        lambda: AdaptiveLevenbergMarquardt(release_ratio=-0.5),
+        lambda: AdaptiveLevenbergMarquardt(handback=0.001),
+    ):
+        with pytest.raises(ValueError):
+            build()
+    law = released()
+    for bad in (0.001,):
+        with pytest.raises(ValueError, match="handback must be"):
+            law.arm_handback(bad)
+    law.arm_handback(1.0)
+    assert law._handback == 1.0
+
+
+@pytest.mark.parametrize("predicted", [0.0, 0.0792])
+def test_an_unchanged_cost_is_rejected(predicted):
+    """rho = 0 (or, with no predicted decrease, a cost that did not fall): not a descent."""
+    law = released()
+    law.review(5.0)
+    law._pending = (5.0, predicted)
+    assert not law.review(5.0)
+
+
+def test_a_slightly_negative_rho_is_rejected():
+    law = released()
+    law.review(5.0)
+    law._pending = (5.0, 0.08)
+    assert not law.review(5.04)  # rho = -0.5
