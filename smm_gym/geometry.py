@@ -144,13 +144,14 @@ def look_at(position: np.ndarray, target: tuple[float, float, float] = (0.0, 0.0
     """Camera pose at ``position`` whose optical axis points at ``target``, image x as close to
     world +x as possible (y down along world +y for a camera looking along +z)."""
     z = np.asarray(target, dtype=np.float64) - position
-    x = np.cross((0.0, 1.0, 0.0), z)
-    if np.linalg.norm(x) <= 1e-9 * np.linalg.norm(z):
+    length = np.linalg.norm(z)
+    x = np.cross((0.0, 1.0, 0.0), z / length) if length > 0 else np.zeros(3)
+    if not np.linalg.norm(x) > 1e-9:
         raise ValueError(
             f"look_at: the optical axis from {np.round(position, 6).tolist()} to "
             f"{np.round(target, 6).tolist()} is along world y (or zero): image x is undefined"
         )
-    z /= np.linalg.norm(z)
+    z /= length
     x /= np.linalg.norm(x)
     pose = np.eye(4)
     pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
