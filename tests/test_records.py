@@ -155,7 +155,7 @@ def test_a_callable_controller_is_keyed_by_its_parameters():
     assert same[0].config == again[0].config
 
 
-def test_source_digest_ignores_documentation_and_sees_code(tmp_path, monkeypatch):
+def test_source_digest_ignores_documentation_and_sees_code():
     from smm_gym.benchmark import fingerprint
 
     tree = fingerprint.ast.parse('"""doc"""\ndef f(x):\n    """doc"""\n    return x + 1\n')

@@ -33,7 +33,7 @@ class MalformedRecordWarning(UserWarning):
 def config_digest(**arguments: Any) -> str:
     """Short stable digest (12 hex) of the arguments that change an episode's result, from
     their canonical form (``canonical``): arguments that are plain JSON keep the digest they
-    had before smm-gym 0.3.2."""
+    had in smm-gym 0.3.1."""
     text = json.dumps(canonical(arguments), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
