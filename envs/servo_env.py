@@ -19,11 +19,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from smm_gym import pose_kernels
 from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import Perturbation
 from smm_gym.envs.registration import MAX_EPISODE_STEPS
 from smm_gym.envs.rewards import Reward, make_reward
-from smm_gym.geometry import Pose, check_pose, pose_error, se3_exp
+from smm_gym.geometry import Pose, check_pose
 
 #: Names of the 6 twist components, in order (camera frame, m/s and rad/s).
 TWIST_AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
@@ -166,7 +167,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         (6-vector, camera frame, m/s and rad/s): here the action's."""
         twist = np.zeros(6)
         twist[list(self.twist_axes)] = action
-        self._pose = self._pose @ se3_exp(twist * self.dt)
+        pose = np.empty((1, 4, 4))
+        pose_kernels.integrate(self._pose[None], (twist * self.dt)[None], pose)
+        self._pose = pose[0]
         return twist
 
     def _render_desired(self, wTd: Pose) -> np.ndarray:
@@ -295,9 +298,9 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         return {"image": image, "desired_image": self._desired_image.copy()}
 
     def _info(self, action_clipped: bool) -> dict[str, Any]:
-        error = pose_error(self._pose, self._desired_pose)
-        t_err = float(math.sqrt(error[:3] @ error[:3]))
-        r_err = math.degrees(math.sqrt(error[3:] @ error[3:]))
+        errors = np.empty((1, 8))
+        pose_kernels.pose_errors(self._pose[None], self._desired_pose[None], errors)
+        error, t_err, r_err = errors[0, :6], float(errors[0, 6]), float(errors[0, 7])
         visible = self._visible_fraction(self._pose)
         failure = self._workspace_failure(self._pose)
         if failure is None and visible < self.min_visible_fraction:

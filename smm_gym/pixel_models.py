@@ -43,6 +43,8 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from smm_gym import area_kernel
+
 #: Accepted values of ``pixel_model``, the default first.
 PIXEL_MODELS: tuple[str, ...] = ("area", "bilinear", "mipmap")
 DEFAULT_PIXEL_MODEL = "area"
@@ -50,6 +52,12 @@ DEFAULT_PIXEL_MODEL = "area"
 #: Widest footprint (texels, odd): pixels that minify the texture more average a box of this
 #: width (views beyond 15:1, near the plane's horizon, alias there).
 MAX_FOOTPRINT = 15
+#: Cells of odd footprint widths ``[g, g + 2]`` per axis (``g = 1, 3, ..., 13``).
+_CELLS = MAX_FOOTPRINT // 2
+#: Background texels around a stack of box sums: more than half the widest box.
+_STACK_PAD = MAX_FOOTPRINT // 2 + 1
+#: Pixels one ``cv2.remap`` call reads (its maps must be narrower than 2^15).
+_REMAP_COLUMNS = 16384
 #: Memory (bytes) the box-sum images of one renderer may keep.
 _BOX_SUM_CACHE_BYTES = 256 * 2**20
 #: Homographies whose projective row changes the homogeneous coordinate by less than this
@@ -155,6 +163,9 @@ class AreaModel(_Sampler):
         self._box_sums = OrderedDict()
         self._prefiltered: OrderedDict[tuple[float, float], tuple[np.ndarray, np.ndarray]]
         self._prefiltered = OrderedDict()
+        self._stacks: OrderedDict[int, tuple[np.ndarray, tuple[float, ...]]]
+        self._stacks = OrderedDict()
+        self._buffers: tuple[np.ndarray, ...] | None = None
 
     # ------------------------------------------------------------------ box sums
     def _box_sum(self, gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
@@ -223,56 +234,67 @@ class AreaModel(_Sampler):
             total = term if total is None else np.add(total, term, out=total)
         return total, np.array([[1.0, 0.0, px], [0.0, 1.0, py], [0.0, 0.0, 1.0]])
 
+    def _cell_stack(self, cell: int) -> tuple[np.ndarray, tuple[float, ...]]:
+        """Box sums ``B(g, h), B(g, h + 2), B(g + 2, h), B(g + 2, h + 2)`` of cell
+        ``kx _CELLS + ky`` (``g = 2 kx + 1``, ``h = 2 ky + 1``) as one (C, Hp, Wp, 4) float32
+        array padded by ``_STACK_PAD`` texels of background, and the four sums of background
+        beyond the pad; cached."""
+        if cell not in self._stacks:
+            g, h = 2 * (cell // _CELLS) + 1, 2 * (cell % _CELLS) + 1
+            th, tw = self.texture.shape[:2]
+            shape = (th + 2 * _STACK_PAD, tw + 2 * _STACK_PAD)
+            stack = np.empty((self.channels, *shape, 4), np.float32)
+            widths = ((g, h), (g, h + 2), (g + 2, h), (g + 2, h + 2))
+            for q, (gx, gy) in enumerate(widths):
+                box, shift = self._box_sum(gx, gy)
+                dx, dy = _STACK_PAD - int(shift[0, 2]), _STACK_PAD - int(shift[1, 2])
+                value = (self.background * gx * gy,) * 4
+                box = cv2.copyMakeBorder(box, dy, dy, dx, dx, cv2.BORDER_CONSTANT, value=value)
+                stack[..., q] = np.moveaxis(box.reshape(*shape, self.channels), -1, 0)
+            border = tuple(self.background * gx * gy for gx, gy in widths)
+            self._stacks[cell] = (stack, border)
+            while len(self._stacks) > max(4, _BOX_SUM_CACHE_BYTES // stack.nbytes):
+                self._stacks.popitem(last=False)
+        self._stacks.move_to_end(cell)
+        return self._stacks[cell]
+
     def _sample_varying(self, M: np.ndarray) -> np.ndarray:
-        """Per-pixel footprints: ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)`` over the
-        odd widths whose hats meet the image's widths; each box sum is warped over the bounding
-        box of the pixels its weight reaches only."""
-        m = M.astype(np.float32)
-        wx, wy = footprint_widths(m, self._u[:1], self._v[:, :1])
-        for width in (wx, wy):
-            np.clip(width, np.float32(1.0), np.float32(MAX_FOOTPRINT), out=width)
-        lx, ly = _hats(wx), _hats(wy)
-        full = len(lx) <= 2 and len(ly) <= 2  # one cell: every weight reaches every pixel
-        spans = None if full else (_spans(wx), _spans(wy))
-        shape = wx.shape if self.channels == 1 else (*wx.shape, self.channels)
-        total = np.zeros(shape, np.float32)
-        for gx, hx in lx.items():
-            for gy, hy in ly.items():
-                box = np.s_[:, :] if spans is None else _support(gx, gy, *spans)
-                if box is None:
-                    continue
-                weight = hx[box] * hy[box]
-                rows, cols = box
-                r0, c0 = rows.start or 0, cols.start or 0
-                size = (weight.shape[1], weight.shape[0])
-                origin = np.array([[1.0, 0.0, c0], [0.0, 1.0, r0], [0.0, 0.0, 1.0]])
-                sums, shift = self._box_sum(gx, gy)
-                term = self._warp(sums, shift @ M @ origin, self.background * gx * gy, size=size)
-                term *= weight if self.channels == 1 else weight[..., None]
-                total[box] += term
-        norm = np.multiply(wx, wy, out=wx)
-        np.divide(np.float32(1.0), norm, out=norm)
-        total *= norm if self.channels == 1 else norm[..., None]
-        return total
-
-
-def _spans(widths: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Per-row and per-column ranges of the widths: (row min, row max, column min, max)."""
-    return widths.min(axis=1), widths.max(axis=1), widths.min(axis=0), widths.max(axis=0)
-
-
-def _support(gx: int, gy: int, x_spans, y_spans) -> tuple[slice, slice] | None:
-    """Rows and columns whose widths come within 2 texels of both ``gx`` and ``gy`` (where
-    the hats of both can be nonzero): a box holding every pixel both weights reach, or None."""
-    keep_rows = np.ones(len(x_spans[0]), bool)
-    keep_cols = np.ones(len(x_spans[2]), bool)
-    for g, (rmin, rmax, cmin, cmax) in ((gx, x_spans), (gy, y_spans)):
-        keep_rows &= (rmin < g + 2) & (rmax > g - 2)
-        keep_cols &= (cmin < g + 2) & (cmax > g - 2)
-    rows, cols = np.nonzero(keep_rows)[0], np.nonzero(keep_cols)[0]
-    if len(rows) == 0 or len(cols) == 0:
-        return None
-    return np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        """Per-pixel footprints: ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)``. The
+        pixels are grouped by their cell of odd widths (``smm_gym.area_kernel``); each cell's
+        four box sums are read by one 4-channel ``cv2.remap`` over its pixels."""
+        w, h = self.size
+        if self._buffers is None:  # scratch arrays, reused render after render
+            size = w * h
+            self._buffers = (
+                np.empty(size, np.int64),
+                np.empty(size, np.float32),
+                np.empty(size, np.float32),
+                np.empty((3, size), np.float32),
+                np.empty(_CELLS * _CELLS, np.int64),
+                np.empty((size, 4), np.float32),
+            )
+        order, map_x, map_y, weights, counts, samples = self._buffers
+        area_kernel.sort_by_cell(
+            np.asarray(M, np.float64), w, float(_STACK_PAD), float(MAX_FOOTPRINT), _CELLS,
+            order, map_x, map_y, weights, counts,
+        )  # fmt: skip
+        image = np.empty((w * h, self.channels), np.float32)
+        cells = [(cell, n) for cell, n in enumerate(counts.tolist()) if n]
+        for c in range(self.channels):
+            start = 0
+            for cell, n in cells:
+                end = start + n
+                stack, border = self._cell_stack(cell)
+                for a in range(start, end, _REMAP_COLUMNS):  # remap's maps are < 2^15 wide
+                    b = min(a + _REMAP_COLUMNS, end)
+                    cv2.remap(
+                        stack[c], map_x[None, a:b], map_y[None, a:b], cv2.INTER_LINEAR,
+                        dst=samples[None, a:b], borderMode=cv2.BORDER_CONSTANT,
+                        borderValue=border,
+                    )  # fmt: skip
+                start = end
+            area_kernel.scatter(samples, order, weights, image, c)
+        return image.reshape(h, w) if self.channels == 1 else image.reshape(h, w, self.channels)
 
 
 def footprint_widths(M: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -288,27 +310,6 @@ def footprint_widths(M: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.nd
     k = d * h - e * g
     yu, yv = k * v + (d * i - f * g), -k * u + (e * i - f * h)
     return np.sqrt(xu * xu + xv * xv) / w2, np.sqrt(yu * yu + yv * yv) / w2
-
-
-def _hats(widths: np.ndarray) -> dict[int, np.ndarray]:
-    """Piecewise-linear interpolation weights ``l_g(w) = max(0, 1 - |w - g| / 2)`` of the odd
-    widths ``g`` whose hats meet ``widths`` (all in [1, MAX_FOOTPRINT]); they sum to one."""
-    first = 2 * math.floor((float(widths.min()) - 1.0) / 2.0) + 1
-    last = min(2 * math.ceil((float(widths.max()) - 1.0) / 2.0) + 1, MAX_FOOTPRINT)
-    gs = list(range(first, max(last, first) + 1, 2))
-    if len(gs) == 1:
-        return {first: np.ones_like(widths)}
-    hats: dict[int, np.ndarray] = {}
-    rest = np.ones_like(widths)
-    for g in gs[:-1]:
-        hat = np.abs(widths - np.float32(g))
-        np.multiply(hat, np.float32(-0.5), out=hat)
-        hat += np.float32(1.0)
-        np.maximum(hat, np.float32(0.0), out=hat)
-        hats[g] = hat
-        rest -= hat
-    hats[gs[-1]] = rest
-    return hats
 
 
 def _odd_neighbours(w: float) -> dict[int, float]:

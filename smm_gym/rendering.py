@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from smm_gym import pose_kernels
 from smm_gym.camera import Camera
 from smm_gym.geometry import Pose, check_pose, invert_pose
 from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL, check_pixel_model, make_pixel_model
@@ -166,11 +167,13 @@ class PointsInView:
         return self._points
 
     def __call__(self, wTc: Pose) -> float:
-        R, t = wTc[:3, :3], wTc[:3, 3]
-        normals = self._bounds @ R.T  # 5 x 3: camera-frame R^T (P - t) folded into the bounds
-        offsets = normals @ t
-        margins = (self._points @ normals.T - offsets).min(axis=1)
-        return np.count_nonzero(margins >= 0.0) / len(margins)
+        return float(self.fractions(np.asarray(wTc, np.float64)[None])[0])
+
+    def fractions(self, poses: np.ndarray) -> NDArray[np.float64]:
+        """Visible fraction (N,) for each camera pose of a batch (N, 4, 4)."""
+        counts = np.empty(len(poses), np.int64)
+        pose_kernels.visible_counts(self._points, self._bounds, poses, counts)
+        return counts / len(self._points)
 
 
 class ViewOverlap(PointsInView):

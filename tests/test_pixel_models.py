@@ -166,7 +166,8 @@ def test_area_is_bilinear_under_magnification():
     plane = TexturedPlane(tex, (3.2, 3.2))
     area = PlaneRenderer(plane, CAMERA, pixel_model="area").render(CLOSE, np.float32)
     point = PlaneRenderer(plane, CAMERA, pixel_model="bilinear").render(CLOSE, np.float32)
-    assert np.abs(area - point).max() < 1e-3
+    # tilted views read the texture at float32 points (3e-5 texel at 500 texels): 0.002 grey
+    assert np.abs(area - point).max() < 5e-3
 
 
 @pytest.mark.parametrize("factor", [2, 4, 8])
