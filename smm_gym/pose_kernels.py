@@ -120,3 +120,51 @@ def visible_counts(points: np.ndarray, bounds: np.ndarray, poses: np.ndarray, ou
             if seen:
                 count += 1
         out[n] = count
+
+
+@numba.njit(cache=True, nogil=True)
+def plane_homographies(
+    poses: np.ndarray,
+    plane_pose: np.ndarray,
+    texture_from_plane: np.ndarray,
+    K_inv: np.ndarray,
+    out: np.ndarray,
+    front: np.ndarray,
+) -> None:
+    """``out[n]`` (3, 3): the homography from image pixels of camera ``poses[n]`` to texture
+    pixels of the plane ``plane_pose`` (``A inv([r1 r2 t]) K^-1`` with ``cTp = inv(wTc) wTp``);
+    ``front[n]`` False (and ``out[n]`` unset) when the camera is behind or in the plane."""
+    for n in range(poses.shape[0]):
+        T, P = poses[n], plane_pose
+        cTp = np.empty((3, 4))
+        for j in range(4):  # R^T (P - t): the plane's axes and origin in the camera frame
+            s0, s1, s2 = P[0, j], P[1, j], P[2, j]
+            if j == 3:
+                s0, s1, s2 = s0 - T[0, 3], s1 - T[1, 3], s2 - T[2, 3]
+            for i in range(3):
+                cTp[i, j] = T[0, i] * s0 + T[1, i] * s1 + T[2, i] * s2
+        if cTp[0, 2] * cTp[0, 3] + cTp[1, 2] * cTp[1, 3] + cTp[2, 2] * cTp[2, 3] <= 0.0:
+            front[n] = False
+            continue
+        front[n] = True
+        a, b, c = cTp[0, 0], cTp[0, 1], cTp[0, 3]
+        d, e, f = cTp[1, 0], cTp[1, 1], cTp[1, 3]
+        g, h, i = cTp[2, 0], cTp[2, 1], cTp[2, 3]
+        det = a * (e * i - f * h) + d * (c * h - b * i) + g * (b * f - c * e)
+        inv = np.empty((3, 3))
+        inv[0, 0], inv[0, 1], inv[0, 2] = e * i - f * h, c * h - b * i, b * f - c * e
+        inv[1, 0], inv[1, 1], inv[1, 2] = f * g - d * i, a * i - c * g, c * d - a * f
+        inv[2, 0], inv[2, 1], inv[2, 2] = d * h - e * g, b * g - a * h, a * e - b * d
+        left = np.empty((3, 3))
+        for r in range(3):
+            for k in range(3):
+                left[r, k] = (
+                    texture_from_plane[r, 0] * inv[0, k]
+                    + texture_from_plane[r, 1] * inv[1, k]
+                    + texture_from_plane[r, 2] * inv[2, k]
+                ) / det
+        for r in range(3):
+            for k in range(3):
+                out[n, r, k] = (
+                    left[r, 0] * K_inv[0, k] + left[r, 1] * K_inv[1, k] + left[r, 2] * K_inv[2, k]
+                )

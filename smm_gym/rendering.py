@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from smm_gym import pose_kernels
 from smm_gym.camera import Camera
-from smm_gym.geometry import Pose, check_pose, invert_pose
+from smm_gym.geometry import Pose, check_pose
 from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL, check_pixel_model, make_pixel_model
 
 
@@ -95,21 +95,18 @@ class PlaneRenderer:
     def texture_from_image(self, wTc: Pose) -> NDArray[np.float64] | None:
         """Homography from image pixels to level-0 texture pixels, or None if the camera is
         behind or in the plane of the rectangle."""
-        cTp = invert_pose(wTc) @ self.plane.pose
-        if cTp[:3, 2] @ cTp[:3, 3] <= 0.0:  # camera on the back side of, or in, the plane
-            return None
-        # inv(K [r1 r2 t]) = inv([r1 r2 t]) K^-1, the first inverse by its adjugate (rows are
-        # cross products of the columns)
-        (a, b, _, c), (d, e, _, f), (g, h, _, i) = cTp[:3].tolist()  # columns r1, r2, t
-        adjugate = np.array(
-            [
-                [e * i - f * h, c * h - b * i, b * f - c * e],
-                [f * g - d * i, a * i - c * g, c * d - a * f],
-                [d * h - e * g, b * g - a * h, a * e - b * d],
-            ]
+        M, front = self.texture_from_images(np.asarray(wTc, np.float64)[None])
+        return M[0] if front[0] else None
+
+    def texture_from_images(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Homographies (N, 3, 3) of a batch of camera poses (N, 4, 4), and (N,) whether each
+        camera sees the front of the plane (where it does not, its homography is unset)."""
+        M = np.empty((len(poses), 3, 3))
+        front = np.empty(len(poses), bool)
+        pose_kernels.plane_homographies(
+            poses, self.plane.pose, self._texture_from_plane, self._K_inv, M, front
         )
-        det = a * (e * i - f * h) + d * (c * h - b * i) + g * (b * f - c * e)
-        return self._texture_from_plane @ (adjugate / det) @ self._K_inv
+        return M, front
 
     def render(self, wTc: Pose, dtype: type = np.uint8) -> np.ndarray:
         """Image (H, W) or (H, W, C) of the plane seen from camera pose ``wTc``.
@@ -122,10 +119,24 @@ class PlaneRenderer:
             return cv2.convertScaleAbs(image)  # rounds to nearest and saturates
         return image.astype(dtype, copy=False)
 
+    def render_batch(self, poses: np.ndarray) -> np.ndarray:
+        """uint8 images (N, H, W) or (N, H, W, C) of a batch of camera poses (N, 4, 4), each
+        equal to ``render`` of its pose."""
+        Ms, front = self.texture_from_images(np.ascontiguousarray(poses, np.float64))
+        return np.stack(
+            [
+                cv2.convertScaleAbs(self._image(M if ok else None))
+                for M, ok in zip(Ms, front, strict=True)
+            ]
+        )
+
     def _render_float(self, wTc: Pose) -> np.ndarray:
+        return self._image(self.texture_from_image(wTc))
+
+    def _image(self, M: np.ndarray | None) -> np.ndarray:
+        """float32 image through homography ``M`` (None: the camera sees the plane's back)."""
         cam = self.camera
         shape = cam.shape if self.channels == 1 else (*cam.shape, self.channels)
-        M = self.texture_from_image(wTc)
         if M is None:
             return np.full(shape, self.background, dtype=np.float32)
         w_corners = M[2] @ self._corners
