@@ -36,34 +36,34 @@ def sort_by_cell(
     ``1 / (w_x w_y)``. Pixels whose ray meets the plane behind the camera read the point
     ``(-1e6, -1e6)`` (the background border) in cell 0 with weights ``(0, 0, 1)``."""
     f = np.float32
-    m00, m01, m02 = f(M[0, 0]), f(M[0, 1]), f(M[0, 2])
-    m10, m11, m12 = f(M[1, 0]), f(M[1, 1]), f(M[1, 2])
-    m20, m21, m22 = f(M[2, 0]), f(M[2, 1]), f(M[2, 2])
-    one, half, two, zero, far = f(1.0), f(0.5), f(2.0), f(0.0), f(-1e6)
-    widest, shift, last = f(max_width), f(offset), f(cells - 1)
+    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
+    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
+    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
+    n00, n01, n10, n11, n20, n21 = f(m00), f(m01), f(m10), f(m11), f(m20), f(m21)
+    one, half, two, zero = f(1.0), f(0.5), f(2.0), f(0.0)
+    widest, last = f(max_width), f(cells - 1)
     pixels = order.shape[0]
     rows = pixels // columns
     xs = np.empty(pixels, np.float32)
     ys = np.empty(pixels, np.float32)
     cell = np.empty(pixels, np.int32)
-    for v in range(rows):  # float32 and branch-free: vectorised 8 pixels wide
-        fv = f(v)
+    for v in range(rows):  # branch-free: vectorised; texture points in float64, widths float32
         for u in range(columns):
-            fu = f(u)
             p = v * columns + u
-            den = m20 * fu + m21 * fv + m22
-            front = den > zero
-            inv = one / den if front else zero
-            x = (m00 * fu + m01 * fv + m02) * inv
-            y = (m10 * fu + m11 * fv + m12) * inv
-            xu, xv = (m00 - x * m20) * inv, (m01 - x * m21) * inv
-            yu, yv = (m10 - y * m20) * inv, (m11 - y * m21) * inv
+            den = m20 * u + m21 * v + m22
+            front = den > 0.0
+            inv = 1.0 / den if front else 0.0
+            x = (m00 * u + m01 * v + m02) * inv
+            y = (m10 * u + m11 * v + m12) * inv
+            xs[p] = x + offset if front else -1e6
+            ys[p] = y + offset if front else -1e6
+            i, x32, y32 = f(inv), f(x), f(y)
+            xu, xv = (n00 - x32 * n20) * i, (n01 - x32 * n21) * i
+            yu, yv = (n10 - y32 * n20) * i, (n11 - y32 * n21) * i
             wx = min(max(np.sqrt(xu * xu + xv * xv), one), widest)
             wy = min(max(np.sqrt(yu * yu + yv * yv), one), widest)
             kx = min(np.floor((wx - one) * half), last)
             ky = min(np.floor((wy - one) * half), last)
-            xs[p] = x + shift if front else far
-            ys[p] = y + shift if front else far
             cell[p] = np.int32(kx * f(cells) + ky)
             weights[0, p] = (wx - (two * kx + one)) * half
             weights[1, p] = (wy - (two * ky + one)) * half
