@@ -40,7 +40,7 @@ def sort_by_cell(
     m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
     m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
     n00, n01, n10, n11, n20, n21 = f(m00), f(m01), f(m10), f(m11), f(m20), f(m21)
-    one, half, two, zero = f(1.0), f(0.5), f(2.0), f(0.0)
+    one, half, two = f(1.0), f(0.5), f(2.0)
     widest, last = f(max_width), f(cells - 1)
     pixels = order.shape[0]
     rows = pixels // columns
