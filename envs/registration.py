@@ -10,14 +10,16 @@ import gymnasium as gym
 NAMESPACE = "smm_gym"
 MAX_EPISODE_STEPS = 400
 
-#: family name -> (entry point, one-line description)
+#: family name -> (entry point, vector entry point, one-line description)
 _FAMILIES = {
     "Planar3DoF": (
         "smm_gym.envs.planar_3dof:Planar3DoFEnv",
+        "smm_gym.envs.plane_vector_env:Planar3DoFVectorEnv",
         "camera parallel to a textured plane at fixed depth (vx, vy, wz)",
     ),
     "FreeCamera6DoF": (
         "smm_gym.envs.free_camera_6dof:FreeCamera6DoFEnv",
+        "smm_gym.envs.plane_vector_env:FreeCamera6DoFVectorEnv",
         "free 6-DOF camera over a textured plane",
     ),
 }
@@ -30,7 +32,7 @@ _VARIANTS = {
 }
 
 DESCRIPTIONS: dict[str, str] = {}
-for _family, (_entry_point, _text) in _FAMILIES.items():
+for _family, (_entry_point, _vector_entry_point, _text) in _FAMILIES.items():
     for _suffix, (_perturbations, _extra) in _VARIANTS.items():
         _id = f"{NAMESPACE}/{_family}{_suffix}-v0"
         DESCRIPTIONS[_id] = _text + _extra
@@ -38,6 +40,7 @@ for _family, (_entry_point, _text) in _FAMILIES.items():
             gym.register(
                 id=_id,
                 entry_point=_entry_point,
+                vector_entry_point=_vector_entry_point,
                 max_episode_steps=MAX_EPISODE_STEPS,
                 kwargs={"perturbations": _perturbations},
             )

@@ -95,3 +95,30 @@ def scatter(
         low = (1.0 - ty) * samples[i, 0] + ty * samples[i, 1]
         high = (1.0 - ty) * samples[i, 2] + ty * samples[i, 3]
         out[p, channel] = ((1.0 - tx) * low + tx * high) * weights[2, p]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def texture_maps(
+    homographies: np.ndarray, offsets: np.ndarray, map_x: np.ndarray, map_y: np.ndarray
+) -> None:
+    """Texture points of every pixel of a batch of images, stacked row-wise: rows
+    ``n H .. (n + 1) H - 1`` of the (N H, W) float32 maps hold ``M_n (u, v, 1)`` plus
+    ``offsets[n]`` (texels); pixels whose ray meets the plane behind the camera read
+    ``(-1e6, -1e6)`` (the border)."""
+    height = map_x.shape[0] // homographies.shape[0]
+    for n in range(homographies.shape[0]):
+        M = homographies[n]
+        m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
+        m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
+        m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
+        ox, oy = offsets[n, 0], offsets[n, 1]
+        for v in range(height):
+            row = n * height + v
+            for u in range(map_x.shape[1]):
+                den = m20 * u + m21 * v + m22
+                front = den > 0.0
+                inv = 1.0 / den if front else 0.0
+                x = (m00 * u + m01 * v + m02) * inv + ox
+                y = (m10 * u + m11 * v + m12) * inv + oy
+                map_x[row, u] = x if front else -1e6
+                map_y[row, u] = y if front else -1e6

@@ -56,8 +56,10 @@ MAX_FOOTPRINT = 15
 _CELLS = MAX_FOOTPRINT // 2
 #: Background texels around a stack of box sums: more than half the widest box.
 _STACK_PAD = MAX_FOOTPRINT // 2 + 1
-#: Pixels one ``cv2.remap`` call reads (its maps must be narrower than 2^15).
+#: Pixels one ``cv2.remap`` call reads: its maps must be narrower than 2^15, and a few
+#: 100 x 100 views at a time keep the maps and the output in cache.
 _REMAP_COLUMNS = 16384
+_REMAP_PIXELS = 40000
 #: Memory (bytes) the box-sum images of one renderer may keep.
 _BOX_SUM_CACHE_BYTES = 256 * 2**20
 #: Homographies whose projective row changes the homogeneous coordinate by less than this
@@ -84,6 +86,14 @@ class PixelModel(Protocol):
         """float32 image (H, W) or (H, W, C) of the texture seen through ``M``."""
         ...
 
+    def sample_batch(self, homographies: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """float32 images (N, H, W[, C]), each equal to ``sample`` of its homography."""
+        ...
+
+    def batch_array(self, views: int, out: np.ndarray | None = None) -> np.ndarray:
+        """``out`` checked for ``views`` images, or a new float32 array for them."""
+        ...
+
 
 def make_pixel_model(
     name: str, texture: np.ndarray, size: tuple[int, int], background: float
@@ -95,6 +105,24 @@ def make_pixel_model(
 
 class _Sampler:
     """Shared state: the float32 texture, the image grid and the background."""
+
+    def sample_batch(self, homographies: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """float32 images (N, H, W[, C]) of a batch of homographies (N, 3, 3), one ``sample``
+        each, in ``out`` if given."""
+        images = self.batch_array(len(homographies), out)
+        for n, M in enumerate(homographies):
+            images[n] = self.sample(M)
+        return images
+
+    def batch_array(self, views: int, out: np.ndarray | None = None) -> np.ndarray:
+        """``out`` checked for ``views`` float32 images of this model, or a new array."""
+        w, h = self.size
+        shape = (views, h, w) if self.channels == 1 else (views, h, w, self.channels)
+        if out is None:
+            return np.empty(shape, np.float32)
+        if out.shape != shape or out.dtype != np.float32:
+            raise ValueError(f"out must be a float32 array of shape {shape}, got {out.shape}")
+        return out
 
     def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
         self.texture = texture.astype(np.float32)
@@ -189,22 +217,39 @@ class AreaModel(_Sampler):
 
     # ------------------------------------------------------------------ sampling
     def sample(self, M: np.ndarray) -> np.ndarray:
-        (a, b, _), (d, e, _), (g, h, i) = M.tolist()
-        w, hgt = self.size
-        if abs(g) * (w - 1) + abs(h) * (hgt - 1) <= _AFFINE_TOLERANCE * abs(i):
-            # an affine view (fronto-parallel): one footprint for every pixel
-            wx = min(max(math.hypot(a, b) / abs(i), 1.0), MAX_FOOTPRINT)
-            wy = min(max(math.hypot(d, e) / abs(i), 1.0), MAX_FOOTPRINT)
-            return self._sample_uniform(wx, wy, M)
-        return self._sample_varying(M)
+        return self.sample_batch(np.asarray(M, np.float64)[None])[0]
 
-    def _sample_uniform(self, wx: float, wy: float, M: np.ndarray) -> np.ndarray:
-        """One footprint for every pixel: one warp of the texture prefiltered for it (built on
-        the footprint's first sight and cached, so that a view's image never depends on the
-        views rendered before it). A first sight costs one prefilter (1.4 ms for a 512 x 512
-        texture against 0.08 ms for a cached footprint), so a fronto-parallel camera moving
-        along its axis prefilters at every step; other views take ``_sample_varying``."""
-        key = (round(wx, 9), round(wy, 9))
+    def sample_batch(self, homographies: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """float32 images (N, H, W[, C]) of a batch of homographies (N, 3, 3), each equal to
+        ``sample`` of its own, in ``out`` if given. Affine views (fronto-parallel) with the
+        same footprint are read from their prefiltered texture by ``cv2.remap`` together; other
+        views per pixel."""
+        images = self.batch_array(len(homographies), out)
+        groups: dict[tuple[float, float], list[int]] = {}
+        w, hgt = self.size
+        for n, M in enumerate(homographies):
+            (a, b, _), (d, e, _), (g, h, i) = M.tolist()
+            if abs(g) * (w - 1) + abs(h) * (hgt - 1) <= _AFFINE_TOLERANCE * abs(i):
+                # an affine view: one footprint for every pixel
+                wx = min(max(math.hypot(a, b) / abs(i), 1.0), MAX_FOOTPRINT)
+                wy = min(max(math.hypot(d, e) / abs(i), 1.0), MAX_FOOTPRINT)
+                groups.setdefault((round(wx, 9), round(wy, 9)), []).append(n)
+            else:
+                images[n] = self._sample_varying(M)
+        for (wx, wy), members in groups.items():
+            self._sample_uniform(wx, wy, homographies, members, images)
+        return images
+
+    def _sample_uniform(
+        self, wx: float, wy: float, homographies: np.ndarray, views: list[int], out: np.ndarray
+    ) -> None:
+        """One footprint for every pixel of the views ``views``: the texture prefiltered for it
+        (built on the footprint's first sight and cached, so that a view's image never depends
+        on the views rendered before it) read at each pixel's texture point by ``cv2.remap``, a
+        few views per call; written to ``out[views]``. A first sight costs one prefilter
+        (1.4 ms for a 512 x 512 texture), so a fronto-parallel camera moving along its axis
+        prefilters at every step. ``wx, wy`` are rounded to 1e-9 texel (the cache's key)."""
+        key = (wx, wy)
         if key not in self._prefiltered:
             weights = {
                 (gx, gy): lx * ly / (wx * wy)
@@ -216,7 +261,22 @@ class AreaModel(_Sampler):
                 self._prefiltered.popitem(last=False)
         self._prefiltered.move_to_end(key)
         image, shift = self._prefiltered[key]
-        return self._warp(image, shift @ M, self.background)
+        w, h = self.size
+        border = (self.background,) * 4
+        chunk = max(1, _REMAP_PIXELS // (h * w))  # a few views per call: they stay in cache
+        map_x = np.empty((min(chunk, len(views)) * h, w), np.float32)
+        map_y = np.empty_like(map_x)
+        for a in range(0, len(views), chunk):
+            part = views[a : a + chunk]
+            rows = len(part) * h
+            Ms = np.ascontiguousarray(homographies[part], np.float64)
+            offsets = np.broadcast_to(shift[:2, 2], (len(part), 2)).copy()
+            area_kernel.texture_maps(Ms, offsets, map_x[:rows], map_y[:rows])
+            sampled = cv2.remap(
+                image, map_x[:rows], map_y[:rows], cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT, borderValue=border,
+            )  # fmt: skip
+            out[part] = sampled.reshape(len(part), *out.shape[1:])
 
     def _combine(self, weights: dict[tuple[int, int], float]) -> tuple[np.ndarray, np.ndarray]:
         """The texture box-averaged over one footprint at every texel centre (padded with the

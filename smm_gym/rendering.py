@@ -80,6 +80,7 @@ class PlaneRenderer:
         self.background = float(background)
         self.pixel_model = check_pixel_model(pixel_model)
         self.channels = 1 if plane.texture.ndim == 2 else plane.texture.shape[2]
+        self._scratch: np.ndarray | None = None
         self._sampler = make_pixel_model(
             pixel_model, plane.texture, (camera.width, camera.height), self.background
         )
@@ -121,34 +122,33 @@ class PlaneRenderer:
 
     def render_batch(self, poses: np.ndarray) -> np.ndarray:
         """uint8 images (N, H, W) or (N, H, W, C) of a batch of camera poses (N, 4, 4), each
-        equal to ``render`` of its pose."""
+        equal to ``render`` of its pose; the pixel model samples them as one batch."""
+        shape = (len(poses), *self.camera.shape) + ((self.channels,) if self.channels > 1 else ())
+        if self._scratch is None or self._scratch.shape != shape:
+            self._scratch = np.empty(shape, np.float32)  # reused: fresh pages cost faults
+        images = self._images(poses, self._scratch)
+        return cv2.convertScaleAbs(images.reshape(-1, images.shape[2])).reshape(images.shape)
+
+    def _images(self, poses: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """float32 images (N, H, W[, C]) of a batch of camera poses, in ``out`` if given."""
         Ms, front = self.texture_from_images(np.ascontiguousarray(poses, np.float64))
-        return np.stack(
-            [
-                cv2.convertScaleAbs(self._image(M if ok else None))
-                for M, ok in zip(Ms, front, strict=True)
-            ]
-        )
+        w_corners = np.where(front[:, None], Ms[:, 2] @ self._corners, 0.0)
+        seen = np.flatnonzero((w_corners > 0).any(axis=1))  # a ray meets the plane ahead
+        if len(seen) == len(Ms):
+            images = self._sampler.sample_batch(Ms, out)
+        else:
+            images = self._sampler.batch_array(len(Ms), out)
+            images[:] = self.background
+            if len(seen):
+                images[seen] = self._sampler.sample_batch(Ms[seen])
+        u, v = self._grid32
+        for n in seen[~(w_corners[seen] > 0).all(axis=1)]:  # some rays point away from it
+            M = Ms[n]
+            images[n][(M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0] = self.background
+        return images
 
     def _render_float(self, wTc: Pose) -> np.ndarray:
-        return self._image(self.texture_from_image(wTc))
-
-    def _image(self, M: np.ndarray | None) -> np.ndarray:
-        """float32 image through homography ``M`` (None: the camera sees the plane's back)."""
-        cam = self.camera
-        shape = cam.shape if self.channels == 1 else (*cam.shape, self.channels)
-        if M is None:
-            return np.full(shape, self.background, dtype=np.float32)
-        w_corners = M[2] @ self._corners
-        if not (w_corners > 0).any():
-            # every pixel's ray meets the plane behind the camera
-            return np.full(shape, self.background, dtype=np.float32)
-        image = self._sampler.sample(M)
-        if (w_corners > 0).all():
-            return image
-        u, v = self._grid32
-        image[(M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0] = self.background
-        return image
+        return self._images(np.asarray(wTc, np.float64)[None])[0]
 
 
 class PointsInView:
