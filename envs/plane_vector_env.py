@@ -243,8 +243,11 @@ class TexturedPlaneVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------------ observations
     def _single_observation(self, i: int) -> dict[str, np.ndarray]:
+        """Env ``i``'s observation as its own ``step`` returns it."""
         obs = self._images[i]
-        return {"image": obs["image"], "desired_image": obs["desired_image"]}
+        if isinstance(obs, dict):
+            return obs
+        return {"image": obs, "desired_image": self.envs[i]._desired_image.copy()}
 
     def _observations(self) -> dict[str, np.ndarray]:
         images = []
@@ -252,9 +255,7 @@ class TexturedPlaneVectorEnv(VectorEnv):
             if isinstance(obs, dict):  # a reset's observation
                 images.append(obs)
             else:
-                env = self.envs[i]
-                obs = {"image": obs, "desired_image": env._desired_image.copy()}
-                self._images[i] = obs
+                self._images[i] = obs = self._single_observation(i)
                 images.append(obs)
         return {key: np.stack([o[key] for o in images]) for key in ("image", "desired_image")}
 
