@@ -29,6 +29,7 @@ SUITE_KEYS = (
     "render_size",
     "max_episode_steps",
     "n_envs",
+    "vec_env",
     "env_kwargs",
     "normalize_reward",
     "curriculum",

@@ -46,11 +46,25 @@ def normalize_rewards(venv, recipe: dict[str, Any]):
 
 
 def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subprocess: bool):
-    """``n_envs`` training envs (DummyVecEnv, or SubprocVecEnv workers that build their own
-    envs and renderers)."""
+    """``n_envs`` training envs: one native vector env (``NativeVecEnv``, the envs stepped as
+    one batch) where the id has one and the recipe's ``vec_env`` is ``"native"`` (the
+    default), else a DummyVecEnv (``"dummy"``); SubprocVecEnv workers that build their own
+    envs with ``subprocess``. All three give the same observations and rewards."""
+    import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    from smm_gym.baselines.native_vec_env import NativeVecEnv
+
+    choice = recipe.get("vec_env", "native")
+    if choice not in ("native", "dummy"):
+        raise ValueError(f"recipe vec_env must be 'native' or 'dummy', got {choice!r}")
+    native = gym.spec(env_id).vector_entry_point is not None and choice == "native"
+    if native and not subprocess:
+        kwargs = training_env_kwargs(recipe)
+        venv = NativeVecEnv(env_id, n_envs, **kwargs)
+        venv.seed(seed)
+        return VecMonitor(venv)  # episode returns for SB3's logs, as make_vec_env's Monitor
     vec_cls = SubprocVecEnv if subprocess and n_envs > 1 else DummyVecEnv
     return make_vec_env(
         make_training_env,

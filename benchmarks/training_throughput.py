@@ -4,10 +4,12 @@ second on one core.
 Usage: python benchmarks/training_throughput.py [--timesteps N]
 
 Rows: the bare training env (``make_training_env``, random actions); PPO on Planar3DoF-v0
-(48x48, DummyVecEnv x4 and SubprocVecEnv x4); PPO on FreeCamera6DoF-v0 as its recipe trains
-(DummyVecEnv x8); SAC on Planar3DoF-v0; DAgger with the ``smm`` teacher on FreeCamera6DoF-v0
-(labelled states per second, fits included); the ``smm`` residual with PPO on
-FreeCamera6DoF-v0 (the base controller runs in every env step).
+(48x48: DummyVecEnv x4, the native vector env x4 and SubprocVecEnv x4; x8 as its recipe
+trains, native beside DummyVecEnv); PPO on FreeCamera6DoF-v0 x8, native (its recipe's) beside
+DummyVecEnv (the two train the same model: tests/test_native_vec_env.py); SAC on
+Planar3DoF-v0; DAgger with the ``smm`` teacher on FreeCamera6DoF-v0 (labelled states per
+second, fits included); the ``smm`` residual with PPO on FreeCamera6DoF-v0 (the base
+controller runs in every env step).
 Evaluations are cut to one episode so the figures are the training loop's. Where a row is a
 shipped recipe's setting, the last column is that recipe's training length at this rate,
 against the 30-minute budget.
@@ -65,13 +67,28 @@ def main() -> None:
     }
     rows = {  # label: (env steps/s, the recipe whose setting it is)
         "bare wrapped env": (bare_steps_per_second(3000), None),
-        "PPO DummyVecEnv x4": (steps_per_second("ppo", PLANAR, n, n_envs=4), None),
+        "PPO DummyVecEnv x4": (
+            steps_per_second("ppo", PLANAR, n, n_envs=4, overrides={"vec_env": "dummy"}),
+            None,
+        ),
+        "PPO native vector env x4": (steps_per_second("ppo", PLANAR, n, n_envs=4), None),
         "PPO SubprocVecEnv x4": (
             steps_per_second("ppo", PLANAR, n, n_envs=4, subprocess=True),
             None,
         ),
-        "PPO Planar3DoF x8 (recipe)": (steps_per_second("ppo", PLANAR, n), "ppo"),
-        "PPO FreeCamera6DoF x8 (recipe)": (steps_per_second("ppo", FREE, n), "ppo-6dof"),
+        "PPO Planar3DoF x8 DummyVecEnv": (
+            steps_per_second("ppo", PLANAR, n, overrides={"vec_env": "dummy"}),
+            None,
+        ),
+        "PPO Planar3DoF x8 native (recipe)": (steps_per_second("ppo", PLANAR, n), "ppo"),
+        "PPO FreeCamera6DoF x8 DummyVecEnv": (
+            steps_per_second("ppo", FREE, n, overrides={"vec_env": "dummy"}),
+            None,
+        ),
+        "PPO FreeCamera6DoF x8 native (recipe)": (
+            steps_per_second("ppo", FREE, n),
+            "ppo-6dof",
+        ),
         # learning_starts cut to 64 so that (nearly) every step trains, as in a long run
         "SAC": (steps_per_second("sac", PLANAR, n // 4, overrides={"learning_starts": 64}), None),
         "DAgger, smm teacher": (
