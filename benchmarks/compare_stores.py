@@ -8,8 +8,11 @@ Stores: episodes are matched by their key (env, controller, scenario, episode, s
 the last record of a key counts) and compared on every field but the timings and ``meta``
 (versions, code digest, machine); ``--suite`` keeps the episodes of one leaderboard suite.
 A cell (env, scenario, controller) agrees when its episodes are the same in both and each
-agrees. CSVs: a cell agrees when its episode count and its four success rates are equal. The
-table lists the cells that disagree; the last line is one JSON object with the counts.
+agrees. Episodes present in both are also compared by class: whether each of the four success
+definitions (precise, 1 cm, Inria, CNS) holds, the failure and the stop reason; every change of
+class is listed. CSVs: a cell agrees when its episode count and its four success rates are
+equal. The table lists the cells that disagree; the last line is one JSON object with the
+counts.
 """
 
 from __future__ import annotations
@@ -52,6 +55,23 @@ def compare_stores(a: list[dict], b: list[dict]) -> dict[str, Any]:
         else:
             cell["different"].append(key[3])
     return dict(sorted(cells.items()))
+
+
+CLASS_FIELDS = (*SUCCESS_KEYS, "failure", "stop_reason")
+
+
+def class_changes(a: list[dict], b: list[dict]) -> dict[str, list[tuple]]:
+    """Per class field: the episodes present in both stores whose value differs, as
+    (env, scenario, controller, episode, value in A, value in B)."""
+    by_a = {record_key(r): r for r in a}
+    by_b = {record_key(r): r for r in b}
+    changes: dict[str, list[tuple]] = {field: [] for field in CLASS_FIELDS}
+    for key in sorted(by_a.keys() & by_b.keys(), key=str):
+        for field in CLASS_FIELDS:
+            x, y = by_a[key].get(field), by_b[key].get(field)
+            if x != y:
+                changes[field].append((key[0].split("/")[-1], key[2], key[1], key[3], x, y))
+    return changes
 
 
 def read_board(path: Path) -> dict[tuple, dict[str, float]]:
@@ -120,7 +140,25 @@ def main() -> None:
     agree = sum(not (c["different"] or c["only_a"] or c["only_b"]) for c in cells.values())
     totals = {k: sum(len(c[k]) for c in cells.values()) for k in next(iter(cells.values()), {})}
     print(f"{agree} of {len(cells)} cells agree episode for episode; episodes: {totals}")
-    print(json.dumps({"mode": "stores", "cells": len(cells), "agree": agree, **totals}))
+    changes = class_changes(a, b)
+    both = totals.get("equal", 0) + totals.get("different", 0)
+    print(f"\nclass changes over the {both} episodes in both stores:")
+    for field, listed in changes.items():
+        print(f"  {field:<14} {len(listed):>5}")
+        for env, scenario, controller, episode, x, y in listed[: args.show]:
+            print(f"      {env} {scenario} {controller} #{episode}: {x!r} -> {y!r}")
+    counts = {field: len(listed) for field, listed in changes.items()}
+    print(
+        json.dumps(
+            {
+                "mode": "stores",
+                "cells": len(cells),
+                "agree": agree,
+                **totals,
+                "class_changes": counts,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -94,7 +94,17 @@ class Planar3DoFEnv(TexturedPlaneEnv):
     desired view, 2 cm in front of the plane), `Planar3DoF-Lighting-v0` (gain/bias drift and two
     moving light spots), `Planar3DoF-Noisy-v0` (Gaussian noise, std 4 grey levels).
 
+    ## Vector Env
+    `gym.make_vec("smm_gym/Planar3DoF-v0", num_envs=N, vectorization_mode="vector_entry_point")`
+    (and the variants): N envs stepped as one batch (`smm_gym.envs.plane_vector_env`), equal to
+    N `gym.make` envs in a `SyncVectorEnv` for the same seeds; `autoreset_mode` as Gymnasium's.
+
     ## Version History
+    - v0 (unreleased, on 0.3.1): native vector envs. Poses are integrated, and pose errors,
+      visible fractions and homographies computed, by batched kernels (the same as before to
+      1e-13); the `"area"` model reads texture points at float32 through `cv2.remap` (images
+      within 0.003 grey levels of 0.3.1's: about one pixel in 20,000 rounds the other way).
+      Episodes may end a step apart where a success or failure threshold is met at rounding.
     - v0 (smm-gym 0.3.1, later): `info["executed_twist"]`; observations, dynamics and
       rewards unchanged.
     - v0 (smm-gym 0.2.1): a fronto-parallel view renders the same whatever the env rendered

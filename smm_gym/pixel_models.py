@@ -23,10 +23,13 @@ returns the float32 image. ``PlaneRenderer`` handles the camera-behind-plane cas
     Computed exactly: the unnormalised box sum is linear in the width between odd integers, so
     the image is ``sum_{g, h} l_g(w_x) l_h(w_y) B_gh(M p) / (w_x w_y)`` with ``B_gh`` the
     ``g x h`` box sums of the texture (odd ``g, h``; ``cv2.boxFilter``, cached) and ``l`` the
-    hat functions of half-width 2 on the odd integers: each pixel reads the four box sums around
-    its widths. Views with one footprint for every pixel (fronto-parallel: an affine homography)
-    need one warp of one cached prefiltered texture. Footprints are capped at ``MAX_FOOTPRINT``
-    (15) texels: pixels that minify more (near the plane's horizon) alias there.
+    hat functions of half-width 2 on the odd integers: each pixel reads the four box sums of its
+    cell of odd widths, stacked as the 4 channels of one image and read by ``cv2.remap`` (pixels
+    grouped by cell in ``smm_gym.area_kernel``). Views with one footprint for every pixel
+    (fronto-parallel: an affine homography) read one cached prefiltered texture. Footprints are
+    capped at ``MAX_FOOTPRINT`` (15) texels: pixels that minify more (near the plane's horizon)
+    average a 15-texel box (0.2-1.1 grey levels from the brute-force integral at a 70 deg view,
+    ``benchmarks/area_accuracy.py``, about what the uncapped pixels there show).
 ``"mipmap"``
     The rendering of smm-gym 0.1 (kept to reproduce its results): trilinear mip-mapping of a
     Gaussian pyramid, level ``log2(sqrt(|det J|)) + 0.5``. It averages each pixel over about

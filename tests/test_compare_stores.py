@@ -34,6 +34,19 @@ def test_stores_and_boards_agree_and_disagree_where_they_should(tmp_path):
     table, figures = compare(a, b)
     assert figures["different"] == 1 and figures["equal"] == 2
     assert "Planar3DoF-v0 paper-table1 pbvs" in table and "[1]" in table
+    assert not any(figures["class_changes"].values())  # more iterations, the same classes
+
+    changed["success_cns"] = not changed["success_cns"]
+    changed["stop_reason"] = "edited"
+    b.write_text("\n".join([lines[0], json.dumps(changed), lines[2]]) + "\n")
+    table, figures = compare(a, b)
+    assert figures["class_changes"]["success_cns"] == 1
+    assert figures["class_changes"]["stop_reason"] == 1
+    assert figures["class_changes"]["success"] == 0
+    assert "pbvs #1" in table and "-> 'edited'" in table
+    changed["success_cns"] = not changed["success_cns"]
+    changed["stop_reason"] = json.loads(lines[1])["stop_reason"]
+    b.write_text("\n".join([lines[0], json.dumps(changed), lines[2]]) + "\n")
 
     boards = []
     for store in (a, b):
