@@ -19,12 +19,11 @@ import argparse
 import json
 
 import _common
-import cv2
 import numpy as np
 
 from smm_gym.camera import Camera
 from smm_gym.geometry import make_pose_euler
-from smm_gym.pixel_models import MAX_FOOTPRINT, PIXEL_MODELS, footprint_widths
+from smm_gym.pixel_models import MAX_FOOTPRINT, PIXEL_MODELS, footprint_widths, pixel_integral
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 from smm_gym.textures import load_texture
 
@@ -35,21 +34,6 @@ POSES = {
     "tilted": make_pose_euler((0.1, 0.05, -2.4), (8.0, -6.0, 15.0)),
     "grazing": make_pose_euler((0.0, -1.9, -0.75), (-70.0, 0.0, 5.0)),
 }
-
-
-def pixel_integral(renderer: PlaneRenderer, pose: np.ndarray, samples: int) -> np.ndarray:
-    """The bilinear texture averaged over ``samples^2`` points of each pixel's square."""
-    M = renderer.texture_from_image(pose)
-    texture = renderer.plane.texture.astype(np.float32)
-    offsets = (np.arange(samples) + 0.5) / samples - 0.5
-    total = np.zeros(CAMERA.shape)
-    for dy in offsets:
-        for dx in offsets:
-            shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
-            total += cv2.warpPerspective(
-                texture, M @ shift, (CAMERA.width, CAMERA.height), flags=cv2.INTER_LINEAR | 16
-            )
-    return total / samples**2
 
 
 def main() -> None:
@@ -65,7 +49,10 @@ def main() -> None:
         renderers = {m: PlaneRenderer(plane, CAMERA, pixel_model=m) for m in PIXEL_MODELS}
         for pose_name, pose in POSES.items():
             samples = args.horizon_samples if pose_name == "grazing" else args.samples
-            reference = pixel_integral(renderers["area"], pose, samples)[5:-5, 5:-5]
+            M = renderers["area"].texture_from_image(pose)
+            reference = pixel_integral(plane.texture, M, (CAMERA.width, CAMERA.height), samples)[
+                5:-5, 5:-5
+            ]
             wx, wy = footprint_widths(renderers["area"].texture_from_image(pose), u, v)
             beyond = (np.maximum(wx, wy) > MAX_FOOTPRINT)[5:-5, 5:-5]
             for model, renderer in renderers.items():

@@ -60,16 +60,12 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     `FreeCamera6DoF-Noisy-v0` (as for `Planar3DoF-v0`).
 
     ## Vector Env
-    `gym.make_vec("smm_gym/FreeCamera6DoF-v0", num_envs=N, vectorization_mode="vector_entry_point")`
-    (and the variants): N envs stepped as one batch (`smm_gym.envs.plane_vector_env`), equal to
-    N `gym.make` envs in a `SyncVectorEnv` for the same seeds; `autoreset_mode` as Gymnasium's.
+    As `Planar3DoF-v0`: `vectorization_mode="vector_entry_point"` steps N envs as one batch.
 
     ## Version History
-    - v0 (unreleased, on 0.3.1): native vector envs. Poses are integrated, and pose errors,
-      visible fractions and homographies computed, by batched kernels (the same as before to
-      1e-13); the `"area"` model reads texture points at float32 through `cv2.remap` (images
-      within 0.003 grey levels of 0.3.1's: about one pixel in 20,000 rounds the other way).
-      Episodes may end a step apart where a success or failure threshold is met at rounding.
+    - v0 (unreleased, on 0.3.1): native vector envs, batched pose kernels, float32 texture
+      points in the `"area"` model (as `Planar3DoF-v0`). On tilted views the per-pixel
+      footprints are read by cell of odd widths, the same model.
     - v0 (smm-gym 0.2.1): a fronto-parallel view renders the same whatever the env rendered
       before. The `"area"` model summed four warps at a footprint's first sight and warped one
       prefiltered texture afterwards (up to 1 grey level apart), so a reused env's episode

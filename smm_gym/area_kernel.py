@@ -99,11 +99,11 @@ def scatter(
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def texture_maps(
-    homographies: np.ndarray, offsets: np.ndarray, map_x: np.ndarray, map_y: np.ndarray
+    homographies: np.ndarray, ox: float, oy: float, map_x: np.ndarray, map_y: np.ndarray
 ) -> None:
     """Texture points of every pixel of a batch of images, stacked row-wise: rows
     ``n H .. (n + 1) H - 1`` of the (N H, W) float32 maps hold ``M_n (u, v, 1)`` plus
-    ``offsets[n]`` (texels); pixels whose ray meets the plane behind the camera read
+    ``(ox, oy)`` texels; pixels whose ray meets the plane behind the camera read
     ``(-1e6, -1e6)`` (the border)."""
     height = map_x.shape[0] // homographies.shape[0]
     for n in range(homographies.shape[0]):
@@ -111,7 +111,6 @@ def texture_maps(
         m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
         m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
         m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
-        ox, oy = offsets[n, 0], offsets[n, 1]
         for v in range(height):
             row = n * height + v
             for u in range(map_x.shape[1]):

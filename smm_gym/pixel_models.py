@@ -197,6 +197,7 @@ class AreaModel(_Sampler):
         self._stacks: OrderedDict[int, tuple[np.ndarray, tuple[float, ...]]]
         self._stacks = OrderedDict()
         self._buffers: tuple[np.ndarray, ...] | None = None
+        self._maps: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ box sums
     def _box_sum(self, gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
@@ -267,19 +268,28 @@ class AreaModel(_Sampler):
         w, h = self.size
         border = (self.background,) * 4
         chunk = max(1, _REMAP_PIXELS // (h * w))  # a few views per call: they stay in cache
-        map_x = np.empty((min(chunk, len(views)) * h, w), np.float32)
-        map_y = np.empty_like(map_x)
+        if self._maps is None or len(self._maps[0]) < min(chunk, len(views)) * h:
+            rows = min(chunk, len(views)) * h
+            self._maps = (np.empty((rows, w), np.float32), np.empty((rows, w), np.float32))
+        map_x, map_y = self._maps
+        every = len(views) == len(homographies)  # all views: slices instead of fancy indexing
         for a in range(0, len(views), chunk):
-            part = views[a : a + chunk]
-            rows = len(part) * h
-            Ms = np.ascontiguousarray(homographies[part], np.float64)
-            offsets = np.broadcast_to(shift[:2, 2], (len(part), 2)).copy()
-            area_kernel.texture_maps(Ms, offsets, map_x[:rows], map_y[:rows])
-            sampled = cv2.remap(
+            b = min(a + chunk, len(views))
+            rows = (b - a) * h
+            Ms = homographies[a:b] if every else homographies[views[a:b]]
+            area_kernel.texture_maps(
+                np.ascontiguousarray(Ms, np.float64), shift[0, 2], shift[1, 2],
+                map_x[:rows], map_y[:rows],
+            )  # fmt: skip
+            target = out[a:b] if every else np.empty((b - a, *out.shape[1:]), np.float32)
+            cv2.remap(
                 image, map_x[:rows], map_y[:rows], cv2.INTER_LINEAR,
+                dst=target.reshape(rows, w, -1).squeeze(-1) if self.channels == 1 else
+                target.reshape(rows, w, self.channels),
                 borderMode=cv2.BORDER_CONSTANT, borderValue=border,
             )  # fmt: skip
-            out[part] = sampled.reshape(len(part), *out.shape[1:])
+            if not every:
+                out[views[a:b]] = target
 
     def _combine(self, weights: dict[tuple[int, int], float]) -> tuple[np.ndarray, np.ndarray]:
         """The texture box-averaged over one footprint at every texel centre (padded with the
@@ -358,6 +368,25 @@ class AreaModel(_Sampler):
                 start = end
             area_kernel.scatter(samples, order, weights, image, c)
         return image.reshape(h, w) if self.channels == 1 else image.reshape(h, w, self.channels)
+
+
+def pixel_integral(
+    texture: np.ndarray, M: np.ndarray, size: tuple[int, int], samples: int = 16
+) -> np.ndarray:
+    """Brute-force reference of every model: the bilinear texture (float64 image (H, W) of a
+    grey texture) averaged over ``samples^2`` points of each pixel's square, the light a sensor
+    pixel collects, through homography ``M``; ``size = (width, height)``. Independent of the
+    models' code: one plain bilinear warp per sample point."""
+    offsets = (np.arange(samples) + 0.5) / samples - 0.5
+    source = texture.astype(np.float32)
+    total = np.zeros((size[1], size[0]))
+    for dy in offsets:
+        for dx in offsets:
+            shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
+            total += cv2.warpPerspective(
+                source, M @ shift, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+            )
+    return total / samples**2
 
 
 def footprint_widths(M: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -132,17 +132,18 @@ class PlaneRenderer:
     def _images(self, poses: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """float32 images (N, H, W[, C]) of a batch of camera poses, in ``out`` if given."""
         Ms, front = self.texture_from_images(np.ascontiguousarray(poses, np.float64))
-        w_corners = np.where(front[:, None], Ms[:, 2] @ self._corners, 0.0)
-        seen = np.flatnonzero((w_corners > 0).any(axis=1))  # a ray meets the plane ahead
-        if len(seen) == len(Ms):
-            images = self._sampler.sample_batch(Ms, out)
-        else:
-            images = self._sampler.batch_array(len(Ms), out)
-            images[:] = self.background
-            if len(seen):
-                images[seen] = self._sampler.sample_batch(Ms[seen])
+        w_corners = Ms[:, 2] @ self._corners
+        ahead = w_corners > 0
+        if front.all() and ahead.all():  # every ray of every view meets the plane ahead
+            return self._sampler.sample_batch(Ms, out)
+        ahead &= front[:, None]
+        seen = np.flatnonzero(ahead.any(axis=1))  # a ray meets the plane ahead
+        images = self._sampler.batch_array(len(Ms), out)
+        images[:] = self.background
+        if len(seen):
+            images[seen] = self._sampler.sample_batch(Ms[seen])
         u, v = self._grid32
-        for n in seen[~(w_corners[seen] > 0).all(axis=1)]:  # some rays point away from it
+        for n in seen[~ahead[seen].all(axis=1)]:  # some rays point away from it
             M = Ms[n]
             images[n][(M[2, 0] * u + M[2, 1] * v + M[2, 2]) <= 0] = self.background
         return images

@@ -3,13 +3,12 @@ definition, brute-force integration of the texture over the true pixel square, a
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
 from smm_gym.camera import Camera
 from smm_gym.geometry import make_pose, make_pose_euler
-from smm_gym.pixel_models import PIXEL_MODELS, footprint_widths
+from smm_gym.pixel_models import PIXEL_MODELS, footprint_widths, pixel_integral
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 from smm_gym.textures import load_texture
 
@@ -82,22 +81,6 @@ def direct_area(texture: np.ndarray, M: np.ndarray, u: float, v: float, bg: floa
     )
 
 
-def pixel_integral(renderer: PlaneRenderer, pose: np.ndarray, samples: int = 16) -> np.ndarray:
-    """Brute force: the bilinear texture averaged over ``samples^2`` points of each pixel's
-    square (the light a sensor pixel collects), independent of any pixel model's code."""
-    M = renderer.texture_from_image(pose)
-    texture = renderer.plane.texture.astype(np.float32)
-    offsets = (np.arange(samples) + 0.5) / samples - 0.5
-    total = np.zeros(CAMERA.shape)
-    for dy in offsets:
-        for dx in offsets:
-            shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
-            total += cv2.warpPerspective(
-                texture, M @ shift, (CAMERA.width, CAMERA.height), flags=cv2.INTER_LINEAR | 16
-            )
-    return total / samples**2
-
-
 def test_unknown_pixel_model_names_the_accepted_ones():
     plane = TexturedPlane(np.zeros((8, 8), np.uint8), (1.0, 1.0))
     with pytest.raises(ValueError, match=r"'area', 'bilinear', 'mipmap'") as err:
@@ -152,7 +135,8 @@ def test_area_is_closest_to_the_light_a_pixel_collects(texture):
     plane = TexturedPlane(load_texture(texture), (3.2, 3.2))
     for pose in (FRONTAL, TILTED):
         renderers = {m: PlaneRenderer(plane, CAMERA, pixel_model=m) for m in PIXEL_MODELS}
-        reference = pixel_integral(renderers["area"], pose)[5:-5, 5:-5]
+        M = renderers["area"].texture_from_image(pose)
+        reference = pixel_integral(plane.texture, M, (CAMERA.width, CAMERA.height))[5:-5, 5:-5]
         error = {
             m: float(np.abs(r.render(pose, np.float32)[5:-5, 5:-5] - reference).mean())
             for m, r in renderers.items()
