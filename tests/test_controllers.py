@@ -130,17 +130,25 @@ def test_converges_on_paper_table1(controller):
 
 
 @pytest.mark.parametrize(
-    "controller, kwargs",
-    [("photometric", {"gain": 20.0}), ("smm", {}), ("pgm", {}), ("ibvs", {})],
+    "controller, kwargs, stops",
+    [
+        ("photometric", {"gain": 20.0}, True),
+        ("smm", {}, True),
+        ("pgm", {}, False),
+        ("ibvs", {}, True),
+    ],
 )
-def test_converges_on_paper_table2_starts_3_and_4(controller, kwargs):
+def test_converges_on_paper_table2_starts_3_and_4(controller, kwargs, stops):
     """Photometric at a gain of 20/s: ViSP's 30/s is past its stability limit on these images
-    (see test_photometric_loop_gain_at_the_desired_pose)."""
+    (see test_photometric_loop_gain_at_the_desired_pose). ``pgm`` ends within the tolerance
+    with its twist about the stop rule's thresholds: whether it trips the rule before the time
+    limit is decided at rounding (57 of its episodes switched between the two when the env's
+    arithmetic changed, CHANGELOG.md), so only its precision is checked."""
     scenario = get_scenario("paper-table2")
     env = make_env("FreeCamera6DoF-v0", 800)
     for spec in scenario.episodes()[2:4]:
         r = run_episode(env, make_controller(controller, **kwargs), spec)
-        assert r.success and r.stop_reason == "converged", r
+        assert r.success and (r.stop_reason == "converged" or not stops), r
         assert r.final_translation_error < 1e-3 and r.final_rotation_error < 0.1
 
 

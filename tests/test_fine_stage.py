@@ -107,10 +107,12 @@ def run(controller, texture, env_id, scenario, index):
 
 
 def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
-    """moon is smooth and low-contrast: at 2 px the servo stops 1.2 mm off on this start, the
-    fine stage ends within 1 mm."""
-    single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 36)
-    fine = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 36)
+    """moon is smooth and low-contrast: at 2 px the servo stops 1.18 mm off on this start, the
+    fine stage ends within 0.1 mm. (Shells #36 showed it until the env's arithmetic changed at
+    rounding: its single-scale run now ends 0.75 mm off; #12 is the first start that shows it
+    now, of the 48 searched in order.)"""
+    single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 12)
+    fine = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 12)
     assert single.final_translation_error > 1e-3 and not single.success
     assert fine.success and fine.final_translation_error < 0.6e-3
 
@@ -164,10 +166,12 @@ def test_an_armed_law_hands_back_until_the_episode_ends():
 
 
 def test_the_handback_at_the_floor_steps_through_the_noise_where_the_floor_stops():
-    """moon, 6-DOF shells #19: at 0.5 px every step from 1.02 mm is rejected and the servo
-    stops; handed back to constant-mu LM it goes on to within 0.3 mm (measured 0.13 mm)."""
-    stop = run(smm_preset("smm-floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 19)
-    handback = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 19)
+    """moon, 6-DOF shells #8: at 0.5 px every step from 1.16 mm is rejected and the servo
+    stops; handed back to constant-mu LM it goes on to within 0.3 mm (measured 0.09 mm).
+    (Shells #19 showed it until the env's arithmetic changed at rounding; #8 is the first
+    start that shows it now, of the starts searched in order.)"""
+    stop = run(smm_preset("smm-floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 8)
+    handback = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 8)
     assert not stop.success and stop.final_translation_error > 1e-3
     assert handback.success and handback.final_translation_error < 0.3e-3
 

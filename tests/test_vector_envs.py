@@ -26,6 +26,40 @@ def pair(env_id, num_envs=3, autoreset_mode=AutoresetMode.NEXT_STEP, **kwargs):
     return native, sync
 
 
+def first_difference(a, b, path="") -> str | None:
+    """Where two results first differ (for the failure message), or None."""
+    if isinstance(a, dict):
+        for key in sorted(set(a) | set(b), key=str):
+            if key not in a or key not in b:
+                return f"{path}/{key}: only in one"
+            found = first_difference(a[key], b[key], f"{path}/{key}")
+            if found:
+                return found
+        return None
+    if isinstance(a, tuple | list):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            found = first_difference(x, y, f"{path}[{i}]")
+            if found:
+                return found
+        return None
+    if not data_equivalence(a, b, exact=True):
+        if isinstance(a, np.ndarray) and a.dtype != object and a.shape == np.shape(b):
+            where = np.argwhere(a != b)
+            return f"{path}: {len(where)} entries differ, first at {where[0].tolist()}"
+        return f"{path}: {a!r} != {b!r}"
+    return None
+
+
+def without_zoo_patch(result):
+    """A sync step's result without ``info["TimeLimit.truncated"]``: importing rl_zoo3 (as the
+    zoo tests do) replaces Gymnasium's ``TimeLimit`` by one that adds it at the time limit."""
+    *head, infos = result
+    for store in (infos, infos.get("final_info", {})):
+        store.pop("TimeLimit.truncated", None)
+        store.pop("_TimeLimit.truncated", None)
+    return (*head, infos)
+
+
 def actions(space, rng, steps):
     """Small twists, some beyond the limits (clipped), some large enough to lose the target."""
     low, high = space.low, space.high
@@ -47,8 +81,8 @@ def test_native_vector_env_equals_sync_vector_env(env_id, mode):
     rng = np.random.default_rng(3)
     ended = 0
     for action in actions(native.action_space, rng, 40):
-        a, b = native.step(action), sync.step(action)
-        assert data_equivalence(a, b, exact=True)
+        a, b = native.step(action), without_zoo_patch(sync.step(action))
+        assert data_equivalence(a, b, exact=True), first_difference(a, b)
         assert native.observation_space.contains(a[0])
         ended += int(np.sum(a[2] | a[3]))
     assert ended >= 3  # episodes ended (time limit 12, failures) and restarted
