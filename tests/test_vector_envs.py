@@ -161,3 +161,21 @@ def test_bad_reset_and_step_input_fails_with_a_one_line_error():
 def test_an_arm_id_refuses_the_vector_mode_by_name():
     with pytest.raises(gym.error.Error, match=r"UR5Tabletop-v0.*vector entry point"):
         gym.make_vec("smm_gym/UR5Tabletop-v0", 2, vectorization_mode="vector_entry_point")
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"channels": 3}, {"pixel_model": "bilinear"}, {"pixel_model": "mipmap"}],
+    ids=["rgb", "bilinear", "mipmap"],
+)
+def test_colour_and_other_pixel_models_equal_sync_too(kwargs):
+    native, sync = pair("smm_gym/FreeCamera6DoF-v0", render_mode="rgb_array", **kwargs)
+    assert data_equivalence(native.reset(seed=2), sync.reset(seed=2), exact=True)
+    rng = np.random.default_rng(8)
+    for action in actions(native.action_space, rng, 15):
+        a, b = native.step(action), without_zoo_patch(sync.step(action))
+        assert data_equivalence(a, b, exact=True), first_difference(a, b)
+    frames = native.render()
+    assert len(frames) == 3
+    for frame, expected in zip(frames, sync.render(), strict=True):
+        np.testing.assert_array_equal(frame, expected)
