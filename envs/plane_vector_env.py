@@ -78,7 +78,7 @@ class TexturedPlaneVectorEnv(VectorEnv):
         self._axes = list(first.twist_axes)
         self._elapsed = np.zeros(self.num_envs, np.int64)
         self._autoreset = np.zeros(self.num_envs, bool)
-        self._images: list[np.ndarray | None] = [None] * self.num_envs
+        self._images: list[dict[str, np.ndarray] | None] = [None] * self.num_envs  # last obs
 
     # ------------------------------------------------------------------------------- reset
     def reset(
@@ -147,7 +147,7 @@ class TexturedPlaneVectorEnv(VectorEnv):
         step_infos = self._step_batch(a, active, rewards, terminated, truncated)
         infos: dict[str, Any] = {}
         if resetting is None or not resetting.any():
-            infos = _merge(step_infos, active, self.num_envs) if len(active) else {}
+            infos = _merge(step_infos)  # every env stepped
         else:
             for i in range(self.num_envs):
                 if resetting[i]:
@@ -187,30 +187,11 @@ class TexturedPlaneVectorEnv(VectorEnv):
             env._pose = moved[k]
             env._steps += 1
             self._elapsed[i] += 1
-            image = env._as_observation(images[k])
-            for perturbation in env.perturbations:
-                image = env._as_observation(perturbation.apply(image, env._pose, env._steps))
-            env._image = self._images[i] = image
-            t_err, r_err = float(errors[k, 6]), float(errors[k, 7])
-            failure = env._workspace_failure(env._pose)
-            if failure is None and visible[k] < env.min_visible_fraction:
-                failure = "target_lost"
-            info = {
-                "camera_pose": env._pose.copy(),
-                "desired_camera_pose": env._desired_pose.copy(),
-                "pose_error": errors[k, :6],
-                "translation_error": t_err,
-                "rotation_error": r_err,
-                "visible_fraction": float(visible[k]),
-                "is_success": bool(
-                    t_err <= env.success_translation and r_err <= env.success_rotation_deg
-                ),
-                "failure": failure,
-                "action_clipped": bool(np.any(clipped[k] != requested[k])),
-                "executed_twist": twists[k],
-            }
-            terminated[i] = failure is not None or (env.terminate_on_success and info["is_success"])
-            rewards[i] = float(env.reward(info, env._steps, env._horizon()))
+            self._images[i] = env._observe_image(images[k])
+            clipped_k = bool(np.any(clipped[k] != requested[k]))
+            info = env._info_from(errors[k], float(visible[k]), clipped_k)
+            info["executed_twist"] = twists[k]
+            terminated[i], rewards[i] = env._outcome(info)
             limit = self.max_episode_steps
             truncated[i] = limit is not None and self._elapsed[i] >= limit
             infos.append(info)
@@ -234,7 +215,7 @@ class TexturedPlaneVectorEnv(VectorEnv):
         for i in range(self.num_envs):
             info = step_infos[i]
             if i in done:
-                final = {"final_obs": self._single_observation(i), "final_info": info}
+                final = {"final_obs": self._images[i], "final_info": info}
                 infos = self._add_info(infos, final, i)
                 self._images[i], info = self.envs[i].reset()
                 self._elapsed[i] = 0
@@ -242,22 +223,8 @@ class TexturedPlaneVectorEnv(VectorEnv):
         return infos
 
     # ------------------------------------------------------------------------ observations
-    def _single_observation(self, i: int) -> dict[str, np.ndarray]:
-        """Env ``i``'s observation as its own ``step`` returns it."""
-        obs = self._images[i]
-        if isinstance(obs, dict):
-            return obs
-        return {"image": obs, "desired_image": self.envs[i]._desired_image.copy()}
-
     def _observations(self) -> dict[str, np.ndarray]:
-        images = []
-        for i, obs in enumerate(self._images):
-            if isinstance(obs, dict):  # a reset's observation
-                images.append(obs)
-            else:
-                self._images[i] = obs = self._single_observation(i)
-                images.append(obs)
-        return {key: np.stack([o[key] for o in images]) for key in ("image", "desired_image")}
+        return {key: np.stack([o[key] for o in self._images]) for key in ("image", "desired_image")}
 
     def render(self) -> tuple[np.ndarray | None, ...]:
         return tuple(env.render() for env in self.envs)
@@ -296,31 +263,21 @@ def _check_mask(mask: Any, num_envs: int) -> np.ndarray:
     return mask
 
 
-def _merge(infos: list[dict[str, Any]], envs: np.ndarray, num_envs: int) -> dict[str, Any]:
-    """Vector infos (``VectorEnv._add_info``'s layout: one array per key and its ``_key`` mask)
-    of per-env infos that share their keys, for the envs ``envs``."""
+def _merge(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """Vector infos of one step of every env (``VectorEnv._add_info``'s layout: one array per
+    key, its type taken from the first env's value, and its ``_key`` mask)."""
     merged: dict[str, Any] = {}
-    full = len(envs) == num_envs
+    count = len(infos)
     for key, value in infos[0].items():
-        values = [info[key] for info in infos]
         if type(value) in (int, float, bool) or isinstance(value, np.number):
-            array = np.zeros(num_envs, dtype=type(value))
+            array = np.array([info[key] for info in infos], dtype=type(value))
         elif isinstance(value, np.ndarray):
-            array = np.zeros((num_envs, *value.shape), dtype=value.dtype)
+            array = np.stack([info[key] for info in infos]).astype(value.dtype, copy=False)
         else:
-            array = np.full(num_envs, None, dtype=object)
-        if full:
-            if array.dtype == object:
-                for i, v in enumerate(values):
-                    array[i] = v
-            else:
-                array[:] = values
-        else:
-            for i, v in zip(envs, values, strict=True):
-                array[i] = v
-        mask = np.zeros(num_envs, bool)
-        mask[envs] = True
-        merged[key], merged[f"_{key}"] = array, mask
+            array = np.full(count, None, dtype=object)
+            for i, info in enumerate(infos):
+                array[i] = info[key]
+        merged[key], merged[f"_{key}"] = array, np.ones(count, bool)
     return merged
 
 

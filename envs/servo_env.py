@@ -250,10 +250,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         observation = self._observe()
         info = self._info(action_clipped=bool(np.any(clipped != a)))
         info["executed_twist"] = executed
+        terminated, reward = self._outcome(info)
+        return observation, reward, terminated, False, info
+
+    def _outcome(self, info: dict[str, Any]) -> tuple[bool, float]:
+        """Whether the step whose info is ``info`` ends the episode, and its reward."""
         failed = info["failure"] is not None
         terminated = failed or (self.terminate_on_success and info["is_success"])
-        reward = self.reward(info, self._steps, self._horizon())
-        return observation, float(reward), terminated, False, info
+        return terminated, float(self.reward(info, self._steps, self._horizon()))
 
     def _horizon(self) -> int:
         """Steps an episode may last: ``reward_horizon``, else the registered time limit."""
@@ -291,7 +295,12 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         return image.reshape(self.camera.height, self.camera.width, self.channels)
 
     def _observe(self) -> dict[str, np.ndarray]:
-        image = self._as_observation(self._render_current())
+        return self._observe_image(self._render_current())
+
+    def _observe_image(self, rendered: np.ndarray) -> dict[str, np.ndarray]:
+        """The observation of the current, clean rendered image: perturbed, then kept for
+        ``render``."""
+        image = self._as_observation(rendered)
         for perturbation in self.perturbations:
             image = self._as_observation(perturbation.apply(image, self._pose, self._steps))
         self._image = image
@@ -300,8 +309,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
     def _info(self, action_clipped: bool) -> dict[str, Any]:
         errors = np.empty((1, 8))
         pose_kernels.pose_errors(self._pose[None], self._desired_pose[None], errors)
-        error, t_err, r_err = errors[0, :6], float(errors[0, 6]), float(errors[0, 7])
-        visible = self._visible_fraction(self._pose)
+        return self._info_from(errors[0], self._visible_fraction(self._pose), action_clipped)
+
+    def _info_from(
+        self, errors: np.ndarray, visible: float, action_clipped: bool
+    ) -> dict[str, Any]:
+        """The step's info from the pose error row (``pose_kernels.pose_errors``: t, theta-u,
+        |t|, |theta-u| in deg) and the visible fraction of the current pose."""
+        error, t_err, r_err = errors[:6], float(errors[6]), float(errors[7])
         failure = self._workspace_failure(self._pose)
         if failure is None and visible < self.min_visible_fraction:
             failure = "target_lost"

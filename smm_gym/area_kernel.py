@@ -1,4 +1,4 @@
-"""The per-pixel passes of the ``"area"`` pixel model on tilted views, compiled with numba.
+"""The per-pixel passes of the ``"area"`` pixel model, compiled with numba.
 
 The model (``smm_gym.pixel_models``): pixel ``p`` with footprint widths ``w_x, w_y`` (texels,
 in ``[1, MAX_FOOTPRINT]``) in the cell of odd widths ``[g, g + 2] x [h, h + 2]`` reads the four
@@ -6,7 +6,9 @@ box sums ``B(g, h), B(g, h + 2), B(g + 2, h), B(g + 2, h + 2)`` at its texture p
 and weighs them by the hats ``1 - t_x, t_x`` and ``1 - t_y, t_y`` (``t_x = (w_x - g) / 2``),
 divided by ``w_x w_y``. ``sort_by_cell`` maps the pixels and groups them by cell, so that each
 cell's stack of four box sums is read once, by one ``cv2.remap`` over its own pixels;
-``scatter`` weighs the samples and writes them back in image order.
+``scatter`` weighs the samples and writes them back in image order. ``texture_maps`` gives
+the texture points of views with one footprint for every pixel, read from one prefiltered
+texture.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"nnan", "ninf", "nsz"})
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def sort_by_cell(
     M: np.ndarray,
     columns: int,

@@ -109,6 +109,16 @@ def make_pixel_model(
 class _Sampler:
     """Shared state: the float32 texture, the image grid and the background."""
 
+    def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
+        self.texture = texture.astype(np.float32)
+        self.size = size
+        self.background = float(background)
+        self.channels = 1 if texture.ndim == 2 else texture.shape[2]
+        w, h = size
+        u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        self._u, self._v = u, v
+        self._corners = np.array([[0, w - 1, 0, w - 1], [0, 0, h - 1, h - 1], [1, 1, 1, 1.0]])
+
     def sample_batch(self, homographies: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """float32 images (N, H, W[, C]) of a batch of homographies (N, 3, 3), one ``sample``
         each, in ``out`` if given."""
@@ -126,16 +136,6 @@ class _Sampler:
         if out.shape != shape or out.dtype != np.float32:
             raise ValueError(f"out must be a float32 array of shape {shape}, got {out.shape}")
         return out
-
-    def __init__(self, texture: np.ndarray, size: tuple[int, int], background: float) -> None:
-        self.texture = texture.astype(np.float32)
-        self.size = size
-        self.background = float(background)
-        self.channels = 1 if texture.ndim == 2 else texture.shape[2]
-        w, h = size
-        u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        self._u, self._v = u, v
-        self._corners = np.array([[0, w - 1, 0, w - 1], [0, 0, h - 1, h - 1], [1, 1, 1, 1.0]])
 
     def _warp(
         self,
@@ -284,8 +284,7 @@ class AreaModel(_Sampler):
             target = out[a:b] if every else np.empty((b - a, *out.shape[1:]), np.float32)
             cv2.remap(
                 image, map_x[:rows], map_y[:rows], cv2.INTER_LINEAR,
-                dst=target.reshape(rows, w, -1).squeeze(-1) if self.channels == 1 else
-                target.reshape(rows, w, self.channels),
+                dst=target.reshape(rows, *target.shape[2:]),
                 borderMode=cv2.BORDER_CONSTANT, borderValue=border,
             )  # fmt: skip
             if not every:

@@ -101,7 +101,9 @@ def _so3_log(R: np.ndarray) -> tuple[float, float, float]:
 
 
 @numba.njit(cache=True, nogil=True)
-def visible_counts(points: np.ndarray, bounds: np.ndarray, poses: np.ndarray, out: np.ndarray):
+def visible_counts(
+    points: np.ndarray, bounds: np.ndarray, poses: np.ndarray, out: np.ndarray
+) -> None:
     """``out[n]``: how many world points (P, 3) camera pose ``poses[n]`` sees, a point being
     seen when its camera-frame ``X = R^T (P - t)`` satisfies ``bounds @ X >= 0`` (5 x 3)."""
     for n in range(poses.shape[0]):
