@@ -29,6 +29,8 @@ import scipy.fft
 from numpy.typing import NDArray
 from scipy.special import gammaln
 
+from smm_gym.controllers.ccs_products import kernel_scales, scale_accumulate, turn_by_i
+
 LEVELS = 256  # 8-bit grey levels
 
 
@@ -73,9 +75,9 @@ class ComponentBank:
         return 1.0 / (self.dof * self.scale), (self.dof + 2) / 2
 
 
-def _spectrum(kernel: NDArray[np.float64], dtype: type) -> NDArray[np.floating]:
-    """OpenCV's 2-D DFT of a real kernel, CCS-packed (the layout ``cv2.mulSpectrums`` takes)."""
-    return cv2.dft(np.ascontiguousarray(kernel, dtype=dtype))
+def _scales(kernel: NDArray[np.float64], odd: bool, dtype: type) -> NDArray[np.floating]:
+    """The product factors of an even (odd) real kernel's CCS-packed spectrum, in ``dtype``."""
+    return kernel_scales(cv2.dft(kernel), odd).astype(dtype)
 
 
 def direct_mixture(
@@ -113,17 +115,41 @@ def direct_mixture(
     return tuple(o.reshape(h, w) for o in out)
 
 
-@dataclass(frozen=True)
-class _Factors:
-    """The grey-level factors ``a`` (r, 256) shared by the value and the gradient, the
-    CCS-packed spectra of the value kernels (r, ny, nx) and of the gradient kernels (r, 2, ny,
-    nx: u then v), and the residuals (value, slope) of the bank relative to each column's
-    maximum."""
+#: A term runs in float32 when its estimated rounding there, ``u32 log2(N)`` of its worst-case
+#: magnitude (``max |a_k| sum |b_k|``) relative to the leading term's, is at most this share of
+#: the bank tolerance: the share leaves room for ``S``'s range over an image (its least value
+#: is 1-2 % of its largest on photographs). At the default tolerance 1e-7 the leading 4-5 of
+#: 14-15 terms stay in float64, and the largest error against the direct sum is unchanged on
+#: camera, astronaut and coffee at 2, 1 and 0.5 px (docs/controllers.md).
+ROUNDING_SHARE = 0.03
+#: float32's unit roundoff
+U32 = float(np.finfo(np.float32).eps) / 2
 
-    levels: NDArray[np.float64]
+
+@dataclass(frozen=True)
+class _Terms:
+    """Terms of one precision: grey-level factors ``a`` (r, 256) as look-up tables, and the
+    factors (``kernel_scales``) of the CCS-packed spectra of their value kernels (r, 1, ny,
+    nx; even: real spectra) and gradient kernels (r, 2, ny, nx: u then v; odd: imaginary)."""
+
+    levels: NDArray[np.floating]
     value: NDArray[np.floating]
     gradient: NDArray[np.floating]
+
+
+@dataclass(frozen=True)
+class _Factors:
+    """The terms in float64 and in float32 (either may be empty), the residuals (value, slope)
+    of the bank relative to each column's maximum, and the estimated float32 rounding of the
+    unnormalised value (``U32 log2(N)`` times the float32 terms' worst-case magnitudes)."""
+
+    terms: tuple[_Terms, _Terms]
     residual: tuple[float, float]
+    rounding: float
+
+    @property
+    def rank(self) -> int:
+        return sum(len(t.levels) for t in self.terms)
 
 
 class LowRankMixture:
@@ -133,8 +159,10 @@ class LowRankMixture:
     relative to the largest component value at that distance; ``max_rank`` caps the rank.
     ``support_radius`` (px) cuts the components off beyond that distance (a variant of the
     model, evaluated exactly; the direct sum takes the same argument): the FFTs shrink from
-    ``(2H - 1) x (2W - 1)`` to ``(H + R) x (W + R)``. ``dtype=np.float32`` halves the cost at
-    about 1e-6 of the largest value.
+    ``(2H - 1) x (2W - 1)`` to ``(H + R) x (W + R)``. With ``dtype=np.float64`` the terms
+    whose float32 rounding is negligible (``ROUNDING_SHARE``) are transformed in float32;
+    ``dtype=np.float32`` transforms every term in float32 (about 1e-6 of the largest value).
+    Products are summed and inverted in float64.
     """
 
     def __init__(
@@ -177,13 +205,19 @@ class LowRankMixture:
         rho_unique, self._rho_index = np.unique(rho[~outside], return_inverse=True)
         self._inside = ~outside
         self.factors = self._factorize(bank.kernel(rho_unique), bank.slope(rho_unique), max_rank)
+        self._padded = tuple(np.zeros(self._fft_shape, d) for d in (np.float64, np.float32))
         #: the last image, its level images' DFTs and its convolutions so far (by kernel set)
-        self._last: tuple[NDArray[np.uint8], list, dict[int, NDArray[np.float64]]] | None = None
+        self._last: tuple[NDArray[np.uint8], list, dict[str, NDArray[np.float64]]] | None = None
 
     @property
     def rank(self) -> int:
         """Rank of the factorization (one forward DFT per level image)."""
-        return self.factors.levels.shape[0]
+        return self.factors.rank
+
+    @property
+    def single_terms(self) -> int:
+        """How many of the terms are transformed in float32."""
+        return len(self.factors.terms[1].levels)
 
     def _factorize(
         self, value: NDArray[np.float64], slope: NDArray[np.float64], max_rank: int
@@ -228,17 +262,31 @@ class LowRankMixture:
                 f"tolerance {self.tolerance:g} (residual {max(residual):.2e})"
             )
         value_basis, slope_basis = (c * m for c, m in zip(coefficients, maxima, strict=True))
-        return _Factors(
-            np.ascontiguousarray(u[:, :rank].T, dtype=self.dtype),
-            np.array([_spectrum(self._on_grid(b), self.dtype) for b in value_basis]),
-            np.array(  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
-                [
-                    [_spectrum(2 * d * self._on_grid(b), self.dtype) for d in (self._dx, self._dy)]
-                    for b in slope_basis
-                ]
-            ),
-            residual,
+        levels = u[:, :rank].T
+        value_grids = np.array([self._on_grid(b) for b in value_basis])[:, None]
+        gradient_grids = np.array(  # gradient kernels 2 dx b(rho) and 2 dy b(rho)
+            [[2 * d * self._on_grid(b) for d in (self._dx, self._dy)] for b in slope_basis]
         )
+        # worst-case magnitudes max |a_k| sum |b_k| of each term, relative to the leading one's
+        magnitude = np.abs(levels).max(axis=1)[:, None] * np.stack(
+            [np.abs(value_grids).sum(axis=(1, 2, 3)), np.abs(gradient_grids).sum(axis=(1, 2, 3))],
+            axis=1,
+        )
+        rounding = U32 * np.log2(value_grids[0, 0].size)
+        single = (rounding * (magnitude / magnitude[0]).max(axis=1)) <= (
+            ROUNDING_SHARE * self.tolerance
+        )
+        if self.dtype == np.float32:
+            single[:] = True
+        terms = tuple(
+            _Terms(
+                np.ascontiguousarray(levels[chosen], dtype=dtype),
+                np.array([[_scales(k, False, dtype) for k in ks] for ks in value_grids[chosen]]),
+                np.array([[_scales(k, True, dtype) for k in ks] for ks in gradient_grids[chosen]]),
+            )
+            for chosen, dtype in ((~single, np.float64), (single, np.float32))
+        )
+        return _Factors(terms, residual, float(rounding * magnitude[single, 0].sum()))
 
     def _on_grid(self, kernel: NDArray[np.float64]) -> NDArray[np.float64]:
         """A radial kernel given per unique squared distance, on the circular DFT grid."""
@@ -248,40 +296,43 @@ class LowRankMixture:
 
     def _forward(
         self, image: NDArray[np.uint8]
-    ) -> tuple[list[NDArray[np.floating]], dict[int, NDArray[np.float64]]]:
-        """DFTs of the r level images ``a_k[I]`` (skipping the zero rows) and the convolutions
-        done so far, kept for the last image: the gradient of the image just evaluated costs
-        its products only, and the same value asked twice costs nothing."""
+    ) -> tuple[list[NDArray[np.floating]], dict[str, NDArray[np.float64]]]:
+        """DFTs of the level images ``a_k[I]`` of each precision (skipping the zero rows) and
+        the convolutions done so far, kept for the last image: the gradient of the image just
+        evaluated costs its products only, and the same value asked twice costs nothing."""
         if self._last is not None and np.array_equal(self._last[0], image):
             return self._last[1], self._last[2]
         h, w = self.shape
-        padded = np.zeros(self._fft_shape, self.dtype)
         spectra = []
-        for lut in self.factors.levels:
-            padded[:h, :w] = cv2.LUT(image, lut)
-            spectra.append(cv2.dft(padded, nonzeroRows=h))
+        for terms, padded in zip(self.factors.terms, self._padded, strict=True):
+            out = np.empty((len(terms.levels), *self._fft_shape), padded.dtype)
+            for lut, spectrum in zip(terms.levels, out, strict=True):
+                padded[:h, :w] = cv2.LUT(image, lut)
+                cv2.dft(padded, dst=spectrum, nonzeroRows=h)
+            spectra.append(out)
         self._last = (image.copy(), spectra, {})
         return spectra, self._last[2]
 
-    def _convolve(
-        self, image: NDArray[np.uint8], kernels: NDArray[np.floating]
-    ) -> NDArray[np.float64]:
-        """Linear convolutions of the level images with their kernels (r, *outputs, ny, nx),
-        summed in the frequency domain; one inverse per output, over the image's rows only.
+    def _convolve(self, image: NDArray[np.uint8], kind: str) -> NDArray[np.float64]:
+        """Linear convolutions of the level images with their ``kind`` kernels (``"value"``:
+        one output, ``"gradient"``: two), the products summed in the frequency domain in
+        float64 (``scale_accumulate``), one inverse per output over the image's rows only.
         The result is kept for the last image (read only: callers divide it into a new
         array)."""
         spectra, done = self._forward(image)
-        if id(kernels) in done:
-            return done[id(kernels)]
+        if kind in done:
+            return done[kind]
         h, w = self.shape
-        outputs = kernels.shape[1:-2]  # () for the value, (2,) for the gradient
-        total = np.zeros((*outputs, *self._fft_shape), self.dtype).reshape(-1, *self._fft_shape)
-        for spectrum, kernel in zip(spectra, kernels, strict=True):
-            for out, k in zip(total, kernel.reshape(-1, *self._fft_shape), strict=True):
-                out += cv2.mulSpectrums(spectrum, k, 0)
+        outputs = 1 if kind == "value" else 2
+        total = np.zeros((outputs, *self._fft_shape))
+        for terms, spectrum in zip(self.factors.terms, spectra, strict=True):
+            if len(spectrum):
+                scale_accumulate(spectrum, getattr(terms, kind), total)
+        if kind == "gradient":  # the odd kernels' spectra are imaginary
+            total = np.array([turn_by_i(t) for t in total])
         flags = cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
         inverse = [cv2.dft(t, flags=flags, nonzeroRows=h)[:h, :w] for t in total]
-        done[id(kernels)] = result = np.stack(inverse).reshape((*outputs, h, w))
+        done[kind] = result = np.stack(inverse)
         return result
 
     def _check(self, image: NDArray[np.uint8]) -> float:
@@ -298,14 +349,14 @@ class LowRankMixture:
         """``S`` (H, W) of a uint8 grey image, divided by ``total`` if given (else by the
         image's own total weight ``Z``, eq:gen_smm)."""
         total = self._normaliser(image, total)
-        return self._convolve(image, self.factors.value) / total
+        return self._convolve(image, "value")[0] / total
 
     def gradient(
         self, image: NDArray[np.uint8], total: float | None = None
     ) -> tuple[NDArray[np.float64], ...]:
         """``(dS/du, dS/dv)`` (each H, W) of a uint8 grey image, normalised as ``evaluate``."""
         total = self._normaliser(image, total)
-        grad = self._convolve(image, self.factors.gradient) / total
+        grad = self._convolve(image, "gradient") / total
         return grad[0], grad[1]
 
     def _normaliser(self, image: NDArray[np.uint8], total: float | None) -> float:
@@ -317,8 +368,9 @@ class LowRankMixture:
         return float(total)
 
     def error_bound(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
-        """Per-pixel bound on ``|S_fast - S| / S`` from the bank truncation (FFT rounding, about
-        1e-15 of the largest value, aside)."""
+        """Per-pixel bound on ``|S_fast - S| / S`` from the bank truncation, plus the estimated
+        rounding of the float32 terms (float64 FFT rounding, about 1e-15 of the largest value,
+        aside)."""
         values = self.evaluate(image)
         h, w = self.shape
         bank = self.bank.kernel(
@@ -333,4 +385,5 @@ class LowRankMixture:
             scipy.fft.rfft2(mask) * scipy.fft.rfft2(kernel), s=self._fft_shape
         )[:h, :w]
         total = float(self.bank.weight[image].sum())
-        return self.factors.residual[0] * envelope / (total * values)
+        truncation = self.factors.residual[0] * envelope
+        return (truncation + self.factors.rounding) / (total * values)

@@ -264,3 +264,29 @@ def test_the_desired_normaliser_rescales_by_the_desired_mass():
         fixed.set_desired(np.zeros((40, 40), np.uint8))
     with pytest.raises(ValueError, match="total must be a positive"):
         fixed.evaluator.evaluate(current, total=0.0)
+
+
+@pytest.mark.parametrize("texture", ["brick", "grass", "gravel", "chelsea"])
+@pytest.mark.parametrize("bandwidth", [2.0, 1.0, 0.5])
+def test_float32_terms_change_nothing_measurable(texture, bandwidth, monkeypatch):
+    """The terms transformed in float32 (ROUNDING_SHARE, chosen on camera, astronaut and coffee)
+    stay within their rounding estimate of all-float64 terms and within the error bound of the
+    direct sum, on photographs the share was not chosen on."""
+    from smm_gym.controllers import smm_evaluators
+
+    image = real_image(texture, (48, 56))
+    bank = SMMModel(bandwidth=bandwidth).bank()
+    mixed = LowRankMixture(bank, image.shape)
+    monkeypatch.setattr(smm_evaluators, "ROUNDING_SHARE", 0.0)
+    double = LowRankMixture(bank, image.shape)
+    assert mixed.single_terms >= mixed.rank // 2 and double.single_terms == 0
+    (direct,) = direct_mixture(image, bank)
+    values, reference = mixed.evaluate(image), double.evaluate(image)
+    total = float(bank.weight[image].sum())
+    assert np.all(np.abs(values - reference) <= mixed.factors.rounding / total)
+    relative = np.abs(values - direct) / direct
+    assert np.all(relative <= mixed.error_bound(image) + 1e-12)
+    if bandwidth == 2.0:
+        assert relative.max() < 1e-6
+    gradient, exact_gradient = np.array(mixed.gradient(image)), np.array(double.gradient(image))
+    assert np.abs(gradient - exact_gradient).max() <= 1e-8 * np.abs(exact_gradient).max()
