@@ -18,6 +18,7 @@ from smm_gym.benchmark.leaderboard import SUITES, build, run_suite, suite_tasks
 from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 from smm_gym.benchmark.results import read_records
 from smm_gym.benchmark.scenarios import SCENARIOS
+from smm_gym.benchmark.tuning import DEFAULT_EPISODES, DEFAULT_TRIALS, tune
 from smm_gym.controllers.registry import CONTROLLERS
 from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 
@@ -178,6 +179,35 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    with tqdm(total=args.budget, unit="trial", desc=f"tune {args.controller}") as bar:
+
+        def progress(done: int, budget: int, best: float) -> None:
+            bar.n = done
+            bar.set_postfix(best=f"{best:.4f}")
+            bar.refresh()
+
+        study = tune(
+            args.controller,
+            args.budget,
+            episodes=args.episodes,
+            directory=args.dir,
+            seed=args.seed,
+            workers=args.workers,
+            ray_address=args.ray,
+            progress=progress,
+        )
+    best = study.best_trial
+    print(
+        f"best of {len(study.trials)} trials: precise {best.user_attrs.get('precise', 0):.1%}, "
+        f"median {best.user_attrs.get('median_iterations', float('nan')):.0f} iterations: "
+        f"{json.dumps(best.params)}"
+    )
+    return 0
+
+
 def _add_execution(parser: argparse.ArgumentParser, output: str | None, workers: int) -> None:
     """Where records go and where episodes run."""
     parser.add_argument(
@@ -294,6 +324,26 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run directory (default runs/ALGO_ENV_SEED)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
+    tune = sub.add_parser(
+        "tune", help="tune a controller on the tune split (Optuna TPE, resumable)"
+    )
+    tune.add_argument("--controller", required=True)
+    tune.add_argument(
+        "--budget", type=int, default=DEFAULT_TRIALS, help=f"trials (default {DEFAULT_TRIALS})"
+    )
+    tune.add_argument(
+        "--episodes",
+        type=int,
+        default=DEFAULT_EPISODES,
+        help=f"tune-split episodes per trial (default {DEFAULT_EPISODES})",
+    )
+    tune.add_argument("--seed", type=int, default=0, help="the sampler's seed")
+    tune.add_argument("--dir", default="results/tuning", help="the study files' directory")
+    tune.add_argument("--workers", type=int, default=2, help="parallel episode processes")
+    tune.add_argument(
+        "--ray", nargs="?", const="local", metavar="ADDRESS", help="run episodes on Ray"
+    )
+    tune.set_defaults(func=_cmd_tune)
     rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")
     rep.add_argument("table", choices=sorted(TABLES))
     rep.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))

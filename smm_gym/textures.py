@@ -1,8 +1,9 @@
 """Textures for planar scenes: scikit-image's bundled photographs, procedural patterns, user images.
 
-``load_texture(spec, channels)`` accepts a texture name from ``TEXTURE_NAMES``, a path to an image
-file, or an image array, and returns a ``uint8`` array of shape (H, W) for ``channels=1`` or
-(H, W, 3) RGB for ``channels=3``. Nothing is downloaded: the photographs ship inside the
+``load_texture(spec, channels)`` accepts a texture name from ``TEXTURE_NAMES``, a dead-leaves
+scene ``dead-leaves-SEED`` or ``dead-leaves-colour-SEED`` (``smm_gym.dead_leaves``), a path to an
+image file, or an image array, and returns a ``uint8`` array of shape (H, W) for ``channels=1``
+or (H, W, 3) RGB for ``channels=3``. Nothing is downloaded: the photographs ship inside the
 scikit-image wheel and the procedural patterns come from fixed seeds.
 """
 
@@ -16,9 +17,12 @@ import numpy as np
 import skimage.data
 from numpy.typing import NDArray
 
+from smm_gym import dead_leaves
+
 Texture = NDArray[np.uint8]
 
-#: Photographs bundled with scikit-image, by the suite's name for them.
+#: Photographs bundled with scikit-image, by the suite's name for them (the benchmark's tune
+#: and test splits: ``smm_gym.benchmark.splits``).
 SKIMAGE_TEXTURES: dict[str, str] = {
     "camera": "camera",
     "astronaut": "astronaut",
@@ -30,6 +34,9 @@ SKIMAGE_TEXTURES: dict[str, str] = {
     "chelsea": "chelsea",
     "rocket": "rocket",
     "coins": "coins",
+    "immunohistochemistry": "immunohistochemistry",
+    "motorcycle": "stereo_motorcycle",  # the left view of the stereo pair
+    "text": "text",
 }
 
 
@@ -105,17 +112,21 @@ def _from_array(array: np.ndarray) -> NDArray[np.uint8]:
 def load_texture(spec: str | Path | np.ndarray, channels: int = 1) -> Texture:
     """Load a texture as uint8 (H, W) grey (``channels=1``) or (H, W, 3) RGB (``channels=3``).
 
-    ``spec`` is one of ``TEXTURE_NAMES``, a path to an image file readable by OpenCV, or an
-    array (uint8, bool, or float in [0, 1]; grey, RGB or RGBA).
+    ``spec`` is one of ``TEXTURE_NAMES``, a dead-leaves name (``dead_leaves.NAME_PATTERN``), a
+    path to an image file readable by OpenCV, or an array (uint8, bool, or float in [0, 1];
+    grey, RGB or RGBA).
     """
     if channels not in (1, 3):
         raise ValueError(f"channels must be 1 (grey) or 3 (RGB), got {channels!r}")
     if isinstance(spec, np.ndarray):
         image = _from_array(spec)
     elif isinstance(spec, str) and spec in SKIMAGE_TEXTURES:
-        image = _from_array(np.asarray(getattr(skimage.data, SKIMAGE_TEXTURES[spec])()))
+        data = getattr(skimage.data, SKIMAGE_TEXTURES[spec])()
+        image = _from_array(np.asarray(data[0] if isinstance(data, tuple) else data))
     elif isinstance(spec, str) and spec in PROCEDURAL_TEXTURES:
         image = PROCEDURAL_TEXTURES[spec]()
+    elif isinstance(spec, str) and dead_leaves.NAME_PATTERN.fullmatch(spec):
+        image = dead_leaves.from_name(spec)
     elif isinstance(spec, Path) or (isinstance(spec, str) and Path(spec).suffix):
         path = Path(spec)
         if not path.is_file():
@@ -131,6 +142,6 @@ def load_texture(spec: str | Path | np.ndarray, channels: int = 1) -> Texture:
     else:
         raise ValueError(
             f"unknown texture {spec!r}: expected one of {', '.join(TEXTURE_NAMES)}, "
-            "an image file path or an image array"
+            "dead-leaves-SEED, dead-leaves-colour-SEED, an image file path or an image array"
         )
     return _to_channels(image, channels)

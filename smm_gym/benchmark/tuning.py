@@ -1,0 +1,219 @@
+"""One tuning protocol for every controller (``smm-gym tune``), on Optuna.
+
+- Episodes: the same ``episodes`` for every trial (common random numbers), all from the tune
+  split (``smm_gym.benchmark.splits.TUNE``): its scenes in turn, FreeCamera6DoF-v0 and
+  Planar3DoF-v0 in turn, the ``shells`` starts (0.05-0.5 m, interleaved radii), start seeds
+  from the tune range; ``TUNE_MAX_STEPS`` steps at most.
+- Objective: the precise success rate (1 mm, 0.1 deg), ties broken by the median iterations
+  (a term below one episode's worth).
+- Sampler: TPE, reseeded from ``seed`` and the number of finished trials before each trial, so
+  a resumed study samples what an uninterrupted one would have.
+- The first trial is the controller's hand-chosen defaults (``default_point``).
+- Storage: Optuna's SQLite storage ``DIR/CONTROLLER.db``, and the trials' episodes in
+  ``DIR/CONTROLLER.episodes.jsonl`` (a killed trial's finished episodes are not run again). A
+  killed or interrupted study resumes: its unfinished trial runs again with the same
+  parameters; no finished trial is lost or repeated. A study of another suite version or
+  protocol is refused.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import statistics
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from filelock import FileLock, Timeout
+
+import smm_gym
+from smm_gym.benchmark.evaluation import Task, run_tasks
+from smm_gym.benchmark.harness import full_env_id
+from smm_gym.benchmark.results import config_digest
+from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
+from smm_gym.benchmark.search_spaces import budget_trials, default_point, search_space
+from smm_gym.benchmark.splits import TUNE
+from smm_gym.controllers.registry import controller_fingerprint, make_controller
+
+#: The default budget, the same for every controller: trials x episodes per trial.
+DEFAULT_TRIALS = 40
+DEFAULT_EPISODES = 24
+#: Step cap of a tuning episode (the suites' is 800): a slow configuration scores as one that
+#: fails, and the budget's time stays bounded.
+TUNE_MAX_STEPS = 400
+TUNE_ENVS = ("FreeCamera6DoF-v0", "Planar3DoF-v0")
+#: Dead-leaves scenes (grey and colour each) beside the split's photographs and patterns.
+TUNE_DEAD_LEAVES = 4
+#: The score of a configuration its factory refuses (below any rate).
+REFUSED = -1.0
+
+
+def tune_tasks(
+    controller: str, params: dict[str, Any], episodes: int = DEFAULT_EPISODES
+) -> list[Task]:
+    """The tune split's ``episodes`` of ``controller`` at ``params``."""
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
+    scenes = TUNE.scenes(TUNE_DEAD_LEAVES)
+    shells = get_scenario("shells")
+    built = controller_fingerprint(controller, **params)
+    tasks = []
+    for i in range(episodes):
+        env_id = full_env_id(TUNE_ENVS[i % len(TUNE_ENVS)])
+        env_kwargs = {**shells.env_kwargs, "texture": scenes[(i // len(TUNE_ENVS)) % len(scenes)]}
+        spec = EpisodeSpec(
+            TUNE.start_seed(i),
+            start_offset=shells.offsets[i % len(shells.offsets)],
+            label=f"tune {i}",
+        )
+        config = config_digest(
+            env_kwargs=env_kwargs,
+            controller_kwargs=params,
+            max_steps=TUNE_MAX_STEPS,
+            scenario_version=shells.version,
+            suite=smm_gym.__version__,
+            controller=built,
+        )
+        tasks.append(
+            Task(
+                env_id,
+                env_kwargs,
+                controller,
+                params,
+                "tune",
+                i,
+                spec,
+                TUNE_MAX_STEPS,
+                config,
+                trajectories=False,
+            )
+        )
+    return tasks
+
+
+def score(records: list[dict[str, Any]]) -> tuple[float, float, float]:
+    """(objective, precise success rate, median iterations) of a trial's episodes."""
+    rate = sum(bool(r["success"]) for r in records) / len(records)
+    median = float(statistics.median(r["iterations"] for r in records))
+    return rate - median / (TUNE_MAX_STEPS * len(records) * 2), rate, median
+
+
+def protocol(controller: str, episodes: int, seed: int) -> dict[str, Any]:
+    """What a study's trials depend on: stored with the study, checked on resume."""
+    space = {k: repr(v) for k, v in search_space(controller).items()}
+    text = json.dumps(
+        [
+            controller,
+            episodes,
+            seed,
+            TUNE_MAX_STEPS,
+            TUNE_ENVS,
+            TUNE.scenes(TUNE_DEAD_LEAVES),
+            get_scenario("shells").version,
+            space,
+        ],
+        sort_keys=True,
+    )
+    return {
+        "suite": smm_gym.__version__,
+        "protocol": hashlib.sha256(text.encode()).hexdigest()[:16],
+    }
+
+
+def tune(
+    controller: str,
+    budget: int = DEFAULT_TRIALS,
+    *,
+    episodes: int = DEFAULT_EPISODES,
+    directory: str | Path = "results/tuning",
+    seed: int = 0,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
+):
+    """Run (or resume) the study of ``controller`` until ``budget`` trials have finished;
+    return the ``optuna.Study``. ``progress(done, budget, best)`` after each trial."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    budget = budget_trials(budget)
+    space = search_space(controller)
+    start = default_point(controller)
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    expected = protocol(controller, episodes, seed)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{directory / controller}.db")
+    try:
+        with FileLock(f"{directory / controller}.db.lock", timeout=0):
+            study = optuna.create_study(
+                study_name=controller,
+                storage=storage,
+                direction="maximize",
+                load_if_exists=True,
+            )
+            stored = {k: study.user_attrs.get(k) for k in expected}
+            if not study.trials:
+                for key, value in expected.items():
+                    study.set_user_attr(key, value)
+                study.enqueue_trial(start)
+            elif stored != expected:
+                raise ValueError(
+                    f"{directory / controller}.db is a study of suite {stored['suite']} "
+                    f"(protocol {stored['protocol']}), not of suite {expected['suite']} "
+                    f"(protocol {expected['protocol']}): use another --dir"
+                )
+            _requeue_unfinished(study, storage)
+            tasks_store = directory / f"{controller}.episodes.jsonl"
+
+            def objective(trial: optuna.Trial) -> float:
+                params = {name: param.suggest(trial, name) for name, param in space.items()}
+                try:
+                    make_controller(controller, **params)
+                except ValueError as exc:  # a combination the factory refuses
+                    trial.set_user_attr("refused", str(exc))
+                    return REFUSED
+                records = run_tasks(
+                    tune_tasks(controller, params, episodes),
+                    output=tasks_store,
+                    workers=workers,
+                    ray_address=ray_address,
+                )
+                value, rate, median = score(records)
+                trial.set_user_attr("precise", rate)
+                trial.set_user_attr("median_iterations", median)
+                return value
+
+            while (done := len(_finished(study))) < budget:
+                study.sampler = optuna.samplers.TPESampler(seed=seed * 1_000_003 + done)
+                study.optimize(objective, n_trials=1)
+                if progress is not None:
+                    progress(len(_finished(study)), budget, study.best_value)
+    except Timeout:
+        raise ValueError(f"{directory / controller}.db is being tuned by another process") from None
+    return study
+
+
+def _finished(study) -> list:
+    import optuna
+
+    return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+
+
+def _requeue_unfinished(study, storage) -> None:
+    """Trials a killed or interrupted study left unfinished (running: none runs now, the lock
+    is held; or failed) are marked failed and their parameters enqueued once, so that they
+    run again."""
+    import optuna
+
+    states = optuna.trial.TrialState
+    study_id = storage.get_study_id_from_name(study.study_name)
+    requeued = set(study.user_attrs.get("requeued", []))
+    for trial in study.get_trials(deepcopy=False, states=(states.RUNNING, states.FAIL)):
+        if trial.state == states.RUNNING:
+            trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
+            storage.set_trial_state_values(trial_id, states.FAIL)
+        if trial.number not in requeued:
+            study.enqueue_trial(trial.params)
+            requeued.add(trial.number)
+    study.set_user_attr("requeued", sorted(requeued))

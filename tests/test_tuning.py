@@ -1,0 +1,117 @@
+"""smm-gym tune: one protocol, deterministic, resumable, refusing what it cannot use."""
+
+import dataclasses
+
+import optuna
+import pytest
+
+import smm_gym
+from smm_gym.benchmark import search_spaces, tuning
+from smm_gym.benchmark.splits import TUNE, split_of_scene
+from smm_gym.cli import main
+
+BUDGET, EPISODES = 3, 1
+
+
+def params_of(study):
+    return [t.params for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    return tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path_factory.mktemp("a"))
+
+
+@pytest.mark.parametrize("controller", list(search_spaces.SEARCH_SPACES))
+def test_every_default_is_a_point_of_its_space(controller):
+    point = search_spaces.default_point(controller)
+    assert point and all(
+        search_spaces.SEARCH_SPACES[controller][k].contains(v) for k, v in point.items()
+    )
+
+
+def test_the_first_trial_is_the_default_and_the_same_seed_gives_the_same_study(
+    uninterrupted, tmp_path
+):
+    trials = params_of(uninterrupted)
+    assert len(trials) == BUDGET and trials[0] == search_spaces.default_point("pgm")
+    again = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    assert params_of(again) == trials and again.best_params == uninterrupted.best_params
+    other = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path / "s", seed=1)
+    assert params_of(other)[1:] != trials[1:]
+
+
+def test_an_interrupted_study_resumes_as_if_uninterrupted(uninterrupted, tmp_path, monkeypatch):
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:  # Ctrl-C during the second trial's episodes
+            raise KeyboardInterrupt
+        return run_tasks(*args, **kwargs)
+
+    run_tasks = tuning.run_tasks
+    monkeypatch.setattr(tuning, "run_tasks", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    monkeypatch.setattr(tuning, "run_tasks", run_tasks)
+    resumed = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    assert [t.state for t in resumed.trials].count(optuna.trial.TrialState.FAIL) == 1
+    assert params_of(resumed) == params_of(uninterrupted)  # none lost, none run twice
+
+
+def test_a_killed_study_runs_its_unfinished_trial_again(tmp_path):
+    tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    # a trial left running by a kill: asked for, never told
+    study = optuna.load_study(study_name="pgm", storage=f"sqlite:///{tmp_path / 'pgm'}.db")
+    left = study.ask(_distributions("pgm"))
+    resumed = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    assert resumed.trials[1].state == optuna.trial.TrialState.FAIL
+    complete = params_of(resumed)
+    assert len(complete) == BUDGET and complete[1] == left.params
+
+
+def _distributions(controller):
+    study = optuna.create_study()
+    trial = study.ask()
+    for name, param in search_spaces.search_space(controller).items():
+        param.suggest(trial, name)
+    return trial.distributions
+
+
+def test_episodes_come_from_the_tune_split_only():
+    tasks = tuning.tune_tasks("pgm", search_spaces.default_point("pgm"), 30)
+    assert {split_of_scene(t.env_kwargs["texture"]) for t in tasks} == {"tune"}
+    assert all(t.spec.seed in TUNE.start_seeds for t in tasks)
+    assert (
+        len({t.env_kwargs["texture"] for t in tasks}) == 15 and len({t.env_id for t in tasks}) == 2
+    )
+
+
+def test_a_study_of_another_version_is_refused(tmp_path, monkeypatch):
+    tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    monkeypatch.setattr(smm_gym, "__version__", "9.9.9")
+    with pytest.raises(ValueError, match=r"suite 0\.3\.1 .* not of suite 9\.9\.9"):
+        tuning.tune("pgm", 2, episodes=EPISODES, directory=tmp_path)
+
+
+def test_bad_tuning_input(tmp_path, monkeypatch, capsys):
+    with pytest.raises(ValueError, match="no search space for controller 'ppo'"):
+        tuning.tune("ppo", 1, directory=tmp_path)
+    with pytest.raises(ValueError, match="budget must be a whole number of trials >= 1, got 0"):
+        tuning.tune("pgm", 0, directory=tmp_path)
+    with pytest.raises(ValueError, match="episodes must be a whole number >= 1"):
+        tuning.tune_tasks("pgm", {}, 0)
+    spaces = {**search_spaces.SEARCH_SPACES, "pgm": {"no_such": search_spaces.GAIN}}
+    monkeypatch.setattr(search_spaces, "SEARCH_SPACES", spaces)
+    with pytest.raises(ValueError, match=r"unknown parameters \['no_such'\]"):
+        search_spaces.search_space("pgm")
+    assert main(["tune", "--controller", "nope", "--dir", str(tmp_path)]) == 2
+    assert "no search space for controller 'nope'" in capsys.readouterr().err
+
+
+def test_a_bad_range_is_refused():
+    with pytest.raises(ValueError, match="bad range"):
+        search_spaces.Param(0.0, 1.0, log=True)
+    with pytest.raises(ValueError, match="either a range"):
+        dataclasses.replace(search_spaces.LAW, low=1.0, high=2.0)
