@@ -83,9 +83,8 @@ def test_episodes_come_from_the_tune_split_only():
     tasks = tuning.tune_tasks("pgm", search_spaces.default_point("pgm"), 30)
     assert {split_of_scene(t.env_kwargs["texture"]) for t in tasks} == {"tune"}
     assert all(t.spec.seed in TUNE.start_seeds for t in tasks)
-    assert (
-        len({t.env_kwargs["texture"] for t in tasks}) == 15 and len({t.env_id for t in tasks}) == 2
-    )
+    assert len({t.env_kwargs["texture"] for t in tasks}) == len(TUNE.scenes(4)) == 21
+    assert len({t.env_id for t in tasks}) == 2
 
 
 def test_a_study_of_another_version_is_refused(tmp_path, monkeypatch):

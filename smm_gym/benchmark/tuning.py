@@ -1,7 +1,7 @@
 """One tuning protocol for every controller (``smm-gym tune``), on Optuna.
 
 - Episodes: the same ``episodes`` for every trial (common random numbers), all from the tune
-  split (``smm_gym.benchmark.splits.TUNE``): its scenes in turn, FreeCamera6DoF-v0 and
+  split (``smm_gym.benchmark.splits.TUNE``): its 21 scenes in turn, FreeCamera6DoF-v0 and
   Planar3DoF-v0 in turn, the ``shells`` starts (0.05-0.5 m, interleaved radii), start seeds
   from the tune range; ``TUNE_MAX_STEPS`` steps at most.
 - Objective: the precise success rate (1 mm, 0.1 deg), ties broken by the median iterations
@@ -61,7 +61,7 @@ def tune_tasks(
     tasks = []
     for i in range(episodes):
         env_id = full_env_id(TUNE_ENVS[i % len(TUNE_ENVS)])
-        env_kwargs = {**shells.env_kwargs, "texture": scenes[(i // len(TUNE_ENVS)) % len(scenes)]}
+        env_kwargs = {**shells.env_kwargs, "texture": scenes[i % len(scenes)]}
         spec = EpisodeSpec(
             TUNE.start_seed(i),
             start_offset=shells.offsets[i % len(shells.offsets)],
