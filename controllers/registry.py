@@ -26,6 +26,7 @@ from smm_gym.controllers.plugins import (
     warn_shadowed,
 )
 from smm_gym.controllers.robust_servos import pgm_robust, photometric_robust, smm_robust
+from smm_gym.controllers.settings import setting_parameters, split_setting
 from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
 
 #: name -> (factory accepting keyword overrides, one-line description)
@@ -109,9 +110,15 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
     """Build a controller by name, with keyword overrides of its parameters.
 
     ``sb3:PATH`` loads a saved learned model (code execution: load only files you trust);
-    ``module:factory`` imports a plug-in (``controllers/plugins.py``)."""
+    ``module:factory`` imports a plug-in (``controllers/plugins.py``); ``C@published`` and
+    ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), named so."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
+    base, setting = (name, None) if is_import_path(name) else split_setting(name)
+    if setting is not None:
+        policy = make_controller(base, **{**setting_parameters(base, setting), **overrides})
+        policy.name = name
+        return policy
     if is_import_path(name):
         factory = resolve(name)
     elif name in CONTROLLERS:

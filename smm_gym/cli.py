@@ -18,8 +18,15 @@ from smm_gym.benchmark.leaderboard import SUITES, build, run_suite, suite_tasks
 from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 from smm_gym.benchmark.results import read_records
 from smm_gym.benchmark.scenarios import SCENARIOS
-from smm_gym.benchmark.tuning import DEFAULT_EPISODES, DEFAULT_TRIALS, tune
+from smm_gym.benchmark.tuning import (
+    DEFAULT_EPISODES,
+    DEFAULT_TRIALS,
+    ship,
+    tune,
+    tuned_configuration,
+)
 from smm_gym.controllers.registry import CONTROLLERS
+from smm_gym.controllers.settings import TUNED
 from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 
 
@@ -205,6 +212,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"median {best.user_attrs.get('median_iterations', float('nan')):.0f} iterations: "
         f"{json.dumps(best.params)}"
     )
+    if args.ship is not None:
+        record = tuned_configuration(study, args.controller, args.episodes, args.seed)
+        print(f"tuned configuration: {ship(record, args.ship)}")
     return 0
 
 
@@ -342,6 +352,14 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     tune.add_argument(
         "--ray", nargs="?", const="local", metavar="ADDRESS", help="run episodes on Ray"
+    )
+    tune.add_argument(
+        "--ship",
+        nargs="?",
+        const=str(TUNED),
+        metavar="DIR",
+        help="write the best configuration as C@tuned's file (default: the package's "
+        "controllers/tuned/)",
     )
     tune.set_defaults(func=_cmd_tune)
     rep = sub.add_parser("reproduce", help="the seed paper's table beside this suite's runs")

@@ -114,3 +114,35 @@ def test_a_bad_range_is_refused():
         search_spaces.Param(0.0, 1.0, log=True)
     with pytest.raises(ValueError, match="either a range"):
         dataclasses.replace(search_spaces.LAW, low=1.0, high=2.0)
+
+
+def test_published_and_tuned_settings_are_named_controllers(tmp_path, monkeypatch):
+    from smm_gym.controllers import settings
+    from smm_gym.controllers.registry import controller_fingerprint, make_controller
+
+    published = make_controller("pgm@published")
+    assert published.name == "pgm@published" and type(published.law).__name__ == "GaussNewton"
+    assert controller_fingerprint("pgm@published") != controller_fingerprint("pgm")
+    study = tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    path = tuning.ship(tuning.tuned_configuration(study, "pgm", EPISODES, 0), tmp_path / "ship")
+    monkeypatch.setattr(settings, "TUNED", path.parent)
+    tuned = make_controller("pgm@tuned", gain=12.0)  # overrides still apply
+    assert tuned.name == "pgm@tuned" and tuned.law.gain == 12.0
+    record = settings.tuned_record("pgm")
+    assert record["params"] == search_spaces.default_point("pgm") and record["suite"] == "0.3.1"
+    assert record["budget"] == {"trials": 1, "episodes": EPISODES}
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("pgm@best", "unknown setting 'best' in 'pgm@best'"),
+        ("ibvs@published", "'ibvs' has no published setting"),
+        ("homography@tuned", "'homography' has no tuned configuration"),
+    ],
+)
+def test_bad_settings(name, message):
+    from smm_gym.controllers.registry import make_controller
+
+    with pytest.raises(ValueError, match=message):
+        make_controller(name)

@@ -30,6 +30,7 @@ from smm_gym.benchmark.figures import (
     success_curve,
 )
 from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
+from smm_gym.benchmark.results import atomic_text
 from smm_gym.benchmark.scenarios import (
     IMAGE_SIZES,
     LIGHTING_SWEEP,
@@ -336,7 +337,7 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
         "final_r_deg",
         "final_r_deg_ci",
     ]
-    with _atomic(path) as handle:
+    with atomic_text(path) as handle:
         writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()
         for row in rows:
@@ -354,24 +355,6 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
     return path
 
 
-class _atomic:
-    """Write a text file through a temporary sibling, renamed into place at the end."""
-
-    def __init__(self, path: Path) -> None:
-        self.path, self.tmp = Path(path), Path(path).with_suffix(Path(path).suffix + ".tmp")
-
-    def __enter__(self):
-        self.handle = self.tmp.open("w", newline="", encoding="utf-8")
-        return self.handle
-
-    def __exit__(self, kind, value, traceback) -> None:
-        self.handle.close()
-        if kind is None:
-            self.tmp.replace(self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
-
-
 README_START, README_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
 
 
@@ -384,7 +367,7 @@ def update_readme(readme: str | Path, rows: list[dict[str, Any]]) -> Path:
     head, rest = text.split(README_START, 1)
     _, tail = rest.split(README_END, 1)
     body = markdown(rows).split("\n", 2)[2].replace("\n## ", "\n#### ")  # drop the title
-    with _atomic(path) as handle:
+    with atomic_text(path) as handle:
         handle.write(f"{head}{README_START}\n{body.strip()}\n{README_END}{tail}")
     return path
 
@@ -405,7 +388,7 @@ def build(
         raise ValueError("no records to build a leaderboard from")
     rows = summarize(records)
     written = {}
-    with _atomic(directory / "leaderboard.md") as handle:
+    with atomic_text(directory / "leaderboard.md") as handle:
         handle.write(markdown(rows) + "\n")
     written["markdown"] = directory / "leaderboard.md"
     written["csv"] = write_csv(rows, directory / "leaderboard.csv")

@@ -242,3 +242,21 @@ def _plain(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"cannot store {type(value).__name__} in a results record")
+
+
+class atomic_text:
+    """Write a text file through a temporary sibling, renamed into place at the end."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.tmp = Path(path), Path(path).with_suffix(Path(path).suffix + ".tmp")
+
+    def __enter__(self):
+        self.handle = self.tmp.open("w", newline="", encoding="utf-8")
+        return self.handle
+
+    def __exit__(self, kind, value, traceback) -> None:
+        self.handle.close()
+        if kind is None:
+            self.tmp.replace(self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)

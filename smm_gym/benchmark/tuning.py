@@ -30,7 +30,7 @@ from filelock import FileLock, Timeout
 import smm_gym
 from smm_gym.benchmark.evaluation import Task, run_tasks
 from smm_gym.benchmark.harness import full_env_id
-from smm_gym.benchmark.results import config_digest
+from smm_gym.benchmark.results import atomic_text, config_digest
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
 from smm_gym.benchmark.search_spaces import budget_trials, default_point, search_space
 from smm_gym.benchmark.splits import TUNE
@@ -217,3 +217,33 @@ def _requeue_unfinished(study, storage) -> None:
             study.enqueue_trial(trial.params)
             requeued.add(trial.number)
     study.set_user_attr("requeued", sorted(requeued))
+
+
+def tuned_configuration(study, controller: str, episodes: int, seed: int) -> dict[str, Any]:
+    """The study's best configuration as shipped data: parameters, the study's digest (its
+    finished trials' parameters and values), budget, episodes, seed, suite version, protocol
+    and the best tune score."""
+    trials = [(t.number, t.params, t.value) for t in _finished(study)]
+    best = study.best_trial
+    return {
+        "controller": controller,
+        "params": best.params,
+        "tune_score": best.value,
+        "tune_precise": best.user_attrs.get("precise"),
+        "tune_median_iterations": best.user_attrs.get("median_iterations"),
+        "budget": {"trials": len(trials), "episodes": episodes},
+        "seed": seed,
+        **protocol(controller, episodes, seed),
+        "study_digest": hashlib.sha256(json.dumps(trials, sort_keys=True).encode()).hexdigest()[
+            :16
+        ],
+    }
+
+
+def ship(record: dict[str, Any], directory: str | Path) -> Path:
+    """Write a tuned configuration to ``directory/CONTROLLER.json`` (atomically)."""
+    path = Path(directory) / f"{record['controller']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_text(path) as handle:
+        handle.write(json.dumps(record, indent=2, sort_keys=True) + "\n")
+    return path
