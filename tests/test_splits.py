@@ -76,3 +76,18 @@ def test_dead_leaves_have_a_photograph_power_spectrum():
     f = np.arange(4, 128)
     slope = np.polyfit(np.log(f), np.log(radial[4:128]), 1)[0]
     assert -3.2 < slope < -1.8
+
+
+def test_test_cells_hold_test_scenes_and_seeds_only():
+    from smm_gym.benchmark.scenarios import SCENARIOS
+
+    cells = [s for name, s in SCENARIOS.items() if name.startswith("test-")]
+    assert len(cells) == 1 + 2 * len(splits.TEST.scenes())
+    for cell in cells:
+        assert all(e.seed in splits.TEST.start_seeds for e in cell.episodes(count=60))
+        texture = cell.env_kwargs.get("texture")
+        assert texture is None or splits.split_of_scene(texture) == "test"
+    tune_shells = SCENARIOS["shells"]
+    assert all(e.seed in splits.TUNE.start_seeds for e in tune_shells.episodes())
+    test_shells = SCENARIOS["test-shells-text"].offsets
+    assert not any(np.allclose(a, b) for a in tune_shells.offsets for b in test_shells)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.benchmark.scenario_files import is_scenario_file, load_scenario_file
+from smm_gym.benchmark.splits import TEST
 from smm_gym.geometry import Pose, invert_pose, look_at, make_pose, make_pose_euler
 
 
@@ -57,10 +58,13 @@ class Scenario:
     labels: tuple[str, ...] = ()
     #: (sweep, severity) of a member of a severity sweep, for success-versus-severity figures
     severity: tuple[str, float] | None = None
+    #: the first episode's seed (the test split's cells start in its seed range)
+    first_seed: int = 0
 
     def episodes(self, seed: int = 0, count: int | None = None) -> list[EpisodeSpec]:
-        """The episodes, seeded ``seed, seed + 1, ...``; ``count`` repeats or truncates the
-        fixed list (and sets the number of ``random`` episodes, default 10)."""
+        """The episodes, seeded ``first_seed + seed``, then ``+ 1, ...``; ``count`` repeats or
+        truncates the fixed list (and sets the number of ``random`` episodes, default 10)."""
+        seed = self.first_seed + seed
         n_offsets = len(self.offsets)
         labels = self.labels or tuple(f"exp {i + 1}" for i in range(n_offsets))
         absolute_labels = labels[n_offsets:] or tuple(
@@ -434,7 +438,47 @@ def _robustness() -> list[Scenario]:
     return [*size, *content]
 
 
-SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness())})
+def _test_split() -> list[Scenario]:
+    """The test split's cells (``smm_gym.benchmark.splits.TEST``): on each of its scenes,
+    shells of starts drawn from a test seed and the paper's Table 2 starts; and the envs' own
+    random starts from test seeds (the arm's). Every episode seed is a test seed."""
+    first = TEST.start_seed(0)
+    shells = _shell_offsets(seed=first)
+    cells = [
+        Scenario(
+            "test-random",
+            1,
+            "test split: starts sampled by the env's own np_random from test seeds",
+            families=("Planar3DoF", "FreeCamera6DoF", "UR5Tabletop", "UR5Pursuit"),
+            first_seed=first,
+        )
+    ]
+    for scene in TEST.scenes():
+        cells += [
+            Scenario(
+                f"test-shells-{scene}",
+                1,
+                f"test split: 8 starts per radius in {SHELL_RADII} m drawn from test seed "
+                f"{first}, over {scene!r}",
+                families=("Planar3DoF", "FreeCamera6DoF"),
+                offsets=shells,
+                env_kwargs={"texture": scene},
+                first_seed=first,
+            ),
+            Scenario(
+                f"test-table2-{scene}",
+                1,
+                f"test split: the paper's Table 2 starts over {scene!r}",
+                families=("FreeCamera6DoF",),
+                offsets=_TABLE2,
+                env_kwargs={"texture": scene},
+                first_seed=first,
+            ),
+        ]
+    return cells
+
+
+SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness(), *_test_split())})
 
 
 def get_scenario(name: str) -> Scenario:
