@@ -2,7 +2,9 @@
 
 Usage: python benchmarks/smm_speed.py [--repeats N]
 
-Images are desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
+The evaluator's own checkout is timed: run the script from an earlier checkout for a before
+figure (``f32`` counts the terms transformed in float32, 0 before they existed). Images are
+desired views of FreeCamera6DoF-v0 (scikit-image's camera and astronaut textures) at
 50x50, 100x100 (direct and fast) and 320x240 (fast only), at the default 2 px; at 100x100 the fine
 stage's bandwidths (1 and 0.5 px) are checked against the direct sum too (camera, astronaut,
 coffee), with the pixels whose relative difference exceeds 1e-6. The full iteration (render,
@@ -83,6 +85,7 @@ def main() -> None:
                 "shape": list(shape),
                 "texture": texture,
                 "rank": fast.rank,
+                "float32_terms": getattr(fast, "single_terms", 0),  # 0 before they existed
                 "setup_s": round(setup_s, 3),
                 "fast_ms": round(fast_ms, 3),
             }
@@ -100,7 +103,7 @@ def main() -> None:
             rows.append(row)
 
     print(
-        f"{'size':>8} {'texture':>10} {'rank':>5} {'direct ms':>10} {'fast ms':>9} "
+        f"{'size':>8} {'texture':>10} {'rank':>5} {'f32':>4} {'direct ms':>10} {'fast ms':>9} "
         f"{'speed-up':>9} {'max rel diff':>13} {'bound':>9}"
     )
     for r in rows:
@@ -110,8 +113,8 @@ def main() -> None:
         diff = f"{r['max_rel_diff']:.1e}" if "max_rel_diff" in r else "-"
         bound = f"{r['error_bound']:.1e}" if "error_bound" in r else "-"
         print(
-            f"{f'{w}x{h}':>8} {r['texture']:>10} {r['rank']:>5} {direct:>10} "
-            f"{r['fast_ms']:>9.2f} {speedup:>9} {diff:>13} {bound:>9}"
+            f"{f'{w}x{h}':>8} {r['texture']:>10} {r['rank']:>5} {r['float32_terms']:>4} "
+            f"{direct:>10} {r['fast_ms']:>9.2f} {speedup:>9} {diff:>13} {bound:>9}"
         )
 
     # the fine stage's bandwidths (FinerOnNoise halves 2 px down to FINE_FLOOR)
