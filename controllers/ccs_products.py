@@ -58,12 +58,17 @@ def kernel_scales(spectrum: NDArray[np.floating], odd: bool) -> NDArray[np.float
 
 
 def turn_by_i(total: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``i`` times a CCS spectrum (the sum of products with odd kernels' factors)."""
-    flat = total.ravel()
-    real, imaginary, _ = ccs_places(total.shape)
-    out = np.zeros_like(flat)
-    out[real], out[imaginary] = -flat[imaginary], flat[real]
-    return out.reshape(total.shape)
+    """``i`` times a CCS spectrum (the sum of products with odd kernels' factors): each pair
+    ``(re, im)`` becomes ``(-im, re)``; the real frequencies' values (zero for odd kernels)
+    become 0."""
+    ny, nx = total.shape
+    out = np.zeros_like(total)
+    end = 2 * ((nx - 1) // 2) + 1  # the interior pairs' last column + 1
+    out[:, 1:end:2], out[:, 2:end:2] = -total[:, 2:end:2], total[:, 1:end:2]
+    rows = 2 * ((ny - 1) // 2) + 1
+    for c in (0, nx - 1) if nx % 2 == 0 else (0,):
+        out[1:rows:2, c], out[2:rows:2, c] = -total[2:rows:2, c], total[1:rows:2, c]
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
