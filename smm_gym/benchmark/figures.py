@@ -85,16 +85,30 @@ def severity_curve(
     for r in records:
         if r["scenario"] in severity:
             by_controller[r["controller"]][severity[r["scenario"]]].append(bool(r["success"]))
+    return rate_curve(by_controller, path, xlabel, f"success rate against {xlabel}")
+
+
+def rate_curve(
+    cells: dict[str, dict[float, list[bool]]],
+    path: Path,
+    xlabel: str,
+    title: str,
+    log_x: bool = False,
+) -> Path:
+    """Success rates with Wilson 95 % bars against ``x``: ``cells[name][x]`` holds the
+    successes of one line's point."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
-    for name, cells in sorted(by_controller.items()):
-        xs = sorted(cells)
-        ks, ns = [sum(cells[x]) for x in xs], [len(cells[x]) for x in xs]
+    for name, points in sorted(cells.items()):
+        xs = sorted(points)
+        ks, ns = [sum(points[x]) for x in xs], [len(points[x]) for x in xs]
         ys = [k / n for k, n in zip(ks, ns, strict=True)]
         bounds = [wilson_interval(k, n) for k, n in zip(ks, ns, strict=True)]
         lo = [max(y - b[0], 0.0) for y, b in zip(ys, bounds, strict=True)]
         hi = [max(b[1] - y, 0.0) for y, b in zip(ys, bounds, strict=True)]
         ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
-    return _save_rates(fig, ax, path, xlabel, f"success rate against {xlabel}")
+    if log_x:
+        ax.set_xscale("log")
+    return _save_rates(fig, ax, path, xlabel, title)
 
 
 def _episode_images(record: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
