@@ -196,12 +196,14 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             bar.set_postfix(best=f"{best:.4f}")
             bar.refresh()
 
+        fixed = _key_values(args.fix, "--fix")
         study = tune(
             args.controller,
             args.budget,
             episodes=args.episodes,
             directory=args.dir,
             seed=args.seed,
+            fixed=fixed,
             workers=args.workers,
             ray_address=args.ray,
             progress=progress,
@@ -213,7 +215,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"{json.dumps(best.params)}"
     )
     if args.ship is not None:
-        record = tuned_configuration(study, args.controller, args.episodes, args.seed)
+        record = tuned_configuration(study, args.controller, args.episodes, args.seed, fixed)
         print(f"tuned configuration: {ship(record, args.ship)}")
     return 0
 
@@ -348,6 +350,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"tune-split episodes per trial (default {DEFAULT_EPISODES})",
     )
     tune.add_argument("--seed", type=int, default=0, help="the sampler's seed")
+    tune.add_argument(
+        "--fix",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="hold a parameter out of the search (VALUE as JSON), repeatable",
+    )
     tune.add_argument("--dir", default="results/tuning", help="the study files' directory")
     tune.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     tune.add_argument(

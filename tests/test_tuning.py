@@ -146,3 +146,15 @@ def test_bad_settings(name, message):
 
     with pytest.raises(ValueError, match=message):
         make_controller(name)
+
+
+def test_a_fixed_parameter_is_held_out_of_the_search(tmp_path):
+    fixed = {"law": "adaptive-lm"}
+    study = tuning.tune("pgm", 2, episodes=EPISODES, directory=tmp_path, fixed=fixed)
+    assert (tmp_path / "pgm.law=adaptive-lm.db").is_file()
+    assert all("law" not in p for p in params_of(study))
+    record = tuning.tuned_configuration(study, "pgm", EPISODES, 0, fixed)
+    assert record["params"]["law"] == "adaptive-lm" and record["fixed"] == fixed
+    assert tuning.protocol("pgm", 1, 0, fixed) != tuning.protocol("pgm", 1, 0)
+    with pytest.raises(ValueError, match=r"'pgm' has no parameters \['no_such'\] to fix"):
+        tuning.tune("pgm", 1, directory=tmp_path, fixed={"no_such": 1})

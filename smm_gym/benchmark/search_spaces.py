@@ -123,6 +123,16 @@ def default_point(controller: str) -> dict[str, Any]:
     return point
 
 
+def check_fixed(controller: str, fixed: dict[str, Any]) -> dict[str, Any]:
+    """Parameters held out of the search, checked as keywords of the controller's factory."""
+    search_space(controller)  # a tunable controller
+    keywords = inspect.signature(CONTROLLERS[controller][0]).parameters
+    unknown = sorted(set(fixed) - set(keywords))
+    if unknown:
+        raise ValueError(f"{controller!r} has no parameters {unknown} to fix")
+    return dict(fixed)
+
+
 def budget_trials(budget: int) -> int:
     """A budget checked as a whole number of trials >= 1."""
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:

@@ -9,9 +9,9 @@
 - Sampler: TPE, reseeded from ``seed`` and the number of finished trials before each trial, so
   a resumed study samples what an uninterrupted one would have.
 - The first trial is the controller's hand-chosen defaults (``default_point``).
-- Storage: Optuna's SQLite storage ``DIR/CONTROLLER.db``, and the trials' episodes in
-  ``DIR/CONTROLLER.episodes.jsonl`` (a killed trial's finished episodes are not run again). A
-  killed or interrupted study resumes: its unfinished trial runs again with the same
+- Storage: Optuna's SQLite storage ``DIR/STUDY.db`` (``study_name``), and the trials'
+  episodes in ``DIR/STUDY.episodes.jsonl`` (a killed trial's finished episodes are not run
+  again). A killed or interrupted study resumes: its unfinished trial runs again with the same
   parameters; no finished trial is lost or repeated. A study of another suite version or
   protocol is refused.
 """
@@ -32,7 +32,12 @@ from smm_gym.benchmark.evaluation import Task, run_tasks
 from smm_gym.benchmark.harness import full_env_id
 from smm_gym.benchmark.results import atomic_text, config_digest
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
-from smm_gym.benchmark.search_spaces import budget_trials, default_point, search_space
+from smm_gym.benchmark.search_spaces import (
+    budget_trials,
+    check_fixed,
+    default_point,
+    search_space,
+)
 from smm_gym.benchmark.splits import TUNE
 from smm_gym.controllers.registry import controller_fingerprint, make_controller
 
@@ -99,11 +104,20 @@ def score(records: list[dict[str, Any]]) -> tuple[float, float, float]:
     return rate - median / (TUNE_MAX_STEPS * len(records) * 2), rate, median
 
 
-def protocol(controller: str, episodes: int, seed: int) -> dict[str, Any]:
+def study_name(controller: str, fixed: dict[str, Any] | None = None) -> str:
+    """The study's name and file stem: ``C``, or ``C.KEY=VALUE...`` with parameters fixed."""
+    return ".".join([controller, *(f"{k}={v}" for k, v in sorted((fixed or {}).items()))])
+
+
+def protocol(
+    controller: str, episodes: int, seed: int, fixed: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """What a study's trials depend on: stored with the study, checked on resume."""
     space = {k: repr(v) for k, v in search_space(controller).items()}
+    held = [sorted(fixed.items())] if fixed else []  # studies without keep their digest
     text = json.dumps(
         [
+            *held,
             controller,
             episodes,
             seed,
@@ -128,26 +142,31 @@ def tune(
     episodes: int = DEFAULT_EPISODES,
     directory: str | Path = "results/tuning",
     seed: int = 0,
+    fixed: dict[str, Any] | None = None,
     workers: int = 1,
     ray_address: str | None = None,
     progress: Callable[[int, int, float], None] | None = None,
 ):
     """Run (or resume) the study of ``controller`` until ``budget`` trials have finished;
-    return the ``optuna.Study``. ``progress(done, budget, best)`` after each trial."""
+    return the ``optuna.Study``. ``fixed`` holds parameters out of the search (the feature x
+    law grid fixes the law). ``progress(done, budget, best)`` after each trial."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     budget = budget_trials(budget)
-    space = search_space(controller)
-    start = default_point(controller)
+    fixed = check_fixed(controller, fixed or {})
+    space = {k: p for k, p in search_space(controller).items() if k not in fixed}
+    start = {k: v for k, v in default_point(controller).items() if k not in fixed}
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    expected = protocol(controller, episodes, seed)
-    storage = optuna.storages.RDBStorage(f"sqlite:///{directory / controller}.db")
+    expected = protocol(controller, episodes, seed, fixed)
+    name = study_name(controller, fixed)
+    stem = directory / name
+    storage = optuna.storages.RDBStorage(f"sqlite:///{stem}.db")
     try:
-        with FileLock(f"{directory / controller}.db.lock", timeout=0):
+        with FileLock(f"{stem}.db.lock", timeout=0):
             study = optuna.create_study(
-                study_name=controller,
+                study_name=name,
                 storage=storage,
                 direction="maximize",
                 load_if_exists=True,
@@ -159,15 +178,15 @@ def tune(
                 study.enqueue_trial(start)
             elif stored != expected:
                 raise ValueError(
-                    f"{directory / controller}.db is a study of suite {stored['suite']} "
+                    f"{stem}.db is a study of suite {stored['suite']} "
                     f"(protocol {stored['protocol']}), not of suite {expected['suite']} "
                     f"(protocol {expected['protocol']}): use another --dir"
                 )
             _requeue_unfinished(study, storage)
-            tasks_store = directory / f"{controller}.episodes.jsonl"
+            tasks_store = f"{stem}.episodes.jsonl"
 
             def objective(trial: optuna.Trial) -> float:
-                params = {name: param.suggest(trial, name) for name, param in space.items()}
+                params = {**fixed, **{k: p.suggest(trial, k) for k, p in space.items()}}
                 try:
                     make_controller(controller, **params)
                 except ValueError as exc:  # a combination the factory refuses
@@ -190,7 +209,7 @@ def tune(
                 if progress is not None:
                     progress(len(_finished(study)), budget, study.best_value)
     except Timeout:
-        raise ValueError(f"{directory / controller}.db is being tuned by another process") from None
+        raise ValueError(f"{stem}.db is being tuned by another process") from None
     return study
 
 
@@ -219,7 +238,9 @@ def _requeue_unfinished(study, storage) -> None:
     study.set_user_attr("requeued", sorted(requeued))
 
 
-def tuned_configuration(study, controller: str, episodes: int, seed: int) -> dict[str, Any]:
+def tuned_configuration(
+    study, controller: str, episodes: int, seed: int, fixed: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The study's best configuration as shipped data: parameters, the study's digest (its
     finished trials' parameters and values), budget, episodes, seed, suite version, protocol
     and the best tune score."""
@@ -227,13 +248,14 @@ def tuned_configuration(study, controller: str, episodes: int, seed: int) -> dic
     best = study.best_trial
     return {
         "controller": controller,
-        "params": best.params,
+        "params": {**(fixed or {}), **best.params},
+        "fixed": dict(fixed or {}),
         "tune_score": best.value,
         "tune_precise": best.user_attrs.get("precise"),
         "tune_median_iterations": best.user_attrs.get("median_iterations"),
         "budget": {"trials": len(trials), "episodes": episodes},
         "seed": seed,
-        **protocol(controller, episodes, seed),
+        **protocol(controller, episodes, seed, fixed),
         "study_digest": hashlib.sha256(json.dumps(trials, sort_keys=True).encode()).hexdigest()[
             :16
         ],
