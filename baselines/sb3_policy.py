@@ -50,6 +50,15 @@ SHIPPED = {
 }
 
 
+def trained_scenes(name: str) -> tuple[str, ...]:
+    """The scenes a shipped model was trained on (its metadata; the env's default ``camera``
+    when it names none)."""
+    meta = json.loads(_sidecar(MODELS / SHIPPED[name][0]).read_text())
+    kwargs = meta.get("env_kwargs") or meta.get("recipe", {}).get("env_kwargs") or {}
+    scenes = meta.get("scenes") or [kwargs.get("texture", "camera")]
+    return tuple(str(s) for s in scenes)
+
+
 def _sidecar(path: Path) -> Path:
     return path.with_name("model.json") if path.name == "model.zip" else path.with_suffix(".json")
 

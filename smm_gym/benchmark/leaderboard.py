@@ -21,6 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from smm_gym.baselines.sb3_policy import SHIPPED, trained_scenes
 from smm_gym.benchmark.evaluation import run_tasks, tasks_for
 from smm_gym.benchmark.figures import (
     DISPLACEMENT_BINS,
@@ -283,7 +284,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         "Inria: below 10 % of the initial errors or 1 cm / 1 deg; CNS: translation below "
         "10 % of the initial one and rotation below 10 deg. Final errors and iterations are "
         "over the successful runs (mean +- 95 % CI). (oracle) marks policies that read the "
-        "true state.",
+        "true state; (trained on ...) the scenes a learned baseline was trained on.",
         "",
     ]
     cells: dict[tuple, list] = defaultdict(list)
@@ -299,6 +300,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         ]
         for row in sorted(group, key=lambda r: (-r["success"], r["controller"])):
             name = row["controller"] + (" (oracle)" if row["privileged"] else "")
+            if row["controller"] in SHIPPED:
+                name += f" (trained on {', '.join(trained_scenes(row['controller']))})"
             out.append(
                 f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_1cm')} | "
                 f"{_rate(row, 'success_inria')} | "
