@@ -1,6 +1,8 @@
 """smm-gym tune: one protocol, deterministic, resumable, refusing what it cannot use."""
 
 import dataclasses
+import json
+from pathlib import Path
 
 import optuna
 import pytest
@@ -158,3 +160,17 @@ def test_a_fixed_parameter_is_held_out_of_the_search(tmp_path):
     assert tuning.protocol("pgm", 1, 0, fixed) != tuning.protocol("pgm", 1, 0)
     with pytest.raises(ValueError, match=r"'pgm' has no parameters \['no_such'\] to fix"):
         tuning.tune("pgm", 1, directory=tmp_path, fixed={"no_such": 1})
+
+
+@pytest.mark.parametrize(
+    "path", sorted((Path(__file__).parents[1] / "controllers" / "tuned").glob("*.json"))
+)
+def test_every_shipped_tuned_configuration_is_its_committed_study_s_best(path):
+    record = json.loads(path.read_text())
+    db = path.parents[2] / "results" / "tuning" / f"{record['controller']}.db"
+    study = optuna.load_study(study_name=record["controller"], storage=f"sqlite:///{db}")
+    again = tuning.tuned_configuration(
+        study, record["controller"], record["budget"]["episodes"], record["seed"]
+    )
+    assert again == record  # parameters, study digest, budget, version, protocol, score
+    assert record["protocol"] == tuning.protocol(record["controller"], 24, 0)["protocol"]
