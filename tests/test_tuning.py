@@ -140,7 +140,7 @@ def test_published_and_tuned_settings_are_named_controllers(tmp_path, monkeypatc
     [
         ("pgm@best", "unknown setting 'best' in 'pgm@best'"),
         ("ibvs@published", "'ibvs' has no published setting"),
-        ("homography@tuned", "'homography' has no tuned configuration"),
+        ("pca@tuned", "'pca' has no tuned configuration"),
     ],
 )
 def test_bad_settings(name, message):
