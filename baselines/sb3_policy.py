@@ -50,9 +50,10 @@ SHIPPED = {
 }
 
 
+@functools.cache
 def trained_scenes(name: str) -> tuple[str, ...]:
-    """The scenes a shipped model was trained on (its metadata; the env's default ``camera``
-    when it names none)."""
+    """The scenes a shipped model was trained on (its metadata, read once; the env's default
+    ``camera`` when it names none)."""
     meta = json.loads(_sidecar(MODELS / SHIPPED[name][0]).read_text())
     kwargs = meta.get("env_kwargs") or meta.get("recipe", {}).get("env_kwargs") or {}
     scenes = meta.get("scenes") or [kwargs.get("texture", "camera")]
