@@ -162,6 +162,16 @@ def test_a_fixed_parameter_is_held_out_of_the_search(tmp_path):
         tuning.tune("pgm", 1, directory=tmp_path, fixed={"no_such": 1})
 
 
+def test_a_fixed_law_drops_the_choices_the_factory_refuses_beside_it():
+    space, start = tuning.held_space("smm", {"law": "lm"})
+    assert "current-if-planar" in tuning.search_space("smm")["interaction"].choices
+    assert space["interaction"].choices == ("desired", "current", "mean")
+    assert start["interaction"] == "desired"  # the default, current-if-planar, needs adaptive-lm
+    assert start["gain"] == tuning.default_point("smm")["gain"]
+    with pytest.raises(ValueError, match="'dct' refuses every interaction beside"):
+        tuning.held_space("dct", {"law": "adaptive-lm", "depth_prior": True})
+
+
 @pytest.mark.parametrize(
     "path", sorted((Path(__file__).parents[1] / "controllers" / "tuned").glob("*.json"))
 )

@@ -8,7 +8,9 @@
   (a term below one episode's worth).
 - Sampler: TPE, reseeded from ``seed`` and the number of finished trials before each trial, so
   a resumed study samples what an uninterrupted one would have.
-- The first trial is the controller's hand-chosen defaults (``default_point``).
+- The first trial is the controller's hand-chosen defaults (``default_point``). Parameters held
+  fixed (the feature x law grid's law) drop the choices the factory refuses beside them
+  (``held_space``).
 - Storage: Optuna's SQLite storage ``DIR/STUDY.db`` (``study_name``), and the trials'
   episodes in ``DIR/STUDY.episodes.jsonl`` (a killed trial's finished episodes are not run
   again). A killed or interrupted study resumes: its unfinished trial runs again with the same
@@ -33,6 +35,7 @@ from smm_gym.benchmark.harness import full_env_id
 from smm_gym.benchmark.results import atomic_text, config_digest
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
 from smm_gym.benchmark.search_spaces import (
+    Param,
     budget_trials,
     check_fixed,
     default_point,
@@ -104,6 +107,36 @@ def score(records: list[dict[str, Any]]) -> tuple[float, float, float]:
     return rate - median / (TUNE_MAX_STEPS * len(records) * 2), rate, median
 
 
+def held_space(controller: str, fixed: dict[str, Any]) -> tuple[dict[str, Param], dict]:
+    """The search space and start point of ``controller`` with ``fixed`` held: choices its
+    factory refuses beside ``fixed`` (at the defaults) are dropped, and the start point (the
+    defaults) takes the first kept choice where its own is dropped."""
+    start = default_point(controller)
+    space = {}
+    for name, param in search_space(controller).items():
+        if name in fixed:
+            continue
+        if param.choices is not None and fixed:
+            kept = tuple(c for c in param.choices if _accepted(controller, {**fixed, name: c}))
+            if not kept:
+                raise ValueError(f"{controller!r} refuses every {name} beside {fixed}")
+            param = Param(choices=kept)
+        space[name] = param
+    start = {k: v for k, v in start.items() if k in space}
+    for name, param in space.items():
+        if param.choices is not None and start[name] not in param.choices:
+            start[name] = param.choices[0]
+    return space, start
+
+
+def _accepted(controller: str, params: dict[str, Any]) -> bool:
+    try:
+        make_controller(controller, **params)
+    except ValueError:
+        return False
+    return True
+
+
 def study_name(controller: str, fixed: dict[str, Any] | None = None) -> str:
     """The study's name and file stem: ``C``, or ``C.KEY=VALUE...`` with parameters fixed."""
     return ".".join([controller, *(f"{k}={v}" for k, v in sorted((fixed or {}).items()))])
@@ -113,8 +146,9 @@ def protocol(
     controller: str, episodes: int, seed: int, fixed: dict[str, Any] | None = None
 ) -> dict[str, Any]:
     """What a study's trials depend on: stored with the study, checked on resume."""
-    space = {k: repr(v) for k, v in search_space(controller).items()}
     held = [sorted(fixed.items())] if fixed else []  # studies without keep their digest
+    searched = held_space(controller, fixed)[0] if fixed else search_space(controller)
+    space = {k: repr(v) for k, v in searched.items()}
     text = json.dumps(
         [
             *held,
@@ -155,8 +189,7 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     budget = budget_trials(budget)
     fixed = check_fixed(controller, fixed or {})
-    space = {k: p for k, p in search_space(controller).items() if k not in fixed}
-    start = {k: v for k, v in default_point(controller).items() if k not in fixed}
+    space, start = held_space(controller, fixed)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     expected = protocol(controller, episodes, seed, fixed)
