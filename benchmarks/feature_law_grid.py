@@ -32,6 +32,7 @@ from smm_gym.benchmark.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
     REFUSED,
+    selected_trial,
     study_name,
     tune,
 )
@@ -79,8 +80,9 @@ def main() -> None:
                 fixed=fixed,
                 workers=args.workers,
             )
-            params = {**fixed, **study.best_params}
-            if study.best_value == REFUSED:  # every trial a combination the factory refuses
+            chosen = selected_trial(study)
+            params = {**fixed, **chosen.params}
+            if chosen.value == REFUSED:  # every trial a combination the factory refuses
                 rows.append({"feature": feature, "law": law, "refused": True})
                 continue
             tasks = [
@@ -103,7 +105,7 @@ def main() -> None:
                     "law": law,
                     "study": study_name(feature, fixed),
                     "params": params,
-                    "tune_score": study.best_value,
+                    "tune_score": chosen.value,
                     **cell_rates(records),
                 }
             )

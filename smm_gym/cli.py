@@ -21,6 +21,8 @@ from smm_gym.benchmark.scenarios import SCENARIOS
 from smm_gym.benchmark.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
+    SELECTION_EPISODES,
+    selected_trial,
     ship,
     tune,
     tuned_configuration,
@@ -204,14 +206,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             directory=args.dir,
             seed=args.seed,
             fixed=fixed,
+            selection_episodes=args.selection_episodes,
             workers=args.workers,
             ray_address=args.ray,
             progress=progress,
         )
-    best = study.best_trial
+    best = selected_trial(study)
     print(
-        f"best of {len(study.trials)} trials: precise {best.user_attrs.get('precise', 0):.1%}, "
-        f"median {best.user_attrs.get('median_iterations', float('nan')):.0f} iterations: "
+        f"selected trial {best.number} of {len(study.trials)}: "
+        f"precise {best.user_attrs.get('precise', 0):.1%}, median {best.user_attrs.get('median_iterations', float('nan')):.0f} iterations: "
         f"{json.dumps(best.params)}"
     )
     if args.ship is not None:
@@ -349,6 +352,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_EPISODES,
         help=f"tune-split episodes per trial (default {DEFAULT_EPISODES})",
     )
+    tune.add_argument(
+        "--selection-episodes",
+        type=int,
+        default=SELECTION_EPISODES,
+        help="more tune episodes for each finalist of the selection stage "
+        f"(default {SELECTION_EPISODES}; 0: the best trial as it is)",
+    )
     tune.add_argument("--seed", type=int, default=0, help="the sampler's seed")
     tune.add_argument(
         "--fix",
@@ -367,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="?",
         const=str(TUNED),
         metavar="DIR",
-        help="write the best configuration as C@tuned's file (default: the package's "
+        help="write the selected configuration as C@tuned's file (default: the package's "
         "controllers/tuned/)",
     )
     tune.set_defaults(func=_cmd_tune)

@@ -21,7 +21,13 @@ def params_of(study):
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    return tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path_factory.mktemp("a"))
+    return tuning.tune(
+        "pgm",
+        BUDGET,
+        episodes=EPISODES,
+        selection_episodes=1,
+        directory=tmp_path_factory.mktemp("a"),
+    )
 
 
 @pytest.mark.parametrize("controller", list(search_spaces.SEARCH_SPACES))
@@ -37,9 +43,12 @@ def test_the_first_trial_is_the_default_and_the_same_seed_gives_the_same_study(
 ):
     trials = params_of(uninterrupted)
     assert len(trials) == BUDGET and trials[0] == search_spaces.default_point("pgm")
-    again = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    again = tuning.tune("pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     assert params_of(again) == trials and again.best_params == uninterrupted.best_params
-    other = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path / "s", seed=1)
+    assert tuning.selected_trial(again).params == tuning.selected_trial(uninterrupted).params
+    other = tuning.tune(
+        "pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path / "s", seed=1
+    )
     assert params_of(other)[1:] != trials[1:]
 
 
@@ -55,19 +64,23 @@ def test_an_interrupted_study_resumes_as_if_uninterrupted(uninterrupted, tmp_pat
     run_tasks = tuning.run_tasks
     monkeypatch.setattr(tuning, "run_tasks", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+        tuning.tune("pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     monkeypatch.setattr(tuning, "run_tasks", run_tasks)
-    resumed = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    resumed = tuning.tune(
+        "pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path
+    )
     assert [t.state for t in resumed.trials].count(optuna.trial.TrialState.FAIL) == 1
     assert params_of(resumed) == params_of(uninterrupted)  # none lost, none run twice
 
 
 def test_a_killed_study_runs_its_unfinished_trial_again(tmp_path):
-    tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    tuning.tune("pgm", 1, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     # a trial left running by a kill: asked for, never told
     study = optuna.load_study(study_name="pgm", storage=f"sqlite:///{tmp_path / 'pgm'}.db")
     left = study.ask(_distributions("pgm"))
-    resumed = tuning.tune("pgm", BUDGET, episodes=EPISODES, directory=tmp_path)
+    resumed = tuning.tune(
+        "pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path
+    )
     assert resumed.trials[1].state == optuna.trial.TrialState.FAIL
     complete = params_of(resumed)
     assert len(complete) == BUDGET and complete[1] == left.params
@@ -90,10 +103,10 @@ def test_episodes_come_from_the_tune_split_only():
 
 
 def test_a_study_of_another_version_is_refused(tmp_path, monkeypatch):
-    tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    tuning.tune("pgm", 1, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     monkeypatch.setattr(smm_gym, "__version__", "9.9.9")
     with pytest.raises(ValueError, match=r"suite 0\.3\.1 .* not of suite 9\.9\.9"):
-        tuning.tune("pgm", 2, episodes=EPISODES, directory=tmp_path)
+        tuning.tune("pgm", 2, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
 
 
 def test_bad_tuning_input(tmp_path, monkeypatch, capsys):
@@ -125,7 +138,7 @@ def test_published_and_tuned_settings_are_named_controllers(tmp_path, monkeypatc
     published = make_controller("pgm@published")
     assert published.name == "pgm@published" and type(published.law).__name__ == "GaussNewton"
     assert controller_fingerprint("pgm@published") != controller_fingerprint("pgm")
-    study = tuning.tune("pgm", 1, episodes=EPISODES, directory=tmp_path)
+    study = tuning.tune("pgm", 1, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     path = tuning.ship(tuning.tuned_configuration(study, "pgm", EPISODES, 0), tmp_path / "ship")
     monkeypatch.setattr(settings, "TUNED", path.parent)
     tuned = make_controller("pgm@tuned", gain=12.0)  # overrides still apply
@@ -152,7 +165,9 @@ def test_bad_settings(name, message):
 
 def test_a_fixed_parameter_is_held_out_of_the_search(tmp_path):
     fixed = {"law": "adaptive-lm"}
-    study = tuning.tune("pgm", 2, episodes=EPISODES, directory=tmp_path, fixed=fixed)
+    study = tuning.tune(
+        "pgm", 2, episodes=EPISODES, selection_episodes=1, directory=tmp_path, fixed=fixed
+    )
     assert (tmp_path / "pgm.law=adaptive-lm.db").is_file()
     assert all("law" not in p for p in params_of(study))
     record = tuning.tuned_configuration(study, "pgm", EPISODES, 0, fixed)
@@ -160,6 +175,44 @@ def test_a_fixed_parameter_is_held_out_of_the_search(tmp_path):
     assert tuning.protocol("pgm", 1, 0, fixed) != tuning.protocol("pgm", 1, 0)
     with pytest.raises(ValueError, match=r"'pgm' has no parameters \['no_such'\] to fix"):
         tuning.tune("pgm", 1, directory=tmp_path, fixed={"no_such": 1})
+
+
+def _study_of(values):
+    """An in-memory pgm study of trials with these values (trial 0 at the defaults)."""
+    study = optuna.create_study(direction="maximize")
+    distributions = _distributions("pgm")
+    for i, value in enumerate(values):
+        params = {**search_spaces.default_point("pgm"), "gain": 30.0 + i}
+        study.add_trial(
+            optuna.trial.create_trial(params=params, distributions=distributions, value=value)
+        )
+    return study
+
+
+def test_the_selection_reruns_the_finalists_and_the_default_on_more_episodes():
+    study = _study_of([0.5, 0.9, 0.2, 0.8, 0.7])
+    start = study.trials[0].params
+    runs = []
+
+    def evaluate(params, count):  # more episodes: the default does best, then trial 3
+        runs.append((params["gain"], count))
+        rate = {30.0: 0.75, 31.0: 0.6, 33.0: 0.75}[params["gain"]]
+        return [{"success": i < rate * count, "iterations": 10} for i in range(count)]
+
+    tuning._select(study, start, evaluate, 8)
+    assert runs == [(30.0, 8), (31.0, 8), (33.0, 8)]  # the default, then the two best
+    assert tuning.selected_trial(study).number == 0  # a tie goes to the earlier trial
+    assert study.best_trial.number == 1
+    selection = study.user_attrs["selection"]
+    assert selection["episodes"] == 8 and set(selection["scores"]) == {"0", "1", "3"}
+    tuning._select(study, start, evaluate, 8)
+    assert len(runs) == 3  # stored: not run again
+    study.add_trial(
+        optuna.trial.create_trial(
+            params={**start, "gain": 40.0}, distributions=_distributions("pgm"), value=1.0
+        )
+    )
+    assert tuning.selected_trial(study).number == 5  # stale: the trials changed
 
 
 def test_a_fixed_law_drops_the_choices_the_factory_refuses_beside_it():
@@ -175,12 +228,13 @@ def test_a_fixed_law_drops_the_choices_the_factory_refuses_beside_it():
 @pytest.mark.parametrize(
     "path", sorted((Path(__file__).parents[1] / "controllers" / "tuned").glob("*.json"))
 )
-def test_every_shipped_tuned_configuration_is_its_committed_study_s_best(path):
+def test_every_shipped_tuned_configuration_is_its_committed_study_s_selection(path):
     record = json.loads(path.read_text())
     db = path.parents[2] / "results" / "tuning" / f"{record['controller']}.db"
     study = optuna.load_study(study_name=record["controller"], storage=f"sqlite:///{db}")
     again = tuning.tuned_configuration(
         study, record["controller"], record["budget"]["episodes"], record["seed"]
     )
-    assert again == record  # parameters, study digest, budget, version, protocol, score
+    assert again == record  # parameters, study digest, budget, version, protocol, scores
+    assert record["selection"]["episodes"] == tuning.DEFAULT_EPISODES + tuning.SELECTION_EPISODES
     assert record["protocol"] == tuning.protocol(record["controller"], 24, 0)["protocol"]

@@ -11,6 +11,10 @@
 - The first trial is the controller's hand-chosen defaults (``default_point``). Parameters held
   fixed (the feature x law grid's law) drop the choices the factory refuses beside them
   (``held_space``).
+- Selection: one best trial of few episodes is an optimistic pick (the winner's curse). The
+  ``SELECTION_CANDIDATES`` best distinct trials and the start point run ``SELECTION_EPISODES``
+  more tune episodes (the same sequence continued: fresh start seeds); the best objective over
+  all their episodes is the study's result (``selected_trial``), ties to the earlier trial.
 - Storage: Optuna's SQLite storage ``DIR/STUDY.db`` (``study_name``), and the trials'
   episodes in ``DIR/STUDY.episodes.jsonl`` (a killed trial's finished episodes are not run
   again). A killed or interrupted study resumes: its unfinished trial runs again with the same
@@ -55,6 +59,10 @@ TUNE_ENVS = ("FreeCamera6DoF-v0", "Planar3DoF-v0")
 TUNE_DEAD_LEAVES = 4
 #: The score of a configuration its factory refuses (below any rate).
 REFUSED = -1.0
+#: The selection stage: the best distinct trials beside the start point, and their extra tune
+#: episodes (the trial's own episodes count too).
+SELECTION_CANDIDATES = 2
+SELECTION_EPISODES = 48
 
 
 def tune_tasks(
@@ -177,17 +185,25 @@ def tune(
     directory: str | Path = "results/tuning",
     seed: int = 0,
     fixed: dict[str, Any] | None = None,
+    selection_episodes: int = SELECTION_EPISODES,
     workers: int = 1,
     ray_address: str | None = None,
     progress: Callable[[int, int, float], None] | None = None,
 ):
     """Run (or resume) the study of ``controller`` until ``budget`` trials have finished;
     return the ``optuna.Study``. ``fixed`` holds parameters out of the search (the feature x
-    law grid fixes the law). ``progress(done, budget, best)`` after each trial."""
+    law grid fixes the law). ``selection_episodes`` (>= 0) per candidate in the selection stage.
+    ``progress(done, budget, best)`` after each trial."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     budget = budget_trials(budget)
+    if isinstance(selection_episodes, bool) or not (
+        isinstance(selection_episodes, int) and selection_episodes >= 0
+    ):
+        raise ValueError(
+            f"selection_episodes must be a whole number >= 0, got {selection_episodes!r}"
+        )
     fixed = check_fixed(controller, fixed or {})
     space, start = held_space(controller, fixed)
     directory = Path(directory)
@@ -216,7 +232,14 @@ def tune(
                     f"(protocol {expected['protocol']}): use another --dir"
                 )
             _requeue_unfinished(study, storage)
-            tasks_store = f"{stem}.episodes.jsonl"
+
+            def evaluate(params: dict[str, Any], count: int) -> list[dict[str, Any]]:
+                return run_tasks(
+                    tune_tasks(controller, {**fixed, **params}, count),
+                    output=f"{stem}.episodes.jsonl",
+                    workers=workers,
+                    ray_address=ray_address,
+                )
 
             def objective(trial: optuna.Trial) -> float:
                 params = {**fixed, **{k: p.suggest(trial, k) for k, p in space.items()}}
@@ -225,13 +248,7 @@ def tune(
                 except ValueError as exc:  # a combination the factory refuses
                     trial.set_user_attr("refused", str(exc))
                     return REFUSED
-                records = run_tasks(
-                    tune_tasks(controller, params, episodes),
-                    output=tasks_store,
-                    workers=workers,
-                    ray_address=ray_address,
-                )
-                value, rate, median = score(records)
+                value, rate, median = score(evaluate(params, episodes))
                 trial.set_user_attr("precise", rate)
                 trial.set_user_attr("median_iterations", median)
                 return value
@@ -241,9 +258,59 @@ def tune(
                 study.optimize(objective, n_trials=1)
                 if progress is not None:
                     progress(len(_finished(study)), budget, study.best_value)
+            if selection_episodes:
+                _select(study, start, evaluate, episodes + selection_episodes)
     except Timeout:
         raise ValueError(f"{stem}.db is being tuned by another process") from None
     return study
+
+
+def _select(
+    study,
+    start: dict[str, Any],
+    evaluate: Callable[[dict[str, Any], int], list[dict[str, Any]]],
+    total: int,
+) -> None:
+    """The selection stage (module docstring): the candidates' first ``total`` tune episodes
+    (``evaluate(params, total)``), stored as the study's ``selection`` attribute for its
+    finished trials (run again only when they change)."""
+    trials = [t for t in _finished(study) if t.value != REFUSED]
+    digest = _trials_digest(study)
+    stored = study.user_attrs.get("selection", {})
+    if not trials or (stored.get("trials_digest"), stored.get("episodes")) == (digest, total):
+        return
+    candidates = [t for t in trials if t.params == start][:1]
+    limit = len(candidates) + SELECTION_CANDIDATES
+    for trial in sorted(trials, key=lambda t: (-t.value, t.number)):
+        if len(candidates) < limit and all(trial.params != c.params for c in candidates):
+            candidates.append(trial)
+    scores = {}
+    for trial in candidates:
+        scores[str(trial.number)] = score(evaluate(trial.params, total))
+    selected = max(scores, key=lambda n: (scores[n][0], -int(n)))
+    study.set_user_attr(
+        "selection",
+        {
+            "trials_digest": digest,
+            "episodes": total,
+            "scores": scores,
+            "selected": int(selected),
+        },
+    )
+
+
+def selected_trial(study):
+    """The study's result: the trial its selection stage chose (``best_trial`` for a study
+    without one)."""
+    selection = study.user_attrs.get("selection")
+    if selection is None or selection["trials_digest"] != _trials_digest(study):
+        return study.best_trial
+    return study.trials[selection["selected"]]
+
+
+def _trials_digest(study) -> str:
+    trials = [(t.number, t.params, t.value) for t in _finished(study)]
+    return hashlib.sha256(json.dumps(trials, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _finished(study) -> list:
@@ -274,24 +341,28 @@ def _requeue_unfinished(study, storage) -> None:
 def tuned_configuration(
     study, controller: str, episodes: int, seed: int, fixed: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The study's best configuration as shipped data: parameters, the study's digest (its
-    finished trials' parameters and values), budget, episodes, seed, suite version, protocol
-    and the best tune score."""
-    trials = [(t.number, t.params, t.value) for t in _finished(study)]
-    best = study.best_trial
+    """The study's selected configuration as shipped data: parameters, the study's digest (its
+    finished trials' parameters and values), budget, episodes, seed, suite version, protocol,
+    the trial's tune score and the selection stage's scores (trial -> objective, precise rate,
+    median iterations)."""
+    best = selected_trial(study)
+    selection = study.user_attrs.get("selection", {})
     return {
         "controller": controller,
         "params": {**(fixed or {}), **best.params},
         "fixed": dict(fixed or {}),
+        "trial": best.number,
         "tune_score": best.value,
         "tune_precise": best.user_attrs.get("precise"),
         "tune_median_iterations": best.user_attrs.get("median_iterations"),
-        "budget": {"trials": len(trials), "episodes": episodes},
+        "selection": {
+            "episodes": selection.get("episodes"),
+            "scores": selection.get("scores"),
+        },
+        "budget": {"trials": len(_finished(study)), "episodes": episodes},
         "seed": seed,
         **protocol(controller, episodes, seed, fixed),
-        "study_digest": hashlib.sha256(json.dumps(trials, sort_keys=True).encode()).hexdigest()[
-            :16
-        ],
+        "study_digest": _trials_digest(study),
     }
 
 
