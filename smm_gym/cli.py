@@ -212,10 +212,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             progress=progress,
         )
     best = selected_trial(study)
+    precise = best.user_attrs.get("precise", 0)
+    median = best.user_attrs.get("median_iterations", float("nan"))
     print(
-        f"selected trial {best.number} of {len(study.trials)}: "
-        f"precise {best.user_attrs.get('precise', 0):.1%}, median {best.user_attrs.get('median_iterations', float('nan')):.0f} iterations: "
-        f"{json.dumps(best.params)}"
+        f"selected trial {best.number} of {len(study.trials)}: precise {precise:.1%}, "
+        f"median {median:.0f} iterations: {json.dumps(best.params)}"
     )
     if args.ship is not None:
         record = tuned_configuration(study, args.controller, args.episodes, args.seed, fixed)
