@@ -49,6 +49,7 @@ from smm_gym.controllers.feature import (
 )
 from smm_gym.controllers.laws import make_law
 from smm_gym.controllers.schedules import CoarseToFine, FinerOnNoise, ScaleSchedule
+from smm_gym.controllers.settings import tuned_record
 from smm_gym.controllers.smm_evaluators import LEVELS, ComponentBank, LowRankMixture
 
 WEIGHTS = ("intensity", "uniform")
@@ -204,13 +205,21 @@ class SMMFeature:
         return self._total
 
 
+#: ``smm``'s shipped defaults of the parameters it was tuned on: its tuned configuration
+#: (``smm-gym tune``, controllers/tuned/smm.json; docs/tuning.md).
+TUNED = tuned_record("smm")["params"]
+#: The values the SMM study's readings ran at (docs/smm-study.md), which its presets keep: the
+#: default before the tuner (docs/tuning.md).
+STUDY_POINT = {"gain": 30.0, "mu": 0.01, "bandwidth": 2.0}
+
+
 def smm(
-    gain: float = 30.0,
-    law: str = "adaptive-lm",
-    interaction: str = "current-if-planar",
+    gain: float = TUNED["gain"],
+    law: str = TUNED["law"],
+    interaction: str = TUNED["interaction"],
     current_depth: str | None = None,
     depth_prior: bool | None = None,
-    bandwidth: float = 2.0,
+    bandwidth: float = TUNED["bandwidth"],
     weights: str = "intensity",
     variance: str = "scaled",
     variance_gain: float = 2.0,
@@ -221,7 +230,7 @@ def smm(
     single: bool = False,
     support_radius: float | None = None,
     normaliser: str = "desired",
-    mu: float = 0.01,
+    mu: float = TUNED["mu"],
     mu_final: float = 0.01,
     mu_switch_iteration: int = 90,
     handback: float | None = None,
@@ -231,38 +240,41 @@ def smm(
     floor_handback: bool = True,
     name: str = "smm",
 ) -> DirectServo:
-    """SMM visual servoing, the study's best reading (docs/smm-study.md): the adaptive
-    Levenberg-Marquardt law (gain 30/s, Nielsen's rule from mu 0.01, ``AdaptiveLevenbergMarquardt``)
-    with L at the current image on Planar3DoF (whose axes keep the depth, so Z* is exact) and
-    elsewhere at the mean of the desired and current images (ESM-like) until the law's rule is
-    released, then at the desired image (``interaction="current-if-planar"``), at Z*; and far from
-    the goal the depth ``log(Z / Z*)`` of the plane estimated online from the servo's own motion
+    """SMM visual servoing, the study's best reading (docs/smm-study.md) at its tuned configuration
+    (``TUNED``: gain, mu, bandwidth, law, interaction; docs/tuning.md): the adaptive
+    Levenberg-Marquardt law (gain 26.8/s, Nielsen's rule from mu 0.013; the study's 30/s and
+    0.01 before the tuner, bandwidth 2.2 px against 2, ``AdaptiveLevenbergMarquardt``) with L at
+    the current image on Planar3DoF (whose axes keep the depth, so Z* is exact) and elsewhere at
+    the mean of the desired and current images (ESM-like) until the law's rule is released, then
+    at the desired image (``interaction="current-if-planar"``), at Z*; and far from the goal the
+    depth ``log(Z / Z*)`` of the plane estimated online from the servo's own motion
     (``PlaneDepth``) as one more feature, against image-based servoing's camera retreat
     (``depth_prior=None``: on; ``DepthPrior``). ``current_depth=None`` resolves to
-    ``"estimated"`` (L at the current image at that plane's depth) with ``interaction="current"``
-    and to ``"desired"`` (Z*) otherwise; ``depth_prior=None`` to off with
-    ``interaction="desired"`` (the paper's choice: L at the desired image throughout), which
-    computes no L at the current image. Since the commit after 60831de (the preset
-    ``smm-mean-depth-prior`` is the same configuration). From the commit after b95631c to 60831de
-    the default was L at the current image at the estimated depth, with the prior: the preset
-    ``smm-at-current-depth-prior``, which lost more starts on scenes nobody tuned on
-    (docs/smm-study.md, "Held-out scenes"); before it, today's default without the prior: the
-    preset ``smm-without-depth-prior`` (``"mean-then-desired"`` everywhere up to commit 862fd5a,
-    the preset ``smm-mean-then-desired``). Another law needs an interaction that
-    does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a
-    constant mu (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default;
-    with L at the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``);
-    the paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
+    ``"estimated"`` (L at the current image at that plane's depth) with
+    ``interaction="current"`` and to ``"desired"`` (Z*) otherwise; ``depth_prior=None`` to off
+    with ``interaction="desired"`` (the paper's choice: L at the desired image throughout),
+    which computes no L at the current image. Since the commit after 60831de (the preset
+    ``smm-mean-depth-prior`` is the same configuration at ``STUDY_POINT``). From the commit
+    after b95631c to 60831de the default was L at the current image at the estimated depth, with
+    the prior: the preset ``smm-at-current-depth-prior``, which lost more starts on scenes
+    nobody tuned on (docs/smm-study.md, "Held-out scenes"); before it, today's default without
+    the prior: the preset ``smm-without-depth-prior`` (``"mean-then-desired"`` everywhere up to
+    commit 862fd5a, the preset ``smm-mean-then-desired``). Another law needs an interaction that
+    does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a constant mu
+    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
+    the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the
+    paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
     (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
     rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
     ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
-    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping to
-    ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth halves,
-    down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the adaptive law
-    and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none. ``floor_handback``: at
-    the fine stage's floor the same stall hands back to constant-mu LM (``FinerOnNoise``), which
-    steps on through the noise instead of stopping. ``normaliser``: ``"desired"`` divides both
-    mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own ``Z``."""
+    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
+    to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
+    halves, down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the
+    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none.
+    ``floor_handback``: at the fine stage's floor the same stall hands back to constant-mu LM
+    (``FinerOnNoise``), which steps on through the noise instead of stopping. ``normaliser``:
+    ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own
+    ``Z``."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -462,10 +474,11 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
 
 
 def smm_preset(preset: str, /, **kwargs: Any) -> DirectServo:
-    """The ``SMM_PRESETS`` reading ``preset``, with keyword overrides."""
+    """The ``SMM_PRESETS`` reading ``preset`` at the study's ``STUDY_POINT``, with keyword
+    overrides."""
     if preset not in SMM_PRESETS:
         raise ValueError(f"unknown SMM preset {preset!r}: expected one of {', '.join(SMM_PRESETS)}")
-    return smm(**{**SMM_PRESETS[preset][0], "name": preset, **kwargs})
+    return smm(**{**STUDY_POINT, **SMM_PRESETS[preset][0], "name": preset, **kwargs})
 
 
 def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:

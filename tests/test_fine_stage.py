@@ -12,7 +12,7 @@ from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.laws import AdaptiveLevenbergMarquardt
 from smm_gym.controllers.schedules import FinerOnNoise
-from smm_gym.controllers.smm import smm, smm_preset
+from smm_gym.controllers.smm import STUDY_POINT, smm, smm_preset
 
 
 class ScaledFeature:
@@ -87,7 +87,7 @@ def test_rescaled_restarts_the_damping_and_keeps_the_rule():
 )
 def test_smm_fine_stage_bad_input(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        smm(**kwargs)
+        smm(**{**STUDY_POINT, **kwargs})
 
 
 def test_auto_gives_the_fine_stage_to_the_adaptive_law_only():
@@ -112,7 +112,7 @@ def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
     rounding: its single-scale run now ends 0.75 mm off; #12 is the first start that shows it
     now, of the 48 searched in order.)"""
     single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 12)
-    fine = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 12)
+    fine = run(smm(**STUDY_POINT), "moon", "FreeCamera6DoF-v0", "shells", 12)
     assert single.final_translation_error > 1e-3 and not single.success
     assert fine.success and fine.final_translation_error < 0.6e-3
 
@@ -127,7 +127,7 @@ def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
 )
 def test_the_fine_stage_keeps_precise_episodes_precise(texture, env_id, scenario, index):
     single = run(smm_preset("smm-single-scale"), texture, env_id, scenario, index)
-    fine = run(smm(), texture, env_id, scenario, index)
+    fine = run(smm(**STUDY_POINT), texture, env_id, scenario, index)
     assert single.success and fine.success
     assert fine.final_translation_error < 1e-3 and fine.final_rotation_error < 0.1
 
@@ -171,7 +171,7 @@ def test_the_handback_at_the_floor_steps_through_the_noise_where_the_floor_stops
     (Shells #19 showed it until the env's arithmetic changed at rounding; #8 is the first
     start that shows it now, of the starts searched in order.)"""
     stop = run(smm_preset("smm-floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 8)
-    handback = run(smm(), "moon", "FreeCamera6DoF-v0", "shells", 8)
+    handback = run(smm(**STUDY_POINT), "moon", "FreeCamera6DoF-v0", "shells", 8)
     assert not stop.success and stop.final_translation_error > 1e-3
     assert handback.success and handback.final_translation_error < 0.3e-3
 
@@ -195,6 +195,6 @@ def test_the_current_image_interaction_wins_the_start_the_desired_one_loses():
     (exact on Planar3DoF: the depth stays Z*, smm's default there) it converges (measured
     0.004 mm)."""
     desired = run(smm_preset("smm-mean-then-desired"), "moon", "Planar3DoF-v0", "paper-table1", 2)
-    current = run(smm(), "moon", "Planar3DoF-v0", "paper-table1", 2)
+    current = run(smm(**STUDY_POINT), "moon", "Planar3DoF-v0", "paper-table1", 2)
     assert not desired.success and desired.final_translation_error > 0.1
     assert current.success and current.final_translation_error < 0.1e-3

@@ -8,7 +8,6 @@ import pytest
 from smm_gym.benchmark import leaderboard
 from smm_gym.benchmark.evaluation import evaluate, run_tasks, stored_records, tasks_for
 from smm_gym.benchmark.leaderboard import (
-    LEARNED,
     README_END,
     README_START,
     SUITES,
@@ -18,9 +17,7 @@ from smm_gym.benchmark.leaderboard import (
 )
 from smm_gym.benchmark.reproduce import markdown, reproduce
 from smm_gym.benchmark.results import KEY_FIELDS, read_records
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.cli import main
-from smm_gym.controllers.registry import CONTROLLERS
 
 
 def record(controller, success, t_mm, r_deg, iterations, episode=0, privileged=False):
@@ -82,10 +79,13 @@ def test_build_writes_every_file_and_updates_the_readme(tmp_path, check_figure):
     readme = tmp_path / "README.md"
     readme.write_text(f"# title\n\n{README_START}\nold\n{README_END}\n\nafter\n")
     written = build(records, tmp_path / "out", readme=readme)
-    for key in ("markdown", "csv", "displacement", "overlap", "panel", "readme"):
+    for key in ("markdown", "headline", "comparisons", "csv", "displacement", "overlap"):
         assert written[key].exists() and written[key].stat().st_size > 0
+    assert written["panel"].exists() and written["readme"].exists()
     text = readme.read_text()
-    assert "old" not in text and "| pbvs (oracle) | 100 %" in text and text.endswith("after\n")
+    assert "old" not in text and text.endswith("after\n")
+    assert "| pbvs (oracle) | 1 | 2 | 100 [100, 100] |" in text  # the headline: 1 cell
+    assert "nothing to compare" in (tmp_path / "out" / "comparisons.md").read_text()  # oracles
     rows = list(csv.DictReader(written["csv"].open()))
     assert {r["controller"] for r in rows} == {"pbvs", "ibvs"}
     for key in ("displacement", "overlap", "panel"):
@@ -107,23 +107,28 @@ def test_sweep_records_get_a_success_versus_severity_figure(tmp_path, check_figu
     assert "lighting_severity" not in written
 
 
-def test_quick_suite_covers_the_required_matrix():
+def test_the_test_suites_run_only_test_cells_with_tuned_and_published_rows():
+    from smm_gym.benchmark.splits import TEST, split_of_scene
+    from smm_gym.controllers.settings import PUBLISHED, TUNED
+
+    for suite in ("quick", "full"):
+        tasks = suite_tasks(suite)
+        assert all(t.spec.seed in TEST.start_seeds for t in tasks)
+        scenes = {t.env_kwargs["texture"] for t in tasks if "texture" in t.env_kwargs}
+        assert scenes and {split_of_scene(s) for s in scenes} == {"test"}
+        assert all(t.scenario.startswith("test-") for t in tasks)
     controllers, cells = SUITES["quick"]
-    assert {"smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs"} <= set(
-        controllers
-    )
-    envs = {c.env for c in cells}
-    assert {"Planar3DoF-v0", "FreeCamera6DoF-v0"} <= envs
-    assert any("-Occluded" in e or "-Noisy" in e or "-Lighting" in e for e in envs)
-    learned = sum(
-        cell.episodes or len(get_scenario(cell.scenario).episodes())
-        for name, cell in LEARNED["quick"]
-        if name in CONTROLLERS
-    )
-    # 8 classical x 5 cells, the 3 robust servos on the clean, Occluded and Lighting Table 2
-    expected = 8 * (5 + 10 + 10 + 24 + 6) + 3 * 3 * 10 + learned
-    assert len(suite_tasks("quick")) == expected
-    assert any(c.env.startswith("UR5") for c in cells)
+    for name in controllers:
+        base, _, setting = name.partition("@")
+        assert setting != "tuned" or (TUNED / f"{base}.json").is_file()
+        assert setting != "published" or base in PUBLISHED
+    assert {"smm@tuned", "photometric@published", "ibvs", "pbvs"} <= set(controllers)
+    assert {c.env for c in cells} == {"FreeCamera6DoF-v0", "Planar3DoF-v0", "UR5Tabletop-v0"}
+    # 13 rows x (5 scenes x 8 shells on the 6-DOF camera, 2 x 8 planar, 4 UR5 starts)
+    assert len(suite_tasks("quick")) == 13 * (40 + 16 + 4) == 780
+    full = {t.scenario for t in suite_tasks("full")}
+    assert {f"test-shells-{s}" for s in TEST.scenes()} <= full  # every test cell
+    assert {f"test-table2-{s}" for s in TEST.scenes()} <= full
     with pytest.raises(ValueError, match="unknown suite"):
         suite_tasks("huge")
 
@@ -136,20 +141,20 @@ def test_sweep_suites_cover_every_severity_for_plain_and_robust_servos(suite):
     assert len({t.scenario for t in tasks}) == 6 and len(tasks) == 6 * 10 * len(controllers)
 
 
-def test_full_suite_builds_every_cell():
-    """Every (controller, env, scenario) cell of the full suite fits (tasks_for checks it)."""
-    tasks = suite_tasks("full")
+def test_paper_suite_builds_every_cell():
+    """Every (controller, env, scenario) cell of the paper suite fits (tasks_for checks it)."""
+    tasks = suite_tasks("paper")
     cells = {(t.env_id, t.scenario) for t in tasks}
     assert ("smm_gym/FreeCamera6DoF-v0", "lookat") in cells
     assert ("smm_gym/UR5Tabletop-v0", "paper-table3") in cells
-    controllers, suite_cells = SUITES["full"]
+    controllers, suite_cells = SUITES["paper"]
     expected = sum(
         len(controllers) * len(tasks_for("pbvs", c.env, c.scenario, episodes=c.episodes))
         for c in suite_cells
     )
     expected += sum(
         len(tasks_for("pbvs", c.env, c.scenario, episodes=c.episodes))
-        for _, c in (*leaderboard.VARIANTS["full"], *leaderboard.LEARNED["full"])
+        for _, c in (*leaderboard.VARIANTS["paper"], *leaderboard.LEARNED["paper"])
     )
     assert len(tasks) == expected == 3447
 

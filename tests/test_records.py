@@ -81,7 +81,7 @@ def legacy_digest(**arguments):
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-@pytest.mark.parametrize("suite", ["quick", "full", "occlusion", "lighting", "robustness"])
+@pytest.mark.parametrize("suite", ["paper", "occlusion", "lighting", "robustness"])
 def test_every_suite_configuration_keeps_its_digest(suite):
     """Plain-JSON configurations (every task of every suite) keep 0.3.1's digest, so stored
     records of today's boards still match their tasks."""

@@ -165,16 +165,19 @@ def test_presets_are_distinct_controllers():
 def test_study_presets_are_registered_and_distinct():
     from smm_gym.benchmark.fingerprint import parameters_digest
     from smm_gym.controllers.registry import make_controller
-    from smm_gym.controllers.smm import SMM_PRESETS
+    from smm_gym.controllers.smm import SMM_PRESETS, STUDY_POINT, TUNED
 
-    default = make_controller("smm")
+    tuned = make_controller("smm")  # the tuned configuration
+    assert (tuned.law.gain, tuned.law.mu) == (TUNED["gain"], TUNED["mu"])
+    default = smm(**STUDY_POINT)  # the study's values, which its presets keep
+    default.name = "smm"
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
     assert default.interaction == "current-if-planar" and default.current_depth == "desired"
     assert default.depth_prior
     same = make_controller("smm-mean-depth-prior")  # the default's configuration, measured
     same.name = "smm"
     assert parameters_digest(same) == parameters_digest(default)
-    current = smm(interaction="current")  # L at the current image: at the estimated depth
+    current = smm(**STUDY_POINT, interaction="current")  # L at the current image: estimated Z
     assert current.current_depth == "estimated" and current.depth_prior
     current.name = "smm-at-current-depth-prior"  # the default up to 60831de
     assert parameters_digest(current) == parameters_digest(
@@ -182,12 +185,12 @@ def test_study_presets_are_registered_and_distinct():
     )
     desired = smm(interaction="desired")  # and with interaction="desired" neither applies
     assert desired.current_depth == "desired" and not desired.depth_prior
-    digests = {parameters_digest(default)}
+    digests = {parameters_digest(default), parameters_digest(tuned)}
     for name in SMM_PRESETS:
         preset = make_controller(name)
         assert preset.name == name
         digests.add(parameters_digest(preset))
-    assert len(digests) == len(SMM_PRESETS) + 1  # every preset is its own controller
+    assert len(digests) == len(SMM_PRESETS) + 2  # every preset is its own controller
     old = make_controller("smm-lm")  # the reading the shipped baselines were trained with
     assert type(old.law).__name__ == "LevenbergMarquardt" and old.interaction == "desired"
     assert old.law.damping(0) == old.law.damping(500) == 0.01

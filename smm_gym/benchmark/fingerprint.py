@@ -80,13 +80,18 @@ def _code_text(code: Any) -> str:
     return f"{code.co_code.hex()} {code.co_names} {consts}"
 
 
-#: Modules that present results and never change an episode: left out of ``source_digest``.
+#: Modules that present, compare or choose results and never change an episode (a task's
+#: content is in its config digest): left out of ``source_digest``.
 PRESENTATION = frozenset(
     {
         "smm_gym/cli.py",
         "smm_gym/benchmark/leaderboard.py",
         "smm_gym/benchmark/figures.py",
+        "smm_gym/benchmark/headline.py",
         "smm_gym/benchmark/reproduce.py",
+        "smm_gym/benchmark/comparisons.py",
+        "smm_gym/benchmark/search_spaces.py",
+        "smm_gym/benchmark/tuning.py",
         "smm_gym/baselines/model_card.py",
     }
 )

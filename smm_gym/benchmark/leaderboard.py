@@ -1,9 +1,12 @@
 """The comparison table: controllers x envs x scenario sets, from stored episode records.
 
-``run_suite`` evaluates a named suite (``quick``: a few minutes on 2 cores; ``full``) into one
-JSONL file; ``build`` turns any set of records into ``leaderboard.md``, ``leaderboard.csv`` and
-PNG figures, so ``smm-gym leaderboard --from results.jsonl`` rebuilds everything without
-rerunning.
+``run_suite`` evaluates a named suite into one JSONL file: ``quick`` (a subset of the test
+split's cells, within 5 minutes on 2 cores) and ``full`` (every test cell) rank each tunable
+controller at its tuned and its published settings on scenes and starts no tuning saw
+(``smm_gym.benchmark.splits``); ``paper`` holds the seed paper's tables and the development
+cells on the default scene. ``build`` turns any set of records into ``leaderboard.md`` (per
+cell), ``headline.md`` (aggregated), ``comparisons.md``, ``leaderboard.csv`` and PNG figures,
+so ``smm-gym leaderboard --from results.jsonl`` rebuilds everything without rerunning.
 """
 
 from __future__ import annotations
@@ -30,6 +33,12 @@ from smm_gym.benchmark.figures import (
     severity_curve,
     success_curve,
 )
+from smm_gym.benchmark.headline import (
+    comparisons,
+    comparisons_markdown,
+    headline_markdown,
+    headline_rows,
+)
 from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
 from smm_gym.benchmark.results import atomic_text
 from smm_gym.benchmark.scenarios import (
@@ -40,8 +49,27 @@ from smm_gym.benchmark.scenarios import (
     SCENARIOS,
     TABLE_TEXTURES,
 )
+from smm_gym.benchmark.splits import TEST
 
 CLASSICAL = ("smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs")
+#: The rows of the test-split suites: each tunable controller at its tuned and its published
+#: settings (``smm_gym.controllers.settings``); pca (untuned: its per-scene basis makes a
+#: study cost hours) at its default; the rest at their defaults.
+TEST_ROWS = (
+    "smm@tuned",
+    "smm@published",
+    "pgm@tuned",
+    "pgm@published",
+    "photometric@tuned",
+    "photometric@published",
+    "dct@tuned",
+    "dct@published",
+    "pca",
+    "pca@published",
+    "homography@tuned",
+    "ibvs",
+    "pbvs",
+)
 DIRECT = ("smm", "pgm", "photometric")
 ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
 
@@ -57,16 +85,25 @@ class Cell:
 
 SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
     "quick": (
-        CLASSICAL,
+        TEST_ROWS,
         (
-            Cell("Planar3DoF-v0", "paper-table1"),
-            Cell("FreeCamera6DoF-v0", "paper-table2"),
-            Cell("FreeCamera6DoF-Occluded-v0", "paper-table2"),
-            Cell("FreeCamera6DoF-v0", "shells", 24),
-            Cell("UR5Tabletop-v0", "random", 6),
+            *(Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 8) for s in TEST.scenes(1)),
+            *(Cell("Planar3DoF-v0", f"test-shells-{s}", 8) for s in TEST.scenes(1)[1::3]),
+            Cell("UR5Tabletop-v0", "test-random", 4),
         ),
     ),
     "full": (
+        TEST_ROWS,
+        (
+            *(Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 24) for s in TEST.scenes()),
+            *(Cell("FreeCamera6DoF-v0", f"test-table2-{s}") for s in TEST.scenes()),
+            *(Cell("Planar3DoF-v0", f"test-shells-{s}", 8) for s in TEST.scenes()),
+            *(Cell("FreeCamera6DoF-Occluded-v0", f"test-table2-{s}") for s in TEST.photographs),
+            Cell("UR5Tabletop-v0", "test-random", 20),
+            Cell("UR5Tabletop-Occluded-v0", "test-random", 10),
+        ),
+    ),
+    "paper": (
         (*CLASSICAL, "smm-paper"),
         (
             Cell("Planar3DoF-v0", "paper-table1"),
@@ -117,19 +154,27 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
 #: Extra (controller, cell) pairs of a suite: the robust servos where they matter, beside the
 #: plain ones (the ``occlusion`` and ``lighting`` suites sweep them).
 VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
-    "quick": tuple(
+    "paper": tuple(
         (c, Cell(f"FreeCamera6DoF{v}-v0", "paper-table2"))
         for c in ROBUST
         for v in ("", "-Occluded", "-Lighting")
     ),
 }
-VARIANTS["full"] = VARIANTS["quick"]
 
 
 #: The shipped learned baselines of each suite, on the envs they were trained for (those
 #: whose model file ships; smm_gym.baselines.sb3_policy.SHIPPED).
 LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
-    "quick": (
+    "full": (
+        *(("ppo", Cell("Planar3DoF-v0", f"test-shells-{s}", 8)) for s in TEST.scenes()),
+        *(("posereg", Cell("Planar3DoF-v0", f"test-shells-{s}", 8)) for s in TEST.scenes()),
+        *(
+            (name, Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 24))
+            for name in ("ppo-6dof", "student-smm", "smm-residual", "posereg-6dof")
+            for s in TEST.scenes()
+        ),
+    ),
+    "paper": (
         ("ppo", Cell("Planar3DoF-v0", "paper-table1")),
         ("ppo", Cell("Planar3DoF-v0", "shells", 24)),
         *(
@@ -155,7 +200,6 @@ LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
         ),
     ),
 }
-LEARNED["full"] = LEARNED["quick"]
 
 
 def suite_tasks(name: str, controllers: tuple[str, ...] | None = None, max_steps: int = 800):
@@ -299,11 +343,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             "|---|---|---|---|---|---|---|---|---|",
         ]
         for row in sorted(group, key=lambda r: (-r["success"], r["controller"])):
-            name = row["controller"] + (" (oracle)" if row["privileged"] else "")
-            if row["controller"] in SHIPPED:
-                name += f" (trained on {', '.join(trained_scenes(row['controller']))})"
             out.append(
-                f"| {name} | {_rate(row, 'success')} | {_rate(row, 'success_1cm')} | "
+                f"| {row_label(row)} | {_rate(row, 'success')} | {_rate(row, 'success_1cm')} | "
                 f"{_rate(row, 'success_inria')} | "
                 f"{_rate(row, 'success_cns')} | {_pm(row['final_t_mm'], 3)} | "
                 f"{_pm(row['final_r_deg'], 4)} | {_number(row['iterations'])} | "
@@ -361,17 +402,43 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> Path:
 README_START, README_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
 
 
-def update_readme(readme: str | Path, rows: list[dict[str, Any]]) -> Path:
-    """Replace the text between the README's leaderboard markers with the generated tables."""
+def row_label(row: dict[str, Any]) -> str:
+    """A row's name, marked (oracle) where it reads the true state and (trained on ...) for a
+    shipped learned baseline."""
+    name = row["controller"] + (" (oracle)" if row["privileged"] else "")
+    if row["controller"] in SHIPPED:
+        name += f" (trained on {', '.join(trained_scenes(row['controller']))})"
+    return name
+
+
+def headline(records: list[dict[str, Any]]) -> tuple[str, str]:
+    """The board's headline table and its comparisons, as Markdown."""
+    rows = headline_rows(records)
+    cells = sorted({(r["env"].split("/")[-1], r["scenario"]) for r in records})
+    table = "\n".join(
+        [
+            f"Aggregated over {len(cells)} cells ({len(records)} episodes): a rate is the mean "
+            "of a controller's per-cell rates with a stratified-bootstrap 95 % interval; "
+            "precise: below 1 mm and 0.1 deg, 1 cm: below 1 cm and 1 deg, Inria: below 10 % "
+            "of the initial errors or 1 cm / 1 deg; iterations: median over the precise "
+            "successes. Per-cell tables: leaderboard.md; pairwise tests: comparisons.md.",
+            "",
+            headline_markdown(rows, label=row_label),
+        ]
+    )
+    return table, comparisons_markdown(comparisons(records, rows))
+
+
+def update_readme(readme: str | Path, records: list[dict[str, Any]]) -> Path:
+    """Replace the text between the README's leaderboard markers with the headline table."""
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
     if README_START not in text or README_END not in text:
         raise ValueError(f"{path} has no {README_START} ... {README_END} markers")
     head, rest = text.split(README_START, 1)
     _, tail = rest.split(README_END, 1)
-    body = markdown(rows).split("\n", 2)[2].replace("\n## ", "\n#### ")  # drop the title
     with atomic_text(path) as handle:
-        handle.write(f"{head}{README_START}\n{body.strip()}\n{README_END}{tail}")
+        handle.write(f"{head}{README_START}\n{headline(records)[0]}\n{README_END}{tail}")
     return path
 
 
@@ -394,6 +461,14 @@ def build(
     with atomic_text(directory / "leaderboard.md") as handle:
         handle.write(markdown(rows) + "\n")
     written["markdown"] = directory / "leaderboard.md"
+    table, tests = headline(records)
+    for kind, title, body in (
+        ("headline", "headline", table),
+        ("comparisons", "comparisons", tests),
+    ):
+        with atomic_text(directory / f"{kind}.md") as handle:
+            handle.write(f"# smm-gym leaderboard: {title}\n\n{body}\n")
+        written[kind] = directory / f"{kind}.md"
     written["csv"] = write_csv(rows, directory / "leaderboard.csv")
     written["displacement"] = success_curve(
         records,
@@ -425,7 +500,7 @@ def build(
     if chosen is not None:
         written["panel"] = episode_panel(chosen, directory / "episode_panel.png")
     if readme is not None:
-        written["readme"] = update_readme(readme, rows)
+        written["readme"] = update_readme(readme, records)
     return written
 
 
