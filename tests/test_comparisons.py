@@ -34,6 +34,20 @@ def test_the_aggregate_is_the_mean_of_cell_rates_and_its_interval_the_binomial_o
     assert comparisons.aggregate(one) == comparisons.aggregate(one)  # seeded
 
 
+def test_a_cell_without_spread_is_held_fixed_in_the_resampling():
+    varied = np.array([0.0, 1.0, 0.0, 1.0, 1.0])
+    alone = comparisons.aggregate({("E", "b"): varied})
+    for constant in (np.array([1.0]), np.ones(7)):  # one episode, or every episode solved
+        point, low, high = comparisons.aggregate({("E", "a"): constant, ("E", "b"): varied})
+        assert point == pytest.approx((1 + 0.6) / 2)
+        assert (low, high) == pytest.approx((0.5 + alone[1] / 2, 0.5 + alone[2] / 2))
+    one = {("E", "a"): np.array([1.0]), ("E", "b"): varied}
+    other = {("E", "a"): np.array([0.0]), ("E", "b"): varied}
+    p, low, high = comparisons.probability_of_improvement(one, other)
+    # cell a: 1 against 0, P = 1; cell b: the same sample, 0.6 * 0.4 + (0.36 + 0.16) / 2 = 0.5
+    assert p == pytest.approx((1 + 0.5) / 2) and low <= p <= high
+
+
 def test_probability_of_improvement_counts_pairs():
     rng = np.random.default_rng(1)
     a = {

@@ -63,6 +63,8 @@ def test_comparisons_leave_out_the_oracle_and_pair_the_same_starts():
     assert (only_a, only_b) == (2, 0) and p_value == pytest.approx(0.5)
     text = comparisons_markdown(result)
     assert "| a | b | 0.750" in text and "| FreeCamera6DoF-v0 | x | 2 | 0 | 0.5 |" in text
+    apart = [*records, *(episode("e", "z", i, True) for i in range(3))]  # no cell with a, b
+    assert ("a", "e") not in comparisons(apart, headline_rows(apart))["improvement"]
     alone = [r for r in records if r["controller"] != "b"]
     assert "nothing to compare" in comparisons_markdown(comparisons(alone, headline_rows(alone)))
 

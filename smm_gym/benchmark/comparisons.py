@@ -36,18 +36,7 @@ def aggregate(cells: dict[Cell, np.ndarray], seed: int = 0) -> tuple[float, floa
     samples = tuple(cells.values())
     if not samples or any(len(s) == 0 for s in samples):
         raise ValueError("aggregate needs at least one cell and one episode per cell")
-    point = float(np.mean([s.mean() for s in samples]))
-    if all(np.all(s == s[0]) for s in samples):  # nothing to resample
-        return point, point, point
-    result = stats.bootstrap(
-        samples,
-        lambda *cells, axis=-1: np.mean([c.mean(axis=axis) for c in cells], axis=0),
-        n_resamples=RESAMPLES,
-        confidence_level=CONFIDENCE,
-        method="percentile",
-        rng=np.random.default_rng(seed),
-    )
-    return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
+    return _interval(samples, lambda means: sum(means) / len(means), seed)
 
 
 def probability_of_improvement(
@@ -61,15 +50,32 @@ def probability_of_improvement(
         raise ValueError("the two controllers share no cell")
     samples = tuple(x for c in common for x in (a[c], b[c]))
 
-    def statistic(*cells: np.ndarray, axis: int = -1) -> np.ndarray:
-        pa, pb = (np.stack([c.mean(axis=axis) for c in cells[i::2]]) for i in (0, 1))
-        return (pa * (1 - pb) + 0.5 * (pa * pb + (1 - pa) * (1 - pb))).mean(axis=0)
+    def combine(means: list) -> Any:
+        pairs = zip(means[0::2], means[1::2], strict=True)
+        return sum(pa * (1 - pb) + 0.5 * (pa * pb + (1 - pa) * (1 - pb)) for pa, pb in pairs) / (
+            len(common)
+        )
 
-    point = float(statistic(*samples))
-    if all(np.all(s == s[0]) for s in samples):
+    return _interval(samples, combine, seed)
+
+
+def _interval(samples: tuple[np.ndarray, ...], combine, seed: int) -> tuple[float, float, float]:
+    """(``combine`` of the samples' means, low, high): the percentile interval of
+    ``scipy.stats.bootstrap`` resampling each sample on its own. A sample of one outcome
+    repeated (a one-episode cell, a cell all solved) has no spread and is held fixed."""
+    point = float(combine([s.mean() for s in samples]))
+    varied = [i for i, s in enumerate(samples) if not np.all(s == s[0])]
+    if not varied:
         return point, point, point
+
+    def statistic(*resampled: np.ndarray, axis: int = -1) -> np.ndarray:
+        means: list = [float(s.mean()) for s in samples]
+        for i, cell in zip(varied, resampled, strict=True):
+            means[i] = cell.mean(axis=axis)
+        return combine(means)
+
     result = stats.bootstrap(
-        samples,
+        [samples[i] for i in varied],
         statistic,
         n_resamples=RESAMPLES,
         confidence_level=CONFIDENCE,

@@ -90,7 +90,8 @@ def comparisons(
     records: list[dict[str, Any]], rows: list[dict[str, Any]], top: int = 4
 ) -> dict[str, Any]:
     """The probability of improvement (precise) of each ordered pair of the ``top`` best
-    non-oracle rows, and per cell McNemar's test of the two best on the episodes both ran."""
+    non-oracle rows that share a cell, and per cell McNemar's test of the two best on the
+    episodes both ran."""
     best = [r["controller"] for r in rows if not r["privileged"]][:top]
     outcomes = {
         name: by_cell([r for r in records if r["controller"] == name], "success") for name in best
@@ -98,6 +99,7 @@ def comparisons(
     improvement = {
         (a, b): probability_of_improvement(outcomes[a], outcomes[b])
         for a, b in itertools.combinations(best, 2)
+        if set(outcomes[a]) & set(outcomes[b])
     }
     tests = {}
     if len(best) >= 2:

@@ -421,7 +421,7 @@ def headline(records: list[dict[str, Any]]) -> tuple[str, str]:
             "of a controller's per-cell rates with a stratified-bootstrap 95 % interval; "
             "precise: below 1 mm and 0.1 deg, 1 cm: below 1 cm and 1 deg, Inria: below 10 % "
             "of the initial errors or 1 cm / 1 deg; iterations: median over the precise "
-            "successes. Per-cell tables: leaderboard.md; pairwise tests: comparisons.md.",
+            "successes.",
             "",
             headline_markdown(rows, label=row_label),
         ]
@@ -463,7 +463,7 @@ def build(
     written["markdown"] = directory / "leaderboard.md"
     table, tests = headline(records)
     for kind, title, body in (
-        ("headline", "headline", table),
+        ("headline", "headline", f"{table}\n\nPer cell: leaderboard.md; pairwise: comparisons.md."),
         ("comparisons", "comparisons", tests),
     ):
         with atomic_text(directory / f"{kind}.md") as handle:
