@@ -32,9 +32,13 @@ from smm_gym.controllers.luminance_mapping import ProjectedLuminance
 from smm_gym.envs.servo_env import TWIST_AXES
 from smm_gym.geometry import Pose, look_at, se3_exp, se3_log, so3_exp
 
-#: learned bases kept per process (scene key -> (basis, mean, explained variance ratio))
+#: learned bases kept per process (scene key -> (basis, mean, explained variance ratio)), each
+#: of ``max(CACHED_COMPONENTS, components)`` components, truncated to a controller's count: a
+#: study of the component count, and a tuning worker's rotation of scenes and envs (42 keys
+#: on the tune split), learns each scene's views once
 _CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
-_CACHE_SIZE = 8
+_CACHE_SIZE = 48
+CACHED_COMPONENTS = 128
 
 
 def view_offsets(
@@ -62,10 +66,13 @@ def view_offsets(
     return offsets
 
 
-def learn_pca(images: np.ndarray, components: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def learn_pca(
+    images: np.ndarray, components: int, required: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(U_k^T (k, n), mean (n,), explained variance ratio (k,))`` of ``images`` (N, n), one
     flattened view per row, from the eigen-decomposition of the (N, N) Gram matrix of the
-    centred views (N << n)."""
+    centred views (N << n). The first ``required`` (default: all) directions must carry
+    variance; the later ones that carry none are zero rows."""
     count, n = images.shape
     if not 1 <= components < min(count, n):
         raise ValueError(
@@ -78,10 +85,16 @@ def learn_pca(images: np.ndarray, components: int) -> tuple[np.ndarray, np.ndarr
     eigenvalues, eigenvectors = np.linalg.eigh(gram)
     order = np.argsort(eigenvalues)[::-1][:components]
     values = np.maximum(eigenvalues[order], 0.0)
-    if values[-1] <= 0:
-        raise ValueError(f"the views span fewer than {components} dimensions: lower components")
-    basis = (centred.T.astype(np.float64) @ eigenvectors[:, order]) / np.sqrt(values)
+    check_spanned(values, components if required is None else required)
+    scale = np.sqrt(np.where(values > 0, values, np.inf))
+    basis = (centred.T.astype(np.float64) @ eigenvectors[:, order]) / scale
     return basis.T, mean, values / max(np.trace(gram), 1e-300)
+
+
+def check_spanned(variances: np.ndarray, components: int) -> None:
+    """Raise unless the first ``components`` directions carry variance."""
+    if variances[components - 1] <= 0:
+        raise ValueError(f"the views span fewer than {components} dimensions: lower components")
 
 
 class PCAFeature(ProjectedLuminance):
@@ -135,8 +148,10 @@ class PCAServo(DirectServo):
             while len(_CACHE) > _CACHE_SIZE:
                 _CACHE.popitem(last=False)
         _CACHE.move_to_end(key)
-        basis, mean, self.explained_variance = _CACHE[key]
-        self.feature.set_basis(basis, mean)
+        basis, mean, explained = _CACHE[key]
+        check_spanned(explained, self.components)
+        self.explained_variance = explained[: self.components]
+        self.feature.set_basis(basis[: self.components], mean)
         super().reset(observation, info)
 
     def _learn(self, camera: Camera, depth: float, info: dict[str, Any]):
@@ -155,11 +170,15 @@ class PCAServo(DirectServo):
                 except ValueError:
                     continue
             if len(views) == self.samples:
-                return learn_pca(np.stack(views), self.components)
+                return learn_pca(np.stack(views), self._learned_components(), 1)
         raise ValueError(
             f"{self.name}: only {len(views)} of {self.samples} sampled views could be rendered "
             "(lower spread)"
         )
+
+    def _learned_components(self) -> int:
+        """The components learned and cached, of which this controller keeps its first."""
+        return min(max(CACHED_COMPONENTS, self.components), self.samples - 1)
 
     def _scene_key(
         self, desired: np.ndarray, camera: Camera, depth: float, info: dict[str, Any]
@@ -176,7 +195,8 @@ class PCAServo(DirectServo):
         except ValueError:  # a pose the arm cannot reach: the other parts tell the scene
             digest.update(b"unreachable")
         parameters = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
-        settings = (depth, axes, self.components, self.samples, self.spread, self.roll_deg)
+        learned = self._learned_components()
+        settings = (depth, axes, learned, self.samples, self.spread, self.roll_deg)
         digest.update(repr((parameters, settings, self.seed, self.feature.border)).encode())
         return digest.hexdigest()
 

@@ -13,7 +13,7 @@ from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
 from smm_gym.controllers import pca as pca_module
 from smm_gym.controllers.dct import DCTFeature, dct, dct_basis, zigzag_indices
-from smm_gym.controllers.pca import PCAFeature, learn_pca, pca, view_offsets
+from smm_gym.controllers.pca import PCAFeature, check_spanned, learn_pca, pca, view_offsets
 from smm_gym.controllers.registry import make_controller
 from smm_gym.geometry import make_pose, se3_exp, se3_log
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
@@ -71,6 +71,9 @@ def test_learn_pca_matches_svd():
     np.testing.assert_allclose(mean, data.mean(0))
     np.testing.assert_allclose(np.abs(basis @ vt[:4].T), np.eye(4), atol=1e-5)
     np.testing.assert_allclose(explained, sv[:4] ** 2 / np.sum(sv**2), rtol=1e-5)
+    check_spanned(np.array([0.5, 0.1, 0.0]), 2)  # the cached directions a controller keeps
+    with pytest.raises(ValueError, match="the views span fewer than 3 dimensions"):
+        check_spanned(np.array([0.5, 0.1, 0.0]), 3)
 
 
 def test_view_offsets_stay_in_the_sampled_range_and_on_the_env_axes():
@@ -136,9 +139,11 @@ def test_pca_learns_once_per_scene(monkeypatch):
     again = reset(pca(samples=60, components=8))
     assert len(calls) == 62  # the probe alone: the basis is the cached one
     np.testing.assert_array_equal(first, again)
+    fewer = reset(pca(samples=60, components=4))  # another count: the same learned views
+    assert len(calls) == 63 and np.array_equal(fewer, first[:4])
     env = make_env("Planar3DoF-v0", 5, texture="brick")
     other = reset(pca(samples=60, components=8))
-    assert len(calls) == 62 + 61 and not np.allclose(other, first)
+    assert len(calls) == 63 + 61 and not np.allclose(other, first)
 
 
 @pytest.mark.parametrize("texture", ["camera", "astronaut", "rocket", "user-file"])

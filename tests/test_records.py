@@ -170,10 +170,10 @@ def test_source_digest_ignores_documentation_and_sees_code():
 # ---------------------------------------------------------------------------- reproducibility
 
 
-def run_cell(tasks, workers=1, output=None):
+def run_cell(tasks, workers=1, output=None, pool=None):
     return {
         (r["controller"], r["episode"]): comparable(r)
-        for r in evaluation.run_tasks(tasks, workers=workers, output=output)
+        for r in evaluation.run_tasks(tasks, workers=workers, output=output, pool=pool)
     }
 
 
@@ -207,6 +207,9 @@ def test_an_episode_does_not_depend_on_order_or_workers():
     assert forward == backward
     assert forward == parallel
     assert len(forward) == 9
+    with evaluation.worker_pool(2) as pool:  # workers kept across calls, caches warm
+        kept = [run_cell(tasks[::-1], workers=2, pool=pool) for _ in range(2)]
+    assert kept == [forward, forward]
 
 
 def test_ur5_views_around_the_goal_do_not_depend_on_the_occluder():

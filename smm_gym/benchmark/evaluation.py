@@ -223,6 +223,7 @@ def run_tasks(
     workers: int = 1,
     progress: Callable[[dict[str, Any]], None] | None = None,
     ray_address: str | None = None,
+    pool: ProcessPoolExecutor | None = None,
 ) -> list[dict[str, Any]]:
     """Run tasks not already stored in ``output`` by this code; return every task's record in
     task order.
@@ -232,7 +233,7 @@ def run_tasks(
     ``output``: each claims an episode before running it and waits for the episodes others
     claimed (``results.ResultStore``). ``workers`` > 1 runs them in local processes;
     ``ray_address`` on a Ray cluster instead (``"local"`` starts a local Ray instance; needs
-    the ``ray`` extra)."""
+    the ``ray`` extra); ``pool`` (``worker_pool``) in its processes instead of new ones."""
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if ray_address is not None and importlib.util.find_spec("ray") is None:
@@ -242,7 +243,7 @@ def run_tasks(
 
     def execute(todo: Iterable[Task]) -> Iterator[dict[str, Any]]:
         if ray_address is None:
-            return _execute(todo, workers)
+            return _execute(todo, workers, pool)
         return _execute_ray(list(todo), ray_address)
 
     if output is None:
@@ -376,13 +377,15 @@ def _one_thread_per_worker() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _execute(tasks: Iterable[Task], workers: int) -> Iterator[dict[str, Any]]:
-    """Records of ``tasks``, drawn one at a time as a worker frees up (an episode is claimed
-    only when it starts), in the order they finish."""
-    tasks = iter(tasks)
+@contextlib.contextmanager
+def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor | None]:
+    """Local worker processes kept open for several ``run_tasks(..., pool=)`` calls: a tuning
+    study spawns its workers once, not once a trial, and their per-process caches (PCA bases)
+    last. ``None`` for one worker (episodes then run in this process)."""
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if workers == 1:
-        for task in tasks:
-            yield run_task(task)
+        yield None
         return
     context = multiprocessing.get_context("spawn")
     with (
@@ -391,12 +394,30 @@ def _execute(tasks: Iterable[Task], workers: int) -> Iterator[dict[str, Any]]:
             max_workers=workers, mp_context=context, initializer=_one_thread_per_worker
         ) as pool,
     ):
-        running = {pool.submit(run_task, task) for task in itertools.islice(tasks, workers)}
-        while running:
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield future.result()
-                running.update(pool.submit(run_task, t) for t in itertools.islice(tasks, 1))
+        yield pool
+
+
+def _execute(
+    tasks: Iterable[Task], workers: int, pool: ProcessPoolExecutor | None = None
+) -> Iterator[dict[str, Any]]:
+    """Records of ``tasks``, drawn one at a time as one of ``workers`` frees up (an episode is
+    claimed only when it starts), in the order they finish; in ``pool``'s processes where
+    given (``workers`` of them)."""
+    tasks = iter(tasks)
+    if pool is None and workers == 1:
+        for task in tasks:
+            yield run_task(task)
+        return
+    if pool is None:
+        with worker_pool(workers) as pool:
+            yield from _execute(tasks, workers, pool)
+        return
+    running = {pool.submit(run_task, task) for task in itertools.islice(tasks, workers)}
+    while running:
+        done, running = wait(running, return_when=FIRST_COMPLETED)
+        for future in done:
+            yield future.result()
+            running.update(pool.submit(run_task, t) for t in itertools.islice(tasks, 1))
 
 
 def _execute_ray(tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:

@@ -34,7 +34,7 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 import smm_gym
-from smm_gym.benchmark.evaluation import Task, run_tasks
+from smm_gym.benchmark.evaluation import Task, run_tasks, worker_pool
 from smm_gym.benchmark.harness import full_env_id
 from smm_gym.benchmark.results import atomic_text, config_digest
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
@@ -213,7 +213,7 @@ def tune(
     stem = directory / name
     storage = optuna.storages.RDBStorage(f"sqlite:///{stem}.db")
     try:
-        with FileLock(f"{stem}.db.lock", timeout=0):
+        with FileLock(f"{stem}.db.lock", timeout=0), worker_pool(workers) as pool:
             study = optuna.create_study(
                 study_name=name,
                 storage=storage,
@@ -239,6 +239,7 @@ def tune(
                     output=f"{stem}.episodes.jsonl",
                     workers=workers,
                     ray_address=ray_address,
+                    pool=pool,  # one set of workers for the whole study
                 )
 
             def objective(trial: optuna.Trial) -> float:
