@@ -32,7 +32,7 @@ from smm_gym.benchmark.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
     REFUSED,
-    selected_trial,
+    selection_choice,
     study_name,
     tune,
 )
@@ -80,9 +80,9 @@ def main() -> None:
                 fixed=fixed,
                 workers=args.workers,
             )
-            chosen = selected_trial(study)
-            params = {**fixed, **chosen.params}
-            if chosen.value == REFUSED:  # every trial a combination the factory refuses
+            name, chosen = selection_choice(study)
+            params = {**fixed, **chosen}
+            if study.best_value == REFUSED:  # every trial a combination the factory refuses
                 rows.append({"feature": feature, "law": law, "refused": True})
                 continue
             tasks = [
@@ -105,7 +105,8 @@ def main() -> None:
                     "law": law,
                     "study": study_name(feature, fixed),
                     "params": params,
-                    "tune_score": chosen.value,
+                    "selected": name,
+                    "tune_score": study.user_attrs["selection"]["scores"][name][0],
                     **cell_rates(records),
                 }
             )

@@ -22,7 +22,6 @@ from smm_gym.benchmark.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
     SELECTION_EPISODES,
-    selected_trial,
     ship,
     tune,
     tuned_configuration,
@@ -211,15 +210,18 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             ray_address=args.ray,
             progress=progress,
         )
-    best = selected_trial(study)
-    precise = best.user_attrs.get("precise", 0)
-    median = best.user_attrs.get("median_iterations", float("nan"))
+    record = tuned_configuration(study, args.controller, args.episodes, args.seed, fixed)
+    scores = record["selection"]["scores"] or {}
+    _, precise, median = scores.get(
+        record["trial"], (None, record["tune_precise"], record["tune_median_iterations"])
+    )
+    episodes = record["selection"]["episodes"] or args.episodes
     print(
-        f"selected trial {best.number} of {len(study.trials)}: precise {precise:.1%}, "
-        f"median {median:.0f} iterations: {json.dumps(best.params)}"
+        f"selected {record['trial']} of {len(study.trials)} trials: precise {precise:.1%}, "
+        f"median {median:.0f} iterations over {episodes} tune episodes: "
+        f"{json.dumps(record['params'])}"
     )
     if args.ship is not None:
-        record = tuned_configuration(study, args.controller, args.episodes, args.seed, fixed)
         print(f"tuned configuration: {ship(record, args.ship)}")
     return 0
 

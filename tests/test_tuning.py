@@ -45,7 +45,7 @@ def test_the_first_trial_is_the_default_and_the_same_seed_gives_the_same_study(
     assert len(trials) == BUDGET and trials[0] == search_spaces.default_point("pgm")
     again = tuning.tune("pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path)
     assert params_of(again) == trials and again.best_params == uninterrupted.best_params
-    assert tuning.selected_trial(again).params == tuning.selected_trial(uninterrupted).params
+    assert tuning.selection_choice(again) == tuning.selection_choice(uninterrupted)
     other = tuning.tune(
         "pgm", BUDGET, episodes=EPISODES, selection_episodes=1, directory=tmp_path / "s", seed=1
     )
@@ -201,7 +201,7 @@ def test_the_selection_reruns_the_finalists_and_the_default_on_more_episodes():
 
     tuning._select(study, start, evaluate, 8)
     assert runs == [(30.0, 8), (31.0, 8), (33.0, 8)]  # the default, then the two best
-    assert tuning.selected_trial(study).number == 0  # a tie goes to the earlier trial
+    assert tuning.selection_choice(study) == ("0", start)  # a tie goes to the earlier trial
     assert study.best_trial.number == 1
     selection = study.user_attrs["selection"]
     assert selection["episodes"] == 8 and set(selection["scores"]) == {"0", "1", "3"}
@@ -212,7 +212,15 @@ def test_the_selection_reruns_the_finalists_and_the_default_on_more_episodes():
             params={**start, "gain": 40.0}, distributions=_distributions("pgm"), value=1.0
         )
     )
-    assert tuning.selected_trial(study).number == 5  # stale: the trials changed
+    assert tuning.selection_choice(study)[0] == "5"  # stale: the trials changed
+    published = {"law": "gn", "gain": 4.0}  # outside the space: a candidate all the same
+
+    def only_published(params, count):
+        return [{"success": params.get("law") == "gn", "iterations": 10}] * count
+
+    tuning._select(study, start, only_published, 8, published)
+    assert set(study.user_attrs["selection"]["scores"]) == {"0", "1", "5", "published"}
+    assert tuning.selection_choice(study) == ("published", published)
 
 
 def test_a_fixed_law_drops_the_choices_the_factory_refuses_beside_it():

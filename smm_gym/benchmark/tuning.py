@@ -12,9 +12,12 @@
   fixed (the feature x law grid's law) drop the choices the factory refuses beside them
   (``held_space``).
 - Selection: one best trial of few episodes is an optimistic pick (the winner's curse). The
-  ``SELECTION_CANDIDATES`` best distinct trials and the start point run ``SELECTION_EPISODES``
-  more tune episodes (the same sequence continued: fresh start seeds); the best objective over
-  all their episodes is the study's result (``selected_trial``), ties to the earlier trial.
+  ``SELECTION_CANDIDATES`` best distinct trials, the start point and the published setting
+  (``C@published``, where the law is not fixed) run ``SELECTION_EPISODES`` more tune episodes
+  (the same sequence continued: fresh start seeds); the best objective over all their
+  episodes is the study's result (``selection_choice``), ties to the start point, then the
+  best trials. So a tuned configuration is never below its default or its published setting
+  on these tune episodes.
 - Storage: Optuna's SQLite storage ``DIR/STUDY.db`` (``study_name``), and the trials'
   episodes in ``DIR/STUDY.episodes.jsonl`` (a killed trial's finished episodes are not run
   again). A killed or interrupted study resumes: its unfinished trial runs again with the same
@@ -47,6 +50,7 @@ from smm_gym.benchmark.search_spaces import (
 )
 from smm_gym.benchmark.splits import TUNE
 from smm_gym.controllers.registry import controller_fingerprint, make_controller
+from smm_gym.controllers.settings import PUBLISHED
 
 #: The default budget, the same for every controller: trials x episodes per trial.
 DEFAULT_TRIALS = 40
@@ -260,7 +264,8 @@ def tune(
                 if progress is not None:
                     progress(len(_finished(study)), budget, study.best_value)
             if selection_episodes:
-                _select(study, start, evaluate, episodes + selection_episodes)
+                published = None if fixed else PUBLISHED.get(controller, (None,))[0]
+                _select(study, start, evaluate, episodes + selection_episodes, published)
     except Timeout:
         raise ValueError(f"{stem}.db is being tuned by another process") from None
     return study
@@ -271,42 +276,43 @@ def _select(
     start: dict[str, Any],
     evaluate: Callable[[dict[str, Any], int], list[dict[str, Any]]],
     total: int,
+    published: dict[str, Any] | None = None,
 ) -> None:
     """The selection stage (module docstring): the candidates' first ``total`` tune episodes
     (``evaluate(params, total)``), stored as the study's ``selection`` attribute for its
-    finished trials (run again only when they change)."""
+    finished trials (run again only when they change). ``published``, the controller's
+    published setting, is a candidate too (``"published"``), in the space or not: the result
+    is never worse than it on these episodes."""
     trials = [t for t in _finished(study) if t.value != REFUSED]
     digest = _trials_digest(study)
     stored = study.user_attrs.get("selection", {})
-    if not trials or (stored.get("trials_digest"), stored.get("episodes")) == (digest, total):
+    current = {"trials_digest": digest, "episodes": total, "published": published}
+    if not trials or all(stored.get(k) == v for k, v in current.items()):
         return
-    candidates = [t for t in trials if t.params == start][:1]
-    limit = len(candidates) + SELECTION_CANDIDATES
+    chosen = [t for t in trials if t.params == start][:1]
+    limit = len(chosen) + SELECTION_CANDIDATES
     for trial in sorted(trials, key=lambda t: (-t.value, t.number)):
-        if len(candidates) < limit and all(trial.params != c.params for c in candidates):
-            candidates.append(trial)
-    scores = {}
-    for trial in candidates:
-        scores[str(trial.number)] = score(evaluate(trial.params, total))
-    selected = max(scores, key=lambda n: (scores[n][0], -int(n)))
-    study.set_user_attr(
-        "selection",
-        {
-            "trials_digest": digest,
-            "episodes": total,
-            "scores": scores,
-            "selected": int(selected),
-        },
-    )
+        if len(chosen) < limit and all(trial.params != c.params for c in chosen):
+            chosen.append(trial)
+    candidates = {str(t.number): t.params for t in chosen}
+    if published is not None:
+        candidates["published"] = published
+    scores = {name: score(evaluate(params, total)) for name, params in candidates.items()}
+    order = list(scores)  # ties: the start point, the best trials, then the published setting
+    selected = max(scores, key=lambda n: (scores[n][0], -order.index(n)))
+    study.set_user_attr("selection", {**current, "scores": scores, "selected": selected})
 
 
-def selected_trial(study):
-    """The study's result: the trial its selection stage chose (``best_trial`` for a study
-    without one)."""
+def selection_choice(study) -> tuple[str, dict[str, Any]]:
+    """(name, parameters) of the study's result: its selection stage's choice, a trial's
+    number or ``"published"`` (the best trial for a study without a current selection)."""
     selection = study.user_attrs.get("selection")
     if selection is None or selection["trials_digest"] != _trials_digest(study):
-        return study.best_trial
-    return study.trials[selection["selected"]]
+        return str(study.best_trial.number), study.best_trial.params
+    name = str(selection["selected"])
+    if name == "published":
+        return name, dict(selection["published"])
+    return name, study.trials[int(name)].params
 
 
 def _trials_digest(study) -> str:
@@ -346,16 +352,19 @@ def tuned_configuration(
     finished trials' parameters and values), budget, episodes, seed, suite version, protocol,
     the trial's tune score and the selection stage's scores (trial -> objective, precise rate,
     median iterations)."""
-    best = selected_trial(study)
+    name, params = selection_choice(study)
     selection = study.user_attrs.get("selection", {})
+    trial = None if name == "published" else study.trials[int(name)]
     return {
         "controller": controller,
-        "params": {**(fixed or {}), **best.params},
+        "params": {**(fixed or {}), **params},
         "fixed": dict(fixed or {}),
-        "trial": best.number,
-        "tune_score": best.value,
-        "tune_precise": best.user_attrs.get("precise"),
-        "tune_median_iterations": best.user_attrs.get("median_iterations"),
+        "trial": name,
+        "tune_score": None if trial is None else trial.value,
+        "tune_precise": None if trial is None else trial.user_attrs.get("precise"),
+        "tune_median_iterations": None
+        if trial is None
+        else trial.user_attrs.get("median_iterations"),
         "selection": {
             "episodes": selection.get("episodes"),
             "scores": selection.get("scores"),
