@@ -15,6 +15,7 @@ the DCT and PCA projections have no plane estimate). Prints precise and Inria su
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import statistics
 from pathlib import Path
@@ -36,6 +37,7 @@ from smm_gym.benchmark.tuning import (
     study_name,
     tune,
 )
+from smm_gym.controllers.registry import CONTROLLERS
 
 FEATURES = ("photometric", "pgm", "smm", "dct", "pca")
 LAWS: dict[str, dict] = {
@@ -45,6 +47,24 @@ LAWS: dict[str, dict] = {
 }
 #: features without a plane estimate, hence without the depth prior
 PROJECTED = ("dct", "pca")
+
+
+def cells(features: tuple[str, ...] = FEATURES) -> list[tuple[str, str, dict]]:
+    """(feature, law, parameters held) of every grid cell. A law without the prior holds
+    ``depth_prior=False`` where the feature's default is otherwise (smm's ``None``: on beside an
+    interaction at the current image)."""
+    out = []
+    for feature in features:
+        default = inspect.signature(CONTROLLERS[feature][0]).parameters.get("depth_prior")
+        for law, fixed in LAWS.items():
+            if feature in PROJECTED:
+                if "depth_prior" not in fixed:
+                    out.append((feature, law, fixed))
+                continue
+            if "depth_prior" not in fixed and default.default is not False:
+                fixed = {**fixed, "depth_prior": False}
+            out.append((feature, law, fixed))
+    return out
 
 
 def cell_rates(records: list[dict]) -> dict:
@@ -68,48 +88,45 @@ def main() -> None:
     parser.add_argument("--figure")
     args = parser.parse_args()
     rows = []
-    for feature in args.features.split(","):
-        for law, fixed in LAWS.items():
-            if feature in PROJECTED and "depth_prior" in fixed:
-                continue
-            study = tune(
+    for feature, law, fixed in cells(tuple(args.features.split(","))):
+        study = tune(
+            feature,
+            args.budget,
+            episodes=args.episodes,
+            directory=args.dir,
+            fixed=fixed,
+            workers=args.workers,
+        )
+        name, chosen = selection_choice(study)
+        params = {**fixed, **chosen}
+        if study.best_value == REFUSED:  # every trial a combination the factory refuses
+            rows.append({"feature": feature, "law": law, "refused": True})
+            continue
+        tasks = [
+            task
+            for scene in TEST.scenes()
+            for task in tasks_for(
                 feature,
-                args.budget,
-                episodes=args.episodes,
-                directory=args.dir,
-                fixed=fixed,
-                workers=args.workers,
+                "FreeCamera6DoF-v0",
+                f"test-shells-{scene}",
+                episodes=args.test_episodes,
+                controller_kwargs=params,
+                trajectories=False,
             )
-            name, chosen = selection_choice(study)
-            params = {**fixed, **chosen}
-            if study.best_value == REFUSED:  # every trial a combination the factory refuses
-                rows.append({"feature": feature, "law": law, "refused": True})
-                continue
-            tasks = [
-                task
-                for scene in TEST.scenes()
-                for task in tasks_for(
-                    feature,
-                    "FreeCamera6DoF-v0",
-                    f"test-shells-{scene}",
-                    episodes=args.test_episodes,
-                    controller_kwargs=params,
-                    trajectories=False,
-                )
-            ]
-            output = Path(args.dir) / "test_split.jsonl"
-            records = run_tasks(tasks, output=output, workers=args.workers)
-            rows.append(
-                {
-                    "feature": feature,
-                    "law": law,
-                    "study": study_name(feature, fixed),
-                    "params": params,
-                    "selected": name,
-                    "tune_score": study.user_attrs["selection"]["scores"][name][0],
-                    **cell_rates(records),
-                }
-            )
+        ]
+        output = Path(args.dir) / "test_split.jsonl"
+        records = run_tasks(tasks, output=output, workers=args.workers)
+        rows.append(
+            {
+                "feature": feature,
+                "law": law,
+                "study": study_name(feature, fixed),
+                "params": params,
+                "selected": name,
+                "tune_score": study.user_attrs["selection"]["scores"][name][0],
+                **cell_rates(records),
+            }
+        )
     print(f"feature x law, each tuned ({args.budget} trials x {args.episodes} tune episodes);")
     print(f"test split: FreeCamera6DoF-v0 shells on {len(TEST.scenes())} scenes")
     print(
