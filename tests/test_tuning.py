@@ -153,7 +153,7 @@ def test_published_and_tuned_settings_are_named_controllers(tmp_path, monkeypatc
     [
         ("pgm@best", "unknown setting 'best' in 'pgm@best'"),
         ("ibvs@published", "'ibvs' has no published setting"),
-        ("pca@tuned", "'pca' has no tuned configuration"),
+        ("ibvs@tuned", "'ibvs' has no tuned configuration"),
     ],
 )
 def test_bad_settings(name, message):

@@ -53,8 +53,7 @@ from smm_gym.benchmark.splits import TEST
 
 CLASSICAL = ("smm", "pgm", "photometric", "dct", "pca", "homography", "ibvs", "pbvs")
 #: The rows of the test-split suites: each tunable controller at its tuned and its published
-#: settings (``smm_gym.controllers.settings``); pca (untuned: its per-scene basis makes a
-#: study cost hours) at its default; the rest at their defaults.
+#: settings (``smm_gym.controllers.settings``); the rest at their defaults.
 TEST_ROWS = (
     "smm@tuned",
     "smm@published",
@@ -64,7 +63,7 @@ TEST_ROWS = (
     "photometric@published",
     "dct@tuned",
     "dct@published",
-    "pca",
+    "pca@tuned",
     "pca@published",
     "homography@tuned",
     "ibvs",
