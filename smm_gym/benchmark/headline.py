@@ -23,20 +23,18 @@ from smm_gym.benchmark.metrics import success_1cm
 HEADLINE_KEYS = {"success": "precise", "success_1cm": "1 cm", "success_inria": "Inria"}
 
 
+def succeeded(record: dict[str, Any], key: str) -> bool:
+    """The record's success under ``key``; records written before ``success_1cm`` existed get
+    it from their final errors."""
+    if key == "success_1cm" and key not in record:
+        t, r = record["final_translation_error"], record["final_rotation_error"]
+        return record.get("failure") is None and success_1cm(t, r)
+    return bool(record[key])
+
+
 def _outcomes(records: list[dict[str, Any]], key: str) -> list[dict[str, Any]]:
-    """Records with ``key`` present (``success_1cm`` from the final errors where missing)."""
-    if key != "success_1cm":
-        return records
-    return [
-        r
-        if key in r
-        else {
-            **r,
-            key: r.get("failure") is None
-            and success_1cm(r["final_translation_error"], r["final_rotation_error"]),
-        }
-        for r in records
-    ]
+    """Records with ``key`` present (``succeeded``)."""
+    return [r if key in r else {**r, key: succeeded(r, key)} for r in records]
 
 
 def headline_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -38,8 +38,9 @@ from smm_gym.benchmark.headline import (
     comparisons_markdown,
     headline_markdown,
     headline_rows,
+    succeeded,
 )
-from smm_gym.benchmark.metrics import mean_ci, success_1cm, wilson_interval
+from smm_gym.benchmark.metrics import mean_ci, wilson_interval
 from smm_gym.benchmark.results import atomic_text
 from smm_gym.benchmark.scenarios import (
     IMAGE_SIZES,
@@ -276,7 +277,7 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "privileged": any(r.get("privileged") for r in rs),
         }
         for key in SUCCESS_KEYS:
-            k = sum(_succeeded(r, key) for r in rs)
+            k = sum(succeeded(r, key) for r in rs)
             low, high = wilson_interval(k, n)
             row[key] = k / n
             row[f"{key}_ci"] = (low, high)
@@ -290,15 +291,6 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 #: Success definitions of the summary, in column order (smm_gym.benchmark.metrics).
 SUCCESS_KEYS = ("success", "success_1cm", "success_inria", "success_cns")
-
-
-def _succeeded(record: dict[str, Any], key: str) -> bool:
-    """The record's success under ``key``; records written before ``success_1cm`` existed get
-    it from their final errors."""
-    if key == "success_1cm" and key not in record:
-        t, r = record["final_translation_error"], record["final_rotation_error"]
-        return record.get("failure") is None and success_1cm(t, r)
-    return bool(record[key])
 
 
 def _pm(value: tuple[float, float], digits: int) -> str:
