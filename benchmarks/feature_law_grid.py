@@ -9,7 +9,9 @@ Each (feature, law) cell is a study of ``smm-gym tune`` with the law held fixed
 ``--test-episodes`` of the test split's 6-DOF shells on every test scene. The laws: ViSP's LM
 schedule, the adaptive LM, and the adaptive LM with the depth prior (per-pixel features only:
 the DCT and PCA projections have no plane estimate). Prints precise and Inria success with
-95 % intervals, median iterations and ms per step on the test split.
+95 % intervals, median iterations and ms per step on the test split, then exact McNemar tests
+on the same starts: within each law, every feature against that law's best; within each
+feature, every law against that feature's best.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from smm_gym.benchmark.comparisons import mcnemar
 from smm_gym.benchmark.evaluation import run_tasks, tasks_for
 from smm_gym.benchmark.metrics import wilson_interval
 from smm_gym.benchmark.splits import TEST
@@ -68,13 +71,48 @@ def cells(features: tuple[str, ...] = FEATURES) -> list[tuple[str, str, dict]]:
 
 
 def cell_rates(records: list[dict]) -> dict:
-    row = {"episodes": len(records)}
+    row = {"episodes": len(records), "outcomes": _outcomes(records)}
     for key in ("success", "success_inria"):
         k = sum(bool(r[key]) for r in records)
         row[key] = {"rate": k / len(records), "ci95": list(wilson_interval(k, len(records)))}
     row["median_iterations"] = statistics.median(r["iterations"] for r in records)
     row["ms_per_step"] = statistics.median(r["ms_per_step"] for r in records)
     return row
+
+
+def _outcomes(records: list[dict]) -> dict[str, bool]:
+    """Precise success keyed by start (``scenario/episode``), for the paired tests."""
+    return {f"{r['scenario']}/{r['episode']}": bool(r["success"]) for r in records}
+
+
+def paired_tests(rows: list[dict]) -> list[dict]:
+    """McNemar of every cell against the best cell sharing its law, then its feature (the
+    same starts: both ran every test scene's first episodes)."""
+    cells = [r for r in rows if "success" in r]
+    tests = []
+    for group in ("law", "feature"):
+        for value in dict.fromkeys(r[group] for r in cells):
+            members = [r for r in cells if r[group] == value]
+            best = max(members, key=lambda r: r["success"]["rate"])
+            for r in members:
+                if r is best:
+                    continue
+                starts = sorted(best["outcomes"].keys() & r["outcomes"].keys())
+                only_best, only_other, p = mcnemar(
+                    [best["outcomes"][k] for k in starts], [r["outcomes"][k] for k in starts]
+                )
+                tests.append(
+                    {
+                        "within": f"{group} {value}",
+                        "best": f"{best['feature']} / {best['law']}",
+                        "other": f"{r['feature']} / {r['law']}",
+                        "starts": len(starts),
+                        "only_best": only_best,
+                        "only_other": only_other,
+                        "p": p,
+                    }
+                )
+    return tests
 
 
 def main() -> None:
@@ -145,10 +183,27 @@ def main() -> None:
             f"{r['feature']:<12} {r['law']:<26} {rates[0]:>18} {rates[1]:>18} "
             f"{r['median_iterations']:>10.0f} {r['ms_per_step']:>8.2f}"
         )
+    tests = paired_tests(rows)
+    print("\npaired (McNemar, precise): the best cell against each other one on the same starts")
+    print(f"{'within':<34} {'best':<36} {'other':<36} {'best only':>9} {'other only':>10} p")
+    for t in tests:
+        print(
+            f"{t['within']:<34} {t['best']:<36} {t['other']:<36} {t['only_best']:>9} "
+            f"{t['only_other']:>10} {t['p']:.2g}"
+        )
     if args.figure:
         _figure(rows, Path(args.figure))
+    for r in rows:
+        r.pop("outcomes", None)
     print(
-        json.dumps({"benchmark": "feature_law_grid", "versions": _common.versions(), "cells": rows})
+        json.dumps(
+            {
+                "benchmark": "feature_law_grid",
+                "versions": _common.versions(),
+                "cells": rows,
+                "paired": tests,
+            }
+        )
     )
 
 

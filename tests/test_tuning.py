@@ -205,6 +205,7 @@ def test_the_selection_reruns_the_finalists_and_the_default_on_more_episodes():
     assert study.best_trial.number == 1
     selection = study.user_attrs["selection"]
     assert selection["episodes"] == 8 and set(selection["scores"]) == {"0", "1", "3"}
+    assert selection["seconds"] >= 0.0
     tuning._select(study, start, evaluate, 8)
     assert len(runs) == 3  # stored: not run again
     study.add_trial(

@@ -30,6 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import statistics
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -282,7 +283,9 @@ def _select(
     (``evaluate(params, total)``), stored as the study's ``selection`` attribute for its
     finished trials (run again only when they change). ``published``, the controller's
     published setting, is a candidate too (``"published"``), in the space or not: the result
-    is never worse than it on these episodes."""
+    is never worse than it on these episodes. ``seconds``: the stage's wall time in this run
+    (episodes already in the store cost nothing)."""
+    began = time.perf_counter()
     trials = [t for t in _finished(study) if t.value != REFUSED]
     digest = _trials_digest(study)
     stored = study.user_attrs.get("selection", {})
@@ -300,7 +303,10 @@ def _select(
     scores = {name: score(evaluate(params, total)) for name, params in candidates.items()}
     order = list(scores)  # ties: the start point, the best trials, then the published setting
     selected = max(scores, key=lambda n: (scores[n][0], -order.index(n)))
-    study.set_user_attr("selection", {**current, "scores": scores, "selected": selected})
+    seconds = round(time.perf_counter() - began, 1)
+    study.set_user_attr(
+        "selection", {**current, "scores": scores, "selected": selected, "seconds": seconds}
+    )
 
 
 def selection_choice(study) -> tuple[str, dict[str, Any]]:
