@@ -15,12 +15,14 @@ from typing import Any
 import numpy as np
 
 from smm_gym.benchmark.harness import full_env_id
+from smm_gym.benchmark.splits import TEST_SEED_START
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: ``smm-gym train --algo`` values.
 ALGORITHMS = ("ppo", "sac", "dagger", "residual", "posereg")
-#: Seeds of evaluation episodes start here, far from the training seeds.
-EVAL_SEED = 1_000_000
+#: Seeds of the learning curves' episodes start here: tune-split start seeds (the test split's
+#: begin at ``splits.TEST_SEED_START``), far from the training seeds.
+EVAL_SEED = TEST_SEED_START - 100_000
 #: Keys of a recipe that are the suite's, not the algorithm's.
 SUITE_KEYS = (
     "timesteps",
@@ -48,6 +50,9 @@ SUITE_KEYS = (
     "residual_gate",
     "residual_dead_zone",
     "training_dead_zone",
+    "scenes",
+    "scene_count",
+    "dead_leaves_share",
     "version",
 )
 

@@ -2,14 +2,17 @@
 ICRA 2021): a Siamese CNN predicts the pose of the current camera in the desired one from the
 two images, and a PBVS law drives the prediction to zero.
 
-Training pairs are rendered by the env itself around its desired pose (clean views, the
-desired image fixed): offsets uniform in the recipe's box scaled by a log-uniform factor in
-``[scale_min, 1]`` (dense near the goal, where precision is decided), restricted to the env's
-axes; the label is ``info["pose_error"]``'s ``(t, theta-u)`` on those axes, normalised by the
-box. The loss is L1 on the normalised labels relative to each pair's distance from the goal
+Training pairs are rendered by the env itself around its desired pose (clean views), on the
+recipe's scenes (``smm_gym.baselines.scenes``: the default scene, or scenes drawn from the
+tune split), the pairs split evenly over them, each beside its scene's desired image. Offsets
+are uniform in the recipe's box scaled by a log-uniform factor in ``[scale_min, 1]`` (dense
+near the goal, where precision is decided), restricted to the env's axes; the label is
+``info["pose_error"]``'s ``(t, theta-u)`` on those axes, normalised by the box. The loss is L1
+on the normalised labels relative to each pair's distance from the goal
 (``weight_floor``). ``PoseRegressionServo`` acts with
 ``v = -gain R^T t``, ``w = -gain theta-u`` on the prediction (as the ``pbvs`` oracle on the
-truth). The model is scene-specific, as Bateux's: trained on one env's default scene.
+truth). Trained on one scene (Bateux's setting) the model is specific to it; trained on many
+it must register any pair (Siame-se(3)'s setting).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import cv2
 import numpy as np
 
 from smm_gym.baselines.common import EVAL_SEED, learning_curve, load_recipe, versions, write_json
+from smm_gym.baselines.scenes import eval_scenes, training_scenes
 from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import EpisodeSpec
 from smm_gym.controllers.feature import to_grey_u8
@@ -187,12 +191,18 @@ class PoseRegressionServo:
         return action
 
 
-def _closed_loop_success(path: Path, env_id: str, env_kwargs: dict, episodes: int) -> float:
-    """Fraction of ``episodes`` env-sampled starts (seeds from ``EVAL_SEED``) that the saved
-    model servos to within 1 cm and 1 deg in 150 steps."""
-    env = make_env(env_id, 150, **env_kwargs)
+def _scene_env(env_id: str, max_steps: int, env_kwargs: dict, scene: str | None):
+    """The env on ``scene`` (a texture name; ``None``: ``env_kwargs``' own)."""
+    return make_env(
+        env_id, max_steps, **{**env_kwargs, **({} if scene is None else {"texture": scene})}
+    )
+
+
+def _closed_loop_success(path: Path, envs: list) -> float:
+    """Fraction of the ``envs`` (one episode each, start seeds from ``EVAL_SEED``) that the
+    saved model servos to within 1 cm and 1 deg in 150 steps."""
     policy = PoseRegressionServo(path)
-    results = [run_episode(env, policy, EpisodeSpec(EVAL_SEED + i)) for i in range(episodes)]
+    results = [run_episode(env, policy, EpisodeSpec(EVAL_SEED + i)) for i, env in enumerate(envs)]
     return float(np.mean([r.success_1cm for r in results]))
 
 
@@ -227,7 +237,8 @@ def train_posereg(
     env_kwargs = {
         k: tuple(v) if isinstance(v, list) else v for k, v in recipe.get("env_kwargs", {}).items()
     }
-    env = make_env(env_id, 10, **env_kwargs)
+    scenes = training_scenes(recipe, seed)
+    env = _scene_env(env_id, 10, env_kwargs, scenes[0])
     _, info = env.reset(seed=seed)
     axes = tuple(info["twist_axes"])
     columns = [TWIST_AXES.index(a) for a in axes]
@@ -237,25 +248,27 @@ def train_posereg(
     box[[i for i in range(6) if i not in columns]] = 0.0
     size = int(recipe["image_size"])
     start = time.perf_counter()
-    inputs, labels = render_pairs(
-        env,
-        sample_offsets(
-            rng,
-            timesteps,
-            box,
-            recipe["scale_min"],
-            recipe["lookat_fraction"],
-            info["desired_depth"],
-        ),
-        size,
-        columns,
+    offsets = sample_offsets(
+        rng, timesteps, box, recipe["scale_min"], recipe["lookat_fraction"], info["desired_depth"]
     )
+    # the pairs split evenly over the scenes, each with its own desired image
+    scene_of = np.arange(timesteps) * len(scenes) // timesteps
+    inputs, labels, desired_images = [], [], []
+    for k, scene in enumerate(tqdm(scenes, desc="posereg scenes", disable=not progress_bar)):
+        env = env if k == 0 else _scene_env(env_id, 10, env_kwargs, scene)
+        env.reset(seed=seed)
+        pairs, pair_labels = render_pairs(env, offsets[scene_of == k], size, columns)
+        inputs.append(pairs)
+        labels.append(pair_labels)
+        desired_images.append(prepare(env.unwrapped.render_view(env.unwrapped.desired_pose), size))
     render_s = time.perf_counter() - start
-    desired = torch.from_numpy(
-        prepare(env.unwrapped.render_view(env.unwrapped.desired_pose), size)[None]
-    )
+    desired = torch.from_numpy(np.stack(desired_images))
+    pair_scene = torch.from_numpy(scene_of)
     scale = box[columns]
-    x, y = torch.from_numpy(inputs), torch.from_numpy(labels / scale.astype(np.float32))
+    x = torch.from_numpy(np.concatenate(inputs))
+    y = torch.from_numpy(np.concatenate(labels) / scale.astype(np.float32))
+    curve_scenes = eval_scenes(recipe, seed, int(recipe["eval_episodes"]))
+    eval_envs = [_scene_env(env_id, 150, env_kwargs, scene) for scene in curve_scenes]
     net = build_net(size, len(columns))
     optimizer = torch.optim.Adam(net.parameters(), lr=recipe["learning_rate"])
     epochs, batch = int(recipe["epochs"]), int(recipe["batch_size"])
@@ -271,6 +284,8 @@ def train_posereg(
         "axes": list(axes),
         "label_scale": scale.tolist(),
         "env_kwargs": env_kwargs,
+        "scenes": list(scenes),
+        "eval_scenes": list(curve_scenes),
         "timesteps": timesteps,
         "deployment": f"PBVS (gain 2/s) on the network's prediction; steps are the rendered "
         f"training pairs, seen once per epoch ({recipe['epochs']} epochs at most)",
@@ -285,7 +300,8 @@ def train_posereg(
         for i in range(0, len(x), batch):
             index = order[i : i + batch]
             target = y[index]
-            relative = (net(x[index], desired) - target).abs() / weight_floor(target)
+            prediction = net(x[index], desired[pair_scene[index]])
+            relative = (prediction - target).abs() / weight_floor(target)
             loss = relative.mean()
             optimizer.zero_grad()
             loss.backward()
@@ -294,9 +310,7 @@ def train_posereg(
             losses.append(loss.item())
         net.eval()
         _save(net, meta, out)
-        success = _closed_loop_success(
-            out / "model.pt", env_id, env_kwargs, int(recipe["eval_episodes"])
-        )
+        success = _closed_loop_success(out / "model.pt", eval_envs)
         wall = time.perf_counter() - start
         history.append(
             {

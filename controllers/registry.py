@@ -10,6 +10,7 @@ from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, sh
 from smm_gym.benchmark.fingerprint import parameters_digest
 from smm_gym.benchmark.policy import Policy
 from smm_gym.controllers.dct import dct
+from smm_gym.controllers.handover import hand_over
 from smm_gym.controllers.homography import HomographyServo
 from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.pbvs import PBVS
@@ -73,6 +74,16 @@ for _name, (_file, _text) in SHIPPED.items():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
+#: A shipped pose regressor handing over to the direct servo: name -> (far, near).
+HANDOVERS = {"posereg+smm": ("posereg", "smm"), "posereg-6dof+smm": ("posereg-6dof", "smm")}
+for _name, (_far, _near) in HANDOVERS.items():
+    if _far in CONTROLLERS:
+        CONTROLLERS[_name] = (
+            functools.partial(hand_over, _far, _near),
+            f"{_far} until its own estimate is within 2 cm and 2 deg, then {_near}",
+        )
+
+
 BUILTIN = frozenset(CONTROLLERS)
 _PLUGINS = entry_point_controllers()
 warn_shadowed(set(_PLUGINS), set(BUILTIN))
@@ -100,6 +111,8 @@ def controller_fingerprint(name: str, /, **overrides: Any) -> str:
         parts.append(model_digest(name[4:]))
     elif name in SHIPPED:
         parts.append(model_digest(MODELS / SHIPPED[name][0]))
+    elif name in HANDOVERS:
+        parts.append(model_digest(MODELS / SHIPPED[HANDOVERS[name][0]][0]))
     source = plugin_source(name)
     if source is not None:  # a new release of the plug-in's package never reuses episodes
         parts.append(source.get("version", "local"))

@@ -129,8 +129,8 @@ def test_short_training_run_saves_metadata_curve_and_curriculum(tiny_model, chec
     assert metadata["algo"] == "ppo" and metadata["timesteps"] == 256 and metadata["seed"] == 3
     elapsed = float((out / "elapsed_s").read_text())  # the fixture's train() call, timed
     assert 0 < metadata["wall_time_s"] <= elapsed and metadata["recipe"]["n_steps"] == 64
-    wall = metadata["wall_time_s"]  # rounded to 0.1 s
-    assert 256 / (wall + 0.051) <= metadata["env_steps_per_s"] <= 256 / max(wall - 0.051, 1e-3)
+    wall, rate = metadata["wall_time_s"], metadata["env_steps_per_s"]  # both rounded to 0.1
+    assert 256 / (wall + 0.051) - 0.051 <= rate <= 256 / max(wall - 0.051, 1e-3) + 0.051
     # threshold 0: the curriculum widens at its first evaluation, then stays at the full range
     scales = [h["scale"] for h in metadata["curriculum"]]
     assert scales == [0.5, 1.0] and all(h["wall_s"] >= 0 for h in metadata["curriculum"])

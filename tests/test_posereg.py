@@ -10,9 +10,12 @@ pytest.importorskip("torch")
 
 from smm_gym.baselines.posereg import PoseRegressionServo, prepare, sample_offsets
 from smm_gym.baselines.train import train
+from smm_gym.benchmark import splits
 from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.harness import make_env
 from smm_gym.controllers.registry import make_controller
+from smm_gym.envs import textured_plane_env
+from smm_gym.envs.servo_env import ServoEnv
 from smm_gym.geometry import make_pose
 
 
@@ -50,9 +53,55 @@ def tiny_posereg(tmp_path_factory):
         seed=3,
         out_dir=out,
         progress_bar=False,
-        recipe_overrides={"epochs": 1, "eval_episodes": 1, "image_size": 32},
+        recipe_overrides={"epochs": 1, "eval_episodes": 1, "image_size": 32, "scene_count": 2},
     )
     return path
+
+
+def test_training_on_the_tune_split_renders_no_test_scene_and_no_test_start(monkeypatch, tmp_path):
+    """Every texture the run loads and every reset seed it draws, training pairs and learning
+    curve alike, are of the tune split."""
+    textures, seeds = [], []
+    load = textured_plane_env.load_texture
+    reset = ServoEnv.reset
+
+    def recording_load(texture, *args, **kwargs):
+        textures.append(texture)
+        return load(texture, *args, **kwargs)
+
+    def recording_reset(self, *, seed=None, options=None):
+        seeds.append(seed)
+        return reset(self, seed=seed, options=options)
+
+    monkeypatch.setattr(textured_plane_env, "load_texture", recording_load)
+    monkeypatch.setattr(ServoEnv, "reset", recording_reset)
+    path = train(
+        "posereg",
+        "Planar3DoF-v0",
+        30,
+        seed=4,
+        out_dir=tmp_path,
+        progress_bar=False,
+        recipe_overrides={"epochs": 1, "eval_episodes": 2, "image_size": 32, "scene_count": 3},
+    )
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert len(meta["scenes"]) == 3 and len(meta["eval_scenes"]) == 2
+    assert set(meta["scenes"] + meta["eval_scenes"]) <= set(textures)
+    assert all(splits.split_of_scene(t) == "tune" for t in textures)
+    assert seeds and all(s is not None and s < splits.TEST_SEED_START for s in seeds)
+
+
+def test_a_recipe_naming_a_test_scene_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="recipe scene 'text' is a test-split scene"):
+        train(
+            "posereg",
+            "Planar3DoF-v0",
+            10,
+            out_dir=tmp_path,
+            recipe_overrides={"scenes": ["camera", "text"]},
+        )
+    with pytest.raises(ValueError, match="recipe scenes must be"):
+        train("posereg", "Planar3DoF-v0", 10, out_dir=tmp_path, recipe_overrides={"scenes": 3})
 
 
 def test_training_saves_weights_metadata_and_curve(tiny_posereg, check_figure):

@@ -91,3 +91,24 @@ def test_test_cells_hold_test_scenes_and_seeds_only():
     assert all(e.seed in splits.TUNE.start_seeds for e in tune_shells.episodes())
     test_shells = SCENARIOS["test-shells-text"].offsets
     assert not any(np.allclose(a, b) for a in tune_shells.offsets for b in test_shells)
+
+
+def test_sampled_scenes_are_the_split_s_own_and_seeded():
+    draw = splits.TUNE.sample_scenes(np.random.default_rng(1), 400)
+    assert draw == splits.TUNE.sample_scenes(np.random.default_rng(1), 400)
+    assert all(splits.split_of_scene(s) == "tune" for s in draw)
+    share = np.mean([s.startswith("dead-leaves") for s in draw])
+    assert 0.68 < share < 0.82  # 0.75 by default
+    assert len(set(draw)) > 250  # fresh dead-leaves seeds, the photographs repeat
+    test = splits.TEST.sample_scenes(np.random.default_rng(1), 50)
+    assert all(splits.split_of_scene(s) == "test" for s in test)
+    with pytest.raises(ValueError, match="scene count"):
+        splits.TUNE.sample_scenes(np.random.default_rng(1), 0)
+    with pytest.raises(ValueError, match="dead_leaves_share"):
+        splits.TEST.sample_scenes(np.random.default_rng(1), 5, dead_leaves_share=1.5)
+
+
+def test_a_scene_of_the_other_split_is_refused():
+    splits.TUNE.check_scenes(["camera", "dead-leaves-3", "my_photo.png"])
+    with pytest.raises(ValueError, match="'dead-leaves-1000000' is a test-split scene"):
+        splits.TUNE.check_scenes(["camera", "dead-leaves-1000000"])

@@ -15,7 +15,10 @@ Tuning (``smm-gym tune``) sees the ``TUNE`` split only; the leaderboard ranks on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from smm_gym.dead_leaves import NAME_PATTERN
 from smm_gym.textures import PROCEDURAL_TEXTURES, SKIMAGE_TEXTURES
@@ -67,6 +70,41 @@ class Split:
             *(f"dead-leaves-{s}" for s in seeds),
             *(f"dead-leaves-colour-{s}" for s in seeds),
         )
+
+    def sample_scenes(
+        self, rng: np.random.Generator, count: int, dead_leaves_share: float = 0.75
+    ) -> tuple[str, ...]:
+        """``count`` scenes of the split drawn with ``rng``: each a dead-leaves scene (grey or
+        colour at even odds, its seed uniform over the split's range) with probability
+        ``dead_leaves_share``, else one of its photographs and patterns (uniform)."""
+        if not (isinstance(count, int) and count >= 1):
+            raise ValueError(f"scene count must be an integer >= 1, got {count!r}")
+        named = self.photographs + self.procedural
+        if not 0.0 <= dead_leaves_share <= 1.0 or (dead_leaves_share < 1.0 and not named):
+            raise ValueError(
+                f"dead_leaves_share must be in [0, 1] (1 for a split without photographs or "
+                f"patterns), got {dead_leaves_share!r}"
+            )
+        seeds = self.dead_leaves_seeds
+        scenes = []
+        for _ in range(count):
+            if rng.random() < dead_leaves_share:
+                colour = "-colour" if rng.random() < 0.5 else ""
+                scenes.append(f"dead-leaves{colour}-{int(rng.integers(seeds.start, seeds.stop))}")
+            else:
+                scenes.append(named[int(rng.integers(len(named)))])
+        return tuple(scenes)
+
+    def check_scenes(self, scenes: Sequence[str], what: str = "scene") -> None:
+        """Raise if a named scene of ``scenes`` belongs to the other split (a user's file,
+        of neither split, passes)."""
+        for scene in scenes:
+            side = split_of_scene(scene)
+            if side is not None and side != self.name:
+                raise ValueError(
+                    f"{what} {scene!r} is a {side}-split scene: only {self.name}-split scenes "
+                    f"(or a user's own images) are allowed here"
+                )
 
     def start_seed(self, index: int) -> int:
         """The ``index``-th start seed of the split."""
