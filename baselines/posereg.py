@@ -40,41 +40,74 @@ RELATIVE_FLOOR = 0.02
 DIFFERENCE_GAIN = 8.0
 
 
-def build_net(size: int, outputs: int):
-    """The Siamese regressor: a shared strided CNN encodes each image (1 x size x size) to 256
-    features, a second one the difference ``I - I*`` (where a pose error close to the goal
-    shows first); an MLP maps ``[f(I), f(I*), f(I) - f(I*), g(I - I*)]`` to the labels."""
+#: Network layouts (the recipe's ``architecture``): ``siamese`` (the shipped 0.3 models)
+#: encodes each image apart; ``stacked`` encodes the pair as one image.
+ARCHITECTURES = ("siamese", "stacked")
+
+
+def build_net(size: int, outputs: int, architecture: str = "siamese"):
+    """The regressor of ``size x size`` grey pairs to ``outputs`` labels.
+
+    - ``siamese``: a shared strided CNN encodes each image to 256 features, a second one the
+      difference ``I - I*`` (where a pose error close to the goal shows first); an MLP maps
+      ``[f(I), f(I*), f(I) - f(I*), g(I - I*)]`` to the labels.
+    - ``stacked``: early fusion (FlowNetSimple's): one wider CNN over ``[I, I*, I - I*]`` as
+      three channels, whose first filters see both images at each place and can measure the
+      local displacement whatever the texture; an MLP maps its 256 features to the labels.
+
+    ``forward(current, desired, desired_features=None)``: labels (N, outputs) of N current
+    images and one desired image or N of them; ``desired_features`` (``encode_desired``,
+    computed once an episode; None for ``stacked``) spares the desired image's encoding."""
     import torch
     from torch import nn
 
-    def encoder() -> nn.Sequential:
-        layers, channels = [], 1
-        for out in (16, 32, 64, 64):
+    if architecture not in ARCHITECTURES:
+        raise ValueError(
+            f"unknown posereg architecture {architecture!r}: expected one of "
+            f"{', '.join(ARCHITECTURES)}"
+        )
+
+    def encoder(channels: int, widths: tuple[int, ...]) -> nn.Sequential:
+        layers = []
+        for out in widths:
             layers += [nn.Conv2d(channels, out, 3, stride=2, padding=1), nn.ReLU()]
             channels = out
         side = (size + 15) // 16
-        return nn.Sequential(*layers, nn.Flatten(), nn.Linear(64 * side**2, 256), nn.ReLU())
+        return nn.Sequential(*layers, nn.Flatten(), nn.Linear(channels * side**2, 256), nn.ReLU())
 
     class SiamesePoseNet(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.encoder, self.difference = encoder(), encoder()
+            self.encoder, self.difference = (
+                encoder(1, (16, 32, 64, 64)),
+                encoder(1, (16, 32, 64, 64)),
+            )
             self.head = nn.Sequential(nn.Linear(4 * 256, 256), nn.ReLU(), nn.Linear(256, outputs))
 
-        def forward(
-            self,
-            current: torch.Tensor,
-            desired: torch.Tensor,
-            desired_features: torch.Tensor | None = None,
-        ) -> torch.Tensor:
-            """Labels (N, outputs) of N current images and one desired image or N of them;
-            ``desired_features``, ``encoder(desired)`` computed once, spares its encoding."""
+        def encode_desired(self, desired: torch.Tensor) -> torch.Tensor:
+            return self.encoder(desired)
+
+        def forward(self, current, desired, desired_features=None) -> torch.Tensor:
             b = self.encoder(desired) if desired_features is None else desired_features
             a, b = self.encoder(current), b.expand(len(current), -1)
             d = self.difference(DIFFERENCE_GAIN * (current - desired))
             return self.head(torch.cat([a, b, a - b, d], dim=1))
 
-    return SiamesePoseNet()
+    class StackedPoseNet(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.encoder = encoder(3, (32, 64, 128, 128))
+            self.head = nn.Sequential(nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, outputs))
+
+        def encode_desired(self, desired: torch.Tensor) -> None:
+            return None
+
+        def forward(self, current, desired, desired_features=None) -> torch.Tensor:
+            desired = desired.expand(len(current), -1, -1, -1)
+            pair = torch.cat([current, desired, DIFFERENCE_GAIN * (current - desired)], dim=1)
+            return self.head(self.encoder(pair))
+
+    return SiamesePoseNet() if architecture == "siamese" else StackedPoseNet()
 
 
 def prepare(image: np.ndarray, size: int) -> np.ndarray:
@@ -143,7 +176,8 @@ class PoseRegressionServo:
         self.metadata = json.loads(path.with_suffix(".json").read_text())
         self.size, self.axes = int(self.metadata["image_size"]), tuple(self.metadata["axes"])
         self.scale = np.asarray(self.metadata["label_scale"], dtype=np.float64)
-        self.net = build_net(self.size, len(self.axes))
+        architecture = self.metadata.get("architecture", "siamese")
+        self.net = build_net(self.size, len(self.axes), architecture)
         self.net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
         self.net.eval()
         self.name, self.gain = name or f"posereg:{path}", float(gain)
@@ -160,7 +194,7 @@ class PoseRegressionServo:
 
         self._desired = self._tensor(observation["desired_image"])
         with torch.no_grad():  # the desired image's encoding, once per episode
-            self._desired_features = self.net.encoder(self._desired)
+            self._desired_features = self.net.encode_desired(self._desired)
         self.diagnostics = {}
 
     def _tensor(self, image: np.ndarray):
@@ -269,7 +303,8 @@ def train_posereg(
     y = torch.from_numpy(np.concatenate(labels) / scale.astype(np.float32))
     curve_scenes = eval_scenes(recipe, seed, int(recipe["eval_episodes"]))
     eval_envs = [_scene_env(env_id, 150, env_kwargs, scene) for scene in curve_scenes]
-    net = build_net(size, len(columns))
+    architecture = recipe.get("architecture", "siamese")
+    net = build_net(size, len(columns), architecture)
     optimizer = torch.optim.Adam(net.parameters(), lr=recipe["learning_rate"])
     epochs, batch = int(recipe["epochs"]), int(recipe["batch_size"])
     schedule = torch.optim.lr_scheduler.OneCycleLR(
@@ -281,6 +316,7 @@ def train_posereg(
         "seed": seed,
         "recipe": recipe,
         "image_size": size,
+        "architecture": architecture,
         "axes": list(axes),
         "label_scale": scale.tolist(),
         "env_kwargs": env_kwargs,

@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from smm_gym.baselines.posereg import PoseRegressionServo, prepare, sample_offsets
+from smm_gym.baselines.posereg import PoseRegressionServo, build_net, prepare, sample_offsets
 from smm_gym.baselines.train import train
 from smm_gym.benchmark import splits
 from smm_gym.benchmark.evaluation import evaluate
@@ -33,6 +33,24 @@ def test_offsets_fill_the_box_on_the_env_axes_and_lookat_ones_face_the_centre():
         pose = make_pose(offset[:3], offset[3:])
         axis_hit = pose[:3, 3] + pose[:3, 2] * (2.0 - pose[2, 3]) / pose[2, 2]
         np.testing.assert_allclose(axis_hit[:2], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("architecture", ["siamese", "stacked"])
+def test_both_networks_take_one_desired_image_or_one_per_pair(architecture):
+    import torch
+
+    torch.manual_seed(0)
+    net = build_net(32, 3, architecture)
+    current, desired = torch.rand(4, 1, 32, 32), torch.rand(1, 1, 32, 32)
+    with torch.no_grad():
+        once = net(current, desired, net.encode_desired(desired))
+        each = net(current, desired.expand(4, -1, -1, -1))
+        other = net(current, torch.rand(4, 1, 32, 32))
+    np.testing.assert_allclose(once, each, atol=1e-6)
+    assert once.shape == (4, 3)
+    assert not torch.allclose(once, other)  # the desired image matters
+    with pytest.raises(ValueError, match="unknown posereg architecture 'unet'"):
+        build_net(32, 3, "unet")
 
 
 def test_network_input_is_grey_resampled_and_centred():
