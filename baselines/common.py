@@ -19,7 +19,7 @@ from smm_gym.benchmark.splits import TEST_SEED_START
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: ``smm-gym train --algo`` values.
-ALGORITHMS = ("ppo", "sac", "dagger", "residual", "posereg")
+ALGORITHMS = ("ppo", "sac", "dagger", "residual", "posereg", "bc")
 #: Seeds of the learning curves' episodes start here: tune-split start seeds (the test split's
 #: begin at ``splits.TEST_SEED_START``), far from the training seeds.
 EVAL_SEED = TEST_SEED_START - 100_000

@@ -3,8 +3,9 @@
 - ``ppo``, ``sac``: RL from images only (``smm_gym.baselines.rl``);
 - ``dagger``: an image policy taught by a classical controller (``smm_gym.baselines.dagger``);
 - ``residual``: a classical controller plus a learned residual (``smm_gym.baselines.residual``);
-- ``posereg``: a Siamese CNN regressing the pose from image pairs the env renders, with PBVS on
-  its prediction (``smm_gym.baselines.posereg``; ``model.pt`` instead of ``model.zip``).
+- ``posereg``: a CNN regressing the pose from image pairs the env renders, with PBVS on its
+  prediction (``smm_gym.baselines.posereg``; ``model.pt`` instead of ``model.zip``);
+- ``bc``: behaviour cloning from a Minari dataset of demonstrations (``smm_gym.baselines.bc``).
 
 Each reads its recipe from ``baselines/hyperparams/<algo>.toml`` and writes ``model.zip``,
 ``model.json`` and ``learning_curve.png`` into ``out_dir``.
@@ -39,6 +40,10 @@ def train(algo: str, env_id: str, timesteps: int | None = None, **kwargs: Any) -
         from smm_gym.baselines.posereg import train_posereg
 
         return train_posereg(env_id, timesteps, **kwargs)
+    if algo == "bc":
+        from smm_gym.baselines.bc import train_bc
+
+        return train_bc(env_id, timesteps, **kwargs)
     from smm_gym.baselines.residual import train_residual
 
     return train_residual(env_id, timesteps, **kwargs)

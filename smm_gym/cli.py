@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from smm_gym import __version__
+from smm_gym.baselines.common import ALGORITHMS
 from smm_gym.benchmark.evaluation import evaluate, stored_records
 from smm_gym.benchmark.figures import episode_animation
 from smm_gym.benchmark.harness import check_env_id, full_env_id
@@ -143,6 +144,27 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_demos(args: argparse.Namespace) -> int:
+    from smm_gym.baselines.demos import record_demos
+
+    dataset = record_demos(
+        args.controller,
+        args.env,
+        args.split,
+        args.episodes,
+        name=args.name,
+        directory=args.dir,
+        seed=args.seed,
+        progress_bar=not args.no_progress,
+    )
+    print(
+        f"wrote the Minari dataset {dataset.spec.dataset_id!r} ({dataset.total_episodes} "
+        f"episodes, {dataset.total_steps} steps); clone it with: smm-gym train --algo bc "
+        f"--env {args.env} --dataset {dataset.spec.dataset_id}"
+    )
+    return 0
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     try:
         from smm_gym.baselines.train import train
@@ -164,6 +186,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 ("teacher", args.teacher),
                 ("base", args.base),
                 ("from_student", args.from_student),
+                ("dataset", args.dataset),
                 (
                     "recipe_overrides" if args.algo == "posereg" else "overrides",
                     _key_values(args.recipe_arg, "--recipe-arg"),
@@ -311,10 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "--algo",
         required=True,
-        choices=("ppo", "sac", "dagger", "residual", "posereg"),
+        choices=ALGORITHMS,
         help="RL from images (ppo, sac), a student taught by a controller (dagger), a "
         "controller plus a learned residual (residual), a pose-regression CNN with PBVS "
-        "(posereg)",
+        "(posereg), behaviour cloning from a Minari dataset (bc)",
     )
     tr.add_argument("--env", required=True)
     tr.add_argument(
@@ -339,9 +362,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace a key of the recipe (baselines/hyperparams/ALGO.toml; VALUE as JSON), "
         "recorded in the model's metadata; repeatable",
     )
+    tr.add_argument("--dataset", help="bc: the Minari dataset (smm-gym demos) to clone")
     tr.add_argument("--out", help="run directory (default runs/ALGO_ENV_SEED)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
+    demos = sub.add_parser(
+        "demos", help="record a controller's episodes as a Minari dataset (offline extra)"
+    )
+    demos.add_argument("--controller", required=True)
+    demos.add_argument("--env", required=True)
+    demos.add_argument("--split", default="tune", help="tune (default) or test")
+    demos.add_argument("--episodes", type=int, default=10)
+    demos.add_argument("--name", help="dataset id (default smm_gym/ENV/CONTROLLER-SPLIT-v0)")
+    demos.add_argument("--dir", help="Minari's datasets root (default MINARI_DATASETS_PATH)")
+    demos.add_argument("--seed", type=int, default=0, help="of the scenes' draw")
+    demos.add_argument("--no-progress", action="store_true", help="no progress bar")
+    demos.set_defaults(func=_cmd_demos)
     tune = sub.add_parser(
         "tune", help="tune a controller on the tune split (Optuna TPE, resumable)"
     )
