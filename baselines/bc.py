@@ -24,7 +24,8 @@ from smm_gym.benchmark.harness import full_env_id
 
 def load_demonstrations(name: str, env_id: str, size: tuple[int, int], limit: int):
     """The first ``limit`` steps of the Minari dataset ``name`` as student inputs (N, 3C, H, W)
-    and labels in [-1, 1] (N, A); the dataset's metadata. Refuses a dataset of another env id
+    and labels in [-1, 1] (N, A), the velocity limits that scaled them, and the dataset's
+    metadata. Refuses a dataset of another env id
     or action space, naming both."""
     from smm_gym.baselines.demos import import_minari
     from smm_gym.baselines.wrappers import servo_images
@@ -50,6 +51,7 @@ def load_demonstrations(name: str, env_id: str, size: tuple[int, int], limit: in
     return (
         np.ascontiguousarray(np.stack(images)),
         np.stack(labels).astype(np.float32),
+        space.high,
         dataset.storage.metadata,
     )
 
@@ -74,7 +76,7 @@ def train_bc(
     rng = np.random.default_rng(seed)
     student = Student(env_id, recipe, seed, recipe["student_learning_rate"])
     start = time.perf_counter()
-    images, labels, metadata = load_demonstrations(dataset, env_id, student.size, timesteps)
+    images, labels, limits, metadata = load_demonstrations(dataset, env_id, student.size, timesteps)
     loss = student.fit(images, labels, int(recipe["epochs"]), rng)
     wall = time.perf_counter() - start
     success = held_out_success(env_id, recipe, None, student, int(recipe["eval_episodes"]), seed)
@@ -86,7 +88,7 @@ def train_bc(
             "env": env_id,
             "seed": seed,
             "dataset": {"name": dataset, "steps": len(labels), **metadata.get("smm_gym", {})},
-            "velocity_limits": gym.spec(env_id).make().action_space.high.tolist(),
+            "velocity_limits": limits.tolist(),
             "timesteps": len(labels),
             "loss": loss,
             "held_out_success": success,

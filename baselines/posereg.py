@@ -1,6 +1,6 @@
 """A learned pose-regression servo (Bateux et al., ICRA 2018; Siame-se(3), Felton et al.,
-ICRA 2021): a Siamese CNN predicts the pose of the current camera in the desired one from the
-two images, and a PBVS law drives the prediction to zero.
+ICRA 2021): a CNN (Siamese, or over the stacked pair) predicts the pose of the current camera
+in the desired one from the two images, and a PBVS law drives the prediction to zero.
 
 Training pairs are rendered by the env itself around its desired pose (clean views), on the
 recipe's scenes (``smm_gym.baselines.scenes``: the default scene, or scenes drawn from the
@@ -215,7 +215,12 @@ class PoseRegressionServo:
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         start = time.perf_counter()
-        error = self.predict(observation)
+        return self.act_on_estimate(self.predict(observation), start)
+
+    def act_on_estimate(self, error: np.ndarray, start: float | None = None) -> np.ndarray:
+        """The PBVS twist on a pose error ``predict`` gave (a hand-over predicts once a step);
+        ``start``: when the step's computation began (``time.perf_counter``)."""
+        start = time.perf_counter() if start is None else start
         twist = -self.gain * np.concatenate([so3_exp(error[3:]).T @ error[:3], error[3:]])
         action = saturate(twist[[TWIST_AXES.index(a) for a in self.axes]], self.limits)
         self.diagnostics = {

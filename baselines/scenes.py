@@ -18,10 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.benchmark.splits import TUNE
+from smm_gym.benchmark.splits import DEAD_LEAVES_SHARE, TUNE
 
-#: Default share of dead-leaves scenes among the drawn ones.
-DEAD_LEAVES_SHARE = 0.75
 #: Offset of the generator that draws the learning curve's scenes from the training ones'.
 EVAL_STREAM = 7919
 

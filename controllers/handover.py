@@ -4,7 +4,9 @@ A learned pose regressor converges from far but stops at its regression error (c
 a direct servo is precise to the sub-millimetre but only inside its basin. ``HandOver`` runs
 ``far`` until the pose error it predicts (``far.predict(observation)``: the estimate it servos
 on, never the true pose) is within ``translation`` m and ``rotation_deg`` deg, then resets
-``near`` on the current image and lets it finish the episode: one hand-over an episode.
+``near`` on the current image and lets it finish the episode: one hand-over an episode. The
+far policy acts on that same estimate (``far.act_on_estimate(error, start)``): one prediction
+a step.
 
 The rule is fixed, not learned: by default twice the 1 cm / 1 deg radius that the far policy
 is trained and judged to reach, so it hands over once the far policy has done what it can.
@@ -13,6 +15,7 @@ is trained and judged to reach, so it hands over once the far policy has done wh
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -35,10 +38,11 @@ class HandOver:
         rotation_deg: float = 2.0,
         name: str | None = None,
     ) -> None:
-        if not callable(getattr(far, "predict", None)):
+        if not all(callable(getattr(far, m, None)) for m in ("predict", "act_on_estimate")):
             raise ValueError(
                 f"the far policy {getattr(far, 'name', far)!r} has no predict(observation) "
-                "pose estimate to hand over on: expected a pose regressor such as posereg"
+                "pose estimate and act_on_estimate(error) to hand over on: expected a pose "
+                "regressor such as posereg"
             )
         for value, what in ((translation, "translation (m)"), (rotation_deg, "rotation_deg")):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -60,18 +64,21 @@ class HandOver:
         self.diagnostics = {}
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        self._steps += 1
         if self.handed_over_at is None:
+            start = time.perf_counter()  # the far policy's compute time includes its prediction
             error = np.asarray(self.far.predict(observation), dtype=np.float64)
             if (
-                np.linalg.norm(error[:3]) <= self.translation
-                and np.linalg.norm(error[3:]) <= self.rotation
+                np.linalg.norm(error[:3]) > self.translation
+                or np.linalg.norm(error[3:]) > self.rotation
             ):
-                self.near.reset(observation, {**self._reset_info, **info})
-                self.handed_over_at = self._steps
-        self._steps += 1
-        active = self.far if self.handed_over_at is None else self.near
-        action = active.act(observation, info)
-        self.diagnostics = {**active.diagnostics, "handed_over": self.handed_over_at is not None}
+                action = self.far.act_on_estimate(error, start)
+                self.diagnostics = {**self.far.diagnostics, "handed_over": False}
+                return action
+            self.near.reset(observation, {**self._reset_info, **info})
+            self.handed_over_at = self._steps - 1
+        action = self.near.act(observation, info)
+        self.diagnostics = {**self.near.diagnostics, "handed_over": True}
         return action
 
 

@@ -23,12 +23,11 @@ def demos(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("MINARI_DATASETS_PATH", str(root))
-        dataset = record_demos("smm", "Planar3DoF-v0", "tune", 2, progress_bar=False)
-        yield dataset.spec.dataset_id, patch
+        yield record_demos("smm", "Planar3DoF-v0", "tune", 2, progress_bar=False).spec.dataset_id
 
 
 def test_a_dataset_reloads_with_its_steps_images_and_metadata(demos):
-    name, _ = demos
+    name = demos
     assert name == "smm_gym/planar3dof/smm-tune-v0"
     dataset = minari.load_dataset(name)
     meta = dataset.storage.metadata["smm_gym"]
@@ -55,7 +54,7 @@ def test_a_dataset_reloads_with_its_steps_images_and_metadata(demos):
 
 
 def test_behaviour_cloning_trains_from_the_dataset_and_loads_as_a_controller(demos, tmp_path):
-    name, _ = demos
+    name = demos
     tiny = {
         "epochs": 1,
         "eval_episodes": 1,

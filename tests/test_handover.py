@@ -19,7 +19,7 @@ class Far:
         self.error = self.error / 2
         return self.error
 
-    def act(self, observation, info):
+    def act_on_estimate(self, error, start):
         self.diagnostics = {"who": "far"}
         return np.full(6, 1.0)
 
@@ -60,7 +60,7 @@ def test_the_far_policy_acts_until_its_estimate_is_within_the_radius_then_the_ne
 
 
 def test_bad_hand_overs_are_refused():
-    with pytest.raises(ValueError, match="'near' has no predict"):
+    with pytest.raises(ValueError, match="'near' has no predict\\(observation\\)"):
         HandOver(Near(), Near())
     with pytest.raises(ValueError, match="translation \\(m\\) must be a positive number, got 0"):
         HandOver(Far(), Near(), translation=0)

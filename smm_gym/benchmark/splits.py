@@ -40,6 +40,8 @@ PHOTOGRAPH_REASONS: dict[str, str] = {
     "text": "test: no study ran on it (printed text: sparse, high-contrast strokes)",
 }
 
+#: Default share of dead-leaves scenes among those ``Split.sample_scenes`` draws.
+DEAD_LEAVES_SHARE = 0.75
 #: Seeds at or above this are test seeds (scenes and starts); below, tune seeds.
 TEST_SEED_START = 1_000_000
 SEED_END = 2_000_000
@@ -72,7 +74,7 @@ class Split:
         )
 
     def sample_scenes(
-        self, rng: np.random.Generator, count: int, dead_leaves_share: float = 0.75
+        self, rng: np.random.Generator, count: int, dead_leaves_share: float = DEAD_LEAVES_SHARE
     ) -> tuple[str, ...]:
         """``count`` scenes of the split drawn with ``rng``: each a dead-leaves scene (grey or
         colour at even odds, its seed uniform over the split's range) with probability
