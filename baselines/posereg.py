@@ -256,8 +256,10 @@ def train_posereg(
 ) -> Path:
     """Render ``timesteps`` training pairs, train the network for the recipe's epochs (or
     until its ``max_minutes``), evaluating closed-loop success after each epoch; writes
-    ``model.pt`` (the weights), ``model.json`` and ``learning_curve.png`` into ``out_dir``.
-    ``recipe_overrides`` replace recipe keys (tests; recorded in the metadata's recipe)."""
+    ``model.pt`` (the weights), ``model.json`` and ``learning_curve.png`` into ``out_dir``, and
+    each epoch's model into ``out_dir/checkpoints`` (``step_<pairs seen>.pt``, for the curves
+    on held-out scenes that ``model_card`` draws after training). ``recipe_overrides``
+    replace recipe keys (tests; recorded in the metadata's recipe)."""
     import torch
     from tqdm.auto import tqdm
 
@@ -351,6 +353,7 @@ def train_posereg(
             losses.append(loss.item())
         net.eval()
         _save(net, meta, out)
+        _checkpoint(out, (epoch + 1) * len(x))
         success = _closed_loop_success(out / "model.pt", eval_envs)
         wall = time.perf_counter() - start
         history.append(
@@ -374,6 +377,18 @@ def train_posereg(
     _save(net, meta, out)
     learning_curve(history, out / "learning_curve.png", f"posereg on {env_id}, seed {seed}")
     return out / "model.pt"
+
+
+def _checkpoint(out: Path, timesteps: int) -> None:
+    """Copy the saved model (weights and metadata) to ``out/checkpoints/step_<timesteps>``."""
+    import shutil
+
+    folder = out / "checkpoints"
+    folder.mkdir(exist_ok=True)
+    for suffix in (".pt", ".json"):
+        tmp = folder / f"step_{timesteps}{suffix}.tmp"
+        shutil.copyfile(out / f"model{suffix}", tmp)
+        tmp.replace(folder / f"step_{timesteps}{suffix}")
 
 
 def _save(net, meta: dict[str, Any], out: Path) -> None:
