@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from smm_gym.baselines.scenes import randomization
 from smm_gym.benchmark.harness import full_env_id
 from smm_gym.benchmark.splits import TEST_SEED_START
 
@@ -33,6 +34,7 @@ SUITE_KEYS = (
     "n_envs",
     "vec_env",
     "env_kwargs",
+    "randomize",
     "normalize_reward",
     "curriculum",
     "keep_best",
@@ -71,13 +73,17 @@ def load_recipe(algo: str, env_id: str) -> dict[str, Any]:
 
 def env_kwargs(recipe: dict[str, Any]) -> dict[str, Any]:
     """Arguments of the training envs: the size they render at (the recipe's ``render_size``,
-    else its ``image_size``), time limit and the recipe's env_kwargs."""
+    else its ``image_size``), time limit, the recipe's env_kwargs and its domain
+    randomisation (``randomize``: perturbations, ``smm_gym.baselines.scenes``)."""
     kwargs = {
         "image_size": tuple(recipe.get("render_size", recipe["image_size"])),
         "max_episode_steps": recipe["max_episode_steps"],
     }
     for key, value in recipe.get("env_kwargs", {}).items():
         kwargs[key] = tuple(value) if isinstance(value, list) else value
+    randomize = randomization(recipe)
+    if randomize:  # domain randomisation: the envs' own perturbations of the current view
+        kwargs["perturbations"] = (*kwargs.get("perturbations", ()), *randomize)
     return kwargs
 
 

@@ -1,13 +1,17 @@
 """Model cards for the shipped learned baselines: every seed of a recipe evaluated on held-out
-starts, the mean and spread over seeds, the shipped (named) seed, the learning curve.
+starts on three sides, the mean and spread over seeds, the shipped (named) seed, the curves.
 
 ``python -m smm_gym.baselines.model_card NAME RUN [RUN ...] --ship SEED`` evaluates each run's
 saved model (``model.zip``, or ``model.pt`` for ``posereg``) through the harness on the cells
-of ``CELLS[NAME]`` (the leaderboard's starts, never seen in training: training starts come
-from the env's seeded sampler or, for ``posereg``, its own offsets), copies the run of
-seed ``SEED`` into ``baselines/models`` under the shipped file name, and writes
-``<file>.json`` (the training metadata plus the held-out results of every seed) and
-``<file>.md`` (the card). Each run's held-out results are kept in ``RUN/held_out.json``.
+of ``cells(NAME)``: the ``default`` scene's (the leaderboard's starts on ``camera``), shells over
+the ``tune`` split's scenes and over the ``test`` split's (``SPLIT_EPISODES`` starts each,
+never seen in training: training starts come from the env's seeded sampler or, for
+``posereg``, its own offsets). The generalisation gap is the tune side's rate minus the test
+side's. It copies the run of seed ``SEED`` into ``baselines/models`` under the shipped file
+name and writes ``<file>.json`` (the training metadata plus the held-out results of every
+seed) and ``<file>.md`` (the card), with the shipped seed's curve on held-out scenes
+(``smm_gym.baselines.held_out_curve``) when the run kept checkpoints. Each run's held-out
+results are kept in ``RUN/held_out.json``.
 """
 
 from __future__ import annotations
@@ -21,11 +25,15 @@ from pathlib import Path
 from typing import Any
 
 from smm_gym.baselines.common import write_json
+from smm_gym.baselines.held_out_curve import checkpoints, held_out_curve, plot_held_out_curve
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load
 from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.benchmark.splits import TEST, TUNE
 
-#: Held-out cells of each shipped model: (env, scenario, episodes or None for all).
-CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {
+Cell = tuple[str, str, int | None]
+#: Held-out cells of each shipped model on its default scene: (env, scenario, episodes or None
+#: for all).
+DEFAULT_CELLS: dict[str, tuple[Cell, ...]] = {
     "ppo": (("Planar3DoF-v0", "paper-table1", None), ("Planar3DoF-v0", "shells", None)),
     "ppo-6dof": (
         ("FreeCamera6DoF-v0", "paper-table2", None),
@@ -48,25 +56,53 @@ CELLS: dict[str, tuple[tuple[str, str, int | None], ...]] = {
         ("FreeCamera6DoF-Lighting-v0", "paper-table2", None),
     ),
 }
+#: Starts per scene of the tune and test sides' shells (the test side's as the full board's).
+SPLIT_EPISODES = {"tune": 8, "test": 24}
+#: The card's sides, in order.
+SIDES = ("default", "tune", "test")
+
+
+def cells(name: str) -> dict[str, tuple[Cell, ...]]:
+    """A shipped model's held-out cells on each side: its default scene's, shells over the
+    tune split's scenes (two dead-leaves seeds of each kind) and over every test-split scene,
+    on the env of its first default cell."""
+    if name not in DEFAULT_CELLS:
+        raise ValueError(f"unknown shipped model {name!r}: expected one of {', '.join(SHIPPED)}")
+    env_id = DEFAULT_CELLS[name][0][0]
+    return {
+        "default": DEFAULT_CELLS[name],
+        "tune": tuple((env_id, f"tune-shells-{s}", SPLIT_EPISODES["tune"]) for s in TUNE.scenes(2)),
+        "test": tuple((env_id, f"test-shells-{s}", SPLIT_EPISODES["test"]) for s in TEST.scenes()),
+    }
+
+
 #: The targets' subset of the shells: starts up to this translation (m).
 NEAR_SHELLS = 0.3
-#: The issue's targets of each model: (cell, rate, least value), checked against the seeds' mean.
+#: The issues' targets of each model: (cell or side, rate, least value), checked against the
+#: seeds' mean. The test side's are issue 41's (learned baselines on unseen scenes).
 TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
     "ppo": (
         ("Planar3DoF-v0/paper-table1", "within_1cm", 1.0),
         ("Planar3DoF-v0/shells", "near_within_1cm", 0.9),
     ),
-    "ppo-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),),
-    "posereg": (("Planar3DoF-v0/paper-table1", "within_1cm", 1.0),),
-    "posereg-6dof": (("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.9),),
+    "ppo-6dof": (
+        ("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.7),
+        ("test", "near_within_1cm", 0.7),
+    ),
+    "posereg": (("Planar3DoF-v0/paper-table1", "within_1cm", 1.0), ("test", "within_1cm", 0.9)),
+    "posereg-6dof": (
+        ("FreeCamera6DoF-v0/shells", "near_within_1cm", 0.9),
+        ("test", "within_1cm", 0.8),
+    ),
 }
 #: The classical controller each learned model is compared with on the same cells: the run
 #: metadata's key naming it (the student's teacher, the residual's base).
 REFERENCE = {"student-smm": "teacher", "smm-residual": "base"}
-#: Targets relative to the reference: (cell, rate, least margin over the reference's rate),
-#: checked against the seeds' mean; and whether the model may fall below it on any cell.
+#: Targets relative to the reference: (cell or side, rate, least margin over the reference's
+#: rate), checked against the seeds' mean; and whether the model may fall below it on any cell.
 RELATIVE_TARGETS: dict[str, tuple[tuple[str, str, float], ...]] = {
-    "smm-residual": (("FreeCamera6DoF-v0/shells", "precise", 0.10),),
+    "student-smm": (("test", "within_1cm", 0.0),),
+    "smm-residual": (("FreeCamera6DoF-v0/shells", "precise", 0.10), ("test", "precise", 0.05)),
 }
 NEVER_BELOW_REFERENCE = ("smm-residual",)
 #: Learned models another must match within 1 cm and 1 deg on their shared cells (seeds'
@@ -84,7 +120,7 @@ def _rates(records: list[dict[str, Any]], scenario: str) -> dict[str, Any]:
         "precise": statistics.fmean(r["success"] for r in records),
         "within_1cm": statistics.fmean(r["success_1cm"] for r in records),
     }
-    if scenario == "shells":
+    if "shells" in scenario.split("-"):
         near = [r for r in records if r["initial_translation_error"] <= NEAR_SHELLS + 1e-9]
         cell["near_episodes"] = len(near)
         cell["near_within_1cm"] = statistics.fmean(r["success_1cm"] for r in near)
@@ -132,6 +168,24 @@ def cached_held_out(run: Path, cells, workers: int = 1) -> dict[str, Any]:
     return results
 
 
+def pooled(results: dict[str, Any], sides: dict[str, tuple[Cell, ...]]) -> dict[str, Any]:
+    """Each side's rates over all its cells' episodes (``results``: ``held_out``'s)."""
+    out = {}
+    for side, side_cells in sides.items():
+        rows = [results[f"{env}/{scenario}"] for env, scenario, _ in side_cells]
+        side_rates = {"episodes": sum(r["episodes"] for r in rows)}
+        for key in ("precise", "within_1cm"):
+            side_rates[key] = sum(r[key] * r["episodes"] for r in rows) / side_rates["episodes"]
+        near = [r for r in rows if "near_episodes" in r]
+        if near:
+            side_rates["near_episodes"] = sum(r["near_episodes"] for r in near)
+            side_rates["near_within_1cm"] = sum(
+                r["near_within_1cm"] * r["near_episodes"] for r in near
+            ) / max(side_rates["near_episodes"], 1)
+        out[side] = side_rates
+    return out
+
+
 def summarise(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
     """Mean, min and max over seeds of every rate of every cell."""
     first = next(iter(per_seed.values()))
@@ -172,6 +226,9 @@ def _targets(
     reference (the controller ``reference_name``), never below it."""
     lines = []
     for cell, key, least in TARGETS.get(name, ()):
+        if cell not in summary:
+            lines.append(f"- {cell} {key} >= {100 * least:.0f} %: not measured on this card.")
+            continue
         got = summary[cell][key]["mean"]
         lines.append(
             f"- {cell} {key} >= {100 * least:.0f} %: {100 * got:.0f} %, {_verdict(got, least)}."
@@ -187,6 +244,12 @@ def _targets(
     if reference is None:
         return lines
     for cell, key, margin in RELATIVE_TARGETS.get(name, ()):
+        if cell not in summary or cell not in reference:
+            lines.append(
+                f"- {cell} {key} >= `{reference_name}` + {100 * margin:.0f} points: "
+                "not measured on this card."
+            )
+            continue
         got, ref = summary[cell][key]["mean"], reference[cell][key]
         lines.append(
             f"- {cell} {key} >= `{reference_name}` + {100 * margin:.0f} points "
@@ -195,6 +258,8 @@ def _targets(
     if name in NEVER_BELOW_REFERENCE:
         for cell, rates in reference.items():
             for key in ("precise", "within_1cm"):
+                if cell not in summary:
+                    continue
                 got = summary[cell][key]["mean"]
                 lines.append(
                     f"- {cell} {key} never below `{reference_name}` "
@@ -204,6 +269,22 @@ def _targets(
     return lines
 
 
+def _scenes_line(metadata: dict[str, Any]) -> str:
+    """How the recipe drew its training scenes, from the run's metadata."""
+    recipe = metadata["recipe"]
+    spec = recipe.get("scenes", "default")
+    if spec == "tune":
+        return (
+            f"{recipe['scene_count']} drawn from the tune split with the run's seed "
+            f"({100 * recipe.get('dead_leaves_share', 0.75):.0f} % dead-leaves scenes, the rest "
+            "its photographs and patterns)"
+        )
+    if spec == "default":
+        scenes = metadata.get("scenes") or [metadata.get("env_kwargs", {}).get("texture")]
+        return f"the default scene only ({scenes[0] or 'camera'})"
+    return f"the recipe's list ({', '.join(spec)})"
+
+
 def card(
     name: str,
     metadata: dict[str, Any],
@@ -211,8 +292,11 @@ def card(
     summary,
     shipped_seed: int,
     reference: dict[str, Any] | None = None,
+    per_seed_sides: dict[int, dict[str, Any]] | None = None,
 ) -> str:
-    """The Markdown model card."""
+    """The Markdown model card: ``summary`` holds the cells' and the sides' summaries,
+    ``per_seed_sides`` each seed's side rates (the per-seed table; else the cells')."""
+    per_seed_sides = per_seed_sides or {}
     file = SHIPPED[name][0]
     stem = Path(file).stem
     reference_name = metadata[REFERENCE[name]] if reference is not None else None
@@ -231,12 +315,30 @@ def card(
         f"{metadata['wall_time_s'] / 60:.1f} min ({metadata['env_steps_per_s']:.0f} env steps/s).",
         "- Learning curve (held-out success against steps and wall time): "
         f"`{stem}_learning_curve.png`.",
+        *(
+            [
+                "- Curve on held-out scenes, measured after training from the saved checkpoints "
+                f"(tune and test split): `{stem}_held_out_curve.png`."
+            ]
+            if metadata.get("held_out_curve")
+            else []
+        ),
+        *([f"- Training scenes: {_scenes_line(metadata)}."] if "recipe" in metadata else []),
         "",
-        "Held-out success (leaderboard starts; mean over seeds [min, max]):",
-        "",
-        "| cell | within 1 cm, 1 deg | precise (1 mm, 0.1 deg) | shells <= 0.3 m within 1 cm |",
-        "|---|---|---|---|",
     ]
+    sides = [side for side in SIDES if side in summary]
+    if sides:
+        lines += [
+            "Held-out success on each side (mean over seeds [min, max]): `default` the "
+            "leaderboard's starts on the default scene, `tune` shells over the tune split's "
+            "scenes, `test` shells over the test split's (scenes and starts no training or "
+            "tuning saw):",
+            "",
+            "| side | episodes per seed | within 1 cm, 1 deg | precise (1 mm, 0.1 deg) | "
+            "shells <= 0.3 m within 1 cm |",
+            "|---|---|---|---|---|",
+        ]
+    cell_rows = [cell for cell in summary if cell not in SIDES]
 
     def rate(cell, key):
         if key not in summary[cell]:
@@ -244,7 +346,31 @@ def card(
         r = summary[cell][key]
         return f"{100 * r['mean']:.0f} % [{100 * r['min']:.0f}, {100 * r['max']:.0f}]"
 
-    for cell in summary:
+    first = per_seed_sides[min(per_seed_sides)] if per_seed_sides else {}
+    for side in sides:
+        lines.append(
+            f"| {side} | {first.get(side, {}).get('episodes', '-')} | "
+            f"{rate(side, 'within_1cm')} | {rate(side, 'precise')} | "
+            f"{rate(side, 'near_within_1cm')} |"
+        )
+    if "tune" in summary and "test" in summary:
+        gap = {
+            key: summary["tune"][key]["mean"] - summary["test"][key]["mean"]
+            for key in ("within_1cm", "precise")
+        }
+        lines += [
+            "",
+            f"Generalisation gap (tune minus test): {100 * gap['within_1cm']:+.0f} points "
+            f"within 1 cm, {100 * gap['precise']:+.0f} points precise.",
+        ]
+    lines += [
+        "",
+        "Held-out success per cell (mean over seeds [min, max]):",
+        "",
+        "| cell | within 1 cm, 1 deg | precise (1 mm, 0.1 deg) | shells <= 0.3 m within 1 cm |",
+        "|---|---|---|---|",
+    ]
+    for cell in cell_rows:
         lines.append(
             f"| {cell} | {rate(cell, 'within_1cm')} | {rate(cell, 'precise')} | "
             f"{rate(cell, 'near_within_1cm')} |"
@@ -271,13 +397,13 @@ def card(
         ]
     lines += [
         "",
-        "Per seed:",
+        "Per seed" + (" and side:" if per_seed_sides else ":"),
         "",
-        "| seed | cell | within 1 cm | precise | near shells |",
+        f"| seed | {'side' if per_seed_sides else 'cell'} | within 1 cm | precise | near shells |",
         "|---|---|---|---|---|",
     ]
-    for seed, cells in sorted(per_seed.items()):
-        for cell, r in cells.items():
+    for seed, seed_cells in sorted((per_seed_sides or per_seed).items()):
+        for cell, r in seed_cells.items():
             near = f"{100 * r['near_within_1cm']:.0f} %" if "near_within_1cm" in r else "-"
             lines.append(
                 f"| {seed} | {cell} | {100 * r['within_1cm']:.0f} % | {100 * r['precise']:.0f} % "
@@ -296,20 +422,38 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
         metas[meta["seed"]] = (run, meta)
     if shipped_seed not in metas:
         raise ValueError(f"no run of seed {shipped_seed} among {sorted(metas)}")
-    per_seed = {
-        seed: cached_held_out(run, CELLS[name], workers) for seed, (run, _) in metas.items()
-    }
-    summary = summarise(per_seed)
+    sides = cells(name)
+    flat = tuple(c for side in sides.values() for c in side)
+    per_seed = {seed: cached_held_out(run, flat, workers) for seed, (run, _) in metas.items()}
+    per_seed_sides = {seed: pooled(results, sides) for seed, results in per_seed.items()}
+    summary = {**summarise(per_seed), **summarise(per_seed_sides)}
     run, meta = metas[shipped_seed]
-    reference = held_out(meta[REFERENCE[name]], CELLS[name], workers) if name in REFERENCE else None
+    reference = None
+    if name in REFERENCE:
+        reference = held_out(meta[REFERENCE[name]], flat, workers)
+        reference.update(pooled(reference, sides))
     target = MODELS / SHIPPED[name][0]
     shutil.copyfile(run_model(run), target)
     shutil.copyfile(
         run / "learning_curve.png", target.with_name(f"{target.stem}_learning_curve.png")
     )
+    curve = None
+    if checkpoints(run):
+        curve = held_out_curve(run, sides["default"][0][0], workers)
+        plot_held_out_curve(
+            curve,
+            target.with_name(f"{target.stem}_held_out_curve.png"),
+            f"{name}, seed {shipped_seed}: held-out success",
+        )
     meta = {
         **meta,
-        "held_out": {"per_seed": per_seed, "summary": summary, "reference": reference},
+        "held_out": {
+            "per_seed": per_seed,
+            "per_seed_sides": per_seed_sides,
+            "summary": summary,
+            "reference": reference,
+        },
+        "held_out_curve": curve,
         "seeds": {
             str(s): {"wall_time_s": m["wall_time_s"], "timesteps": m["timesteps"]}
             for s, (_, m) in metas.items()
@@ -317,7 +461,7 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
     }
     write_json(target.with_suffix(".json"), meta)
     target.with_suffix(".md").write_text(
-        card(name, meta, per_seed, summary, shipped_seed, reference)
+        card(name, meta, per_seed, summary, shipped_seed, reference, per_seed_sides)
     )
     return target
 

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from smm_gym.baselines.common import EVAL_SEED, learning_curve, load_recipe, versions, write_json
-from smm_gym.baselines.scenes import eval_scenes, training_scenes
+from smm_gym.baselines.scenes import eval_scenes, randomization, training_scenes
 from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import EpisodeSpec
 from smm_gym.controllers.feature import to_grey_u8
@@ -39,6 +39,9 @@ RELATIVE_FLOOR = 0.02
 #: 1/255; differences near the goal are a few grey levels).
 DIFFERENCE_GAIN = 8.0
 
+
+#: Recipe keys a recipe may leave out: the env's arguments, the domain randomisation.
+OPTIONAL_KEYS = ("env_kwargs", "randomize")
 
 #: Network layouts (the recipe's ``architecture``): ``siamese`` (the shipped 0.3 models)
 #: encodes each image apart; ``stacked`` encodes the pair as one image.
@@ -145,15 +148,30 @@ def weight_floor(labels):
     return labels.abs().amax(dim=1, keepdim=True) + RELATIVE_FLOOR
 
 
-def render_pairs(env, offsets: np.ndarray, size: int, columns: list[int]):
+#: Steps over which a randomised view's perturbation is drawn (the lighting drift's period
+#: is 80-200 steps: any phase).
+RANDOMIZE_STEPS = 200
+
+
+def render_pairs(
+    env, offsets: np.ndarray, size: int, columns: list[int], rng: np.random.Generator | None = None
+):
     """Network inputs (N, 1, size, size) of the views at ``wTd @ offset`` and their labels
-    (N, len(columns)): ``pose_error`` on the env's axes."""
+    (N, len(columns)): ``pose_error`` on the env's axes. With ``rng``, each view gets the env's
+    perturbations (the recipe's domain randomisation), drawn afresh from ``rng``."""
     base = env.unwrapped
     wTd = base.desired_pose
+    perturbations = base.perturbations if rng is not None else ()
     images, labels = [], []
     for offset in offsets:
         wTc = wTd @ make_pose(offset[:3], offset[3:])
-        images.append(prepare(base.render_view(wTc), size))
+        image = base.render_view(wTc)
+        for perturbation in perturbations:
+            perturbation.reset(rng, base)
+            shape = image.shape
+            image = perturbation.apply(image, wTc, int(rng.integers(RANDOMIZE_STEPS)))
+            image = image.reshape(shape)
+        images.append(prepare(image, size))
         labels.append(pose_error(wTc, wTd)[columns])
     return np.stack(images), np.array(labels, dtype=np.float32)
 
@@ -264,10 +282,11 @@ def train_posereg(
     from tqdm.auto import tqdm
 
     recipe = load_recipe("posereg", env_id)
-    unknown = set(recipe_overrides or {}) - set(recipe)
+    unknown = set(recipe_overrides or {}) - set(recipe) - set(OPTIONAL_KEYS)
     if unknown:
         raise ValueError(
-            f"unknown posereg recipe keys {sorted(unknown)}: expected {sorted(recipe)}"
+            f"unknown posereg recipe keys {sorted(unknown)}: expected "
+            f"{sorted({*recipe, *OPTIONAL_KEYS})}"
         )
     recipe.update(recipe_overrides or {})
     out = Path(out_dir)
@@ -279,7 +298,9 @@ def train_posereg(
         k: tuple(v) if isinstance(v, list) else v for k, v in recipe.get("env_kwargs", {}).items()
     }
     scenes = training_scenes(recipe, seed)
-    env = _scene_env(env_id, 10, env_kwargs, scenes[0])
+    randomize = randomization(recipe)
+    train_kwargs = {**env_kwargs, **({"perturbations": randomize} if randomize else {})}
+    env = _scene_env(env_id, 10, train_kwargs, scenes[0])
     _, info = env.reset(seed=seed)
     axes = tuple(info["twist_axes"])
     columns = [TWIST_AXES.index(a) for a in axes]
@@ -296,9 +317,11 @@ def train_posereg(
     scene_of = np.arange(timesteps) * len(scenes) // timesteps
     inputs, labels, desired_images = [], [], []
     for k, scene in enumerate(tqdm(scenes, desc="posereg scenes", disable=not progress_bar)):
-        env = env if k == 0 else _scene_env(env_id, 10, env_kwargs, scene)
+        env = env if k == 0 else _scene_env(env_id, 10, train_kwargs, scene)
         env.reset(seed=seed)
-        pairs, pair_labels = render_pairs(env, offsets[scene_of == k], size, columns)
+        pairs, pair_labels = render_pairs(
+            env, offsets[scene_of == k], size, columns, rng if randomize else None
+        )
         inputs.append(pairs)
         labels.append(pair_labels)
         desired_images.append(prepare(env.unwrapped.render_view(env.unwrapped.desired_pose), size))
@@ -328,6 +351,7 @@ def train_posereg(
         "label_scale": scale.tolist(),
         "env_kwargs": env_kwargs,
         "scenes": list(scenes),
+        "randomize": list(randomize),
         "eval_scenes": list(curve_scenes),
         "timesteps": timesteps,
         "deployment": f"PBVS (gain 2/s) on the network's prediction; steps are the rendered "

@@ -10,6 +10,11 @@ A recipe's ``scenes`` key says which:
 No test-split scene is ever a training scene: a named one is refused with its name. The
 learning-curve episodes run on ``eval_scenes(recipe, seed)``: tune-split scenes drawn apart
 from the training ones, from start seeds of the tune split (``EVAL_SEED``).
+
+Domain randomisation is the recipe's ``randomize``: a list of the envs' own perturbations of
+the current view (``"lighting"``: gain and bias drift and moving light spots; ``"noisy"``:
+Gaussian sensor noise; ``envs.textured_plane_env``), applied to every training view and
+never to the desired image (``randomization``).
 """
 
 from __future__ import annotations
@@ -19,6 +24,9 @@ from typing import Any
 import numpy as np
 
 from smm_gym.benchmark.splits import DEAD_LEAVES_SHARE, TUNE
+
+#: The perturbations a recipe's ``randomize`` may name.
+RANDOMIZATIONS = ("lighting", "noisy")
 
 #: Offset of the generator that draws the learning curve's scenes from the training ones'.
 EVAL_STREAM = 7919
@@ -56,3 +64,14 @@ def eval_scenes(recipe: dict[str, Any], seed: int, count: int) -> tuple[str | No
     if recipe.get("scenes", "default") == "default":
         return training_scenes(recipe, seed) * count
     return _draw(recipe, seed, count, EVAL_STREAM)
+
+
+def randomization(recipe: dict[str, Any]) -> tuple[str, ...]:
+    """The recipe's domain randomisation: perturbation names of ``RANDOMIZATIONS``."""
+    names = recipe.get("randomize", [])
+    if not (isinstance(names, list) and all(n in RANDOMIZATIONS for n in names)):
+        raise ValueError(
+            f"recipe randomize must be a list of {', '.join(map(repr, RANDOMIZATIONS))}, "
+            f"got {names!r}"
+        )
+    return tuple(names)

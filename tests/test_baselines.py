@@ -27,6 +27,7 @@ from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
 from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import make_training_env, servo_images
 from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.benchmark.splits import TEST
 
 TINY = {
     "n_steps": 64,
@@ -533,6 +534,50 @@ def test_model_card_reports_spread_targets_and_reference():
     # precise 0 % against smm-lm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
     assert "precise >= `smm-lm` + 10 points (90 %): 0 %, missed by 90 points." in text
     assert "within_1cm never below `smm-lm` (90 %): 40 %, missed by 50 points." in text
+
+
+def test_model_card_pools_the_sides_and_states_the_gap():
+    from smm_gym.baselines.model_card import card, cells, pooled, summarise
+
+    sides = cells("posereg")
+    assert [s for s in sides] == ["default", "tune", "test"]
+    assert all(c[1].startswith("tune-shells-") for c in sides["tune"])
+    assert {c[1].removeprefix("test-shells-") for c in sides["test"]} == set(TEST.scenes())
+
+    def results(tune_hit: float, test_hit: float) -> dict:
+        out = {}
+        for side, hit in (("default", 1.0), ("tune", tune_hit), ("test", test_hit)):
+            for k, (env, scenario, _) in enumerate(sides[side]):
+                rate = hit if k else 0.0  # the first cell of a side fails: pooled by episodes
+                out[f"{env}/{scenario}"] = {
+                    "episodes": 10 if k else 30,
+                    "precise": rate / 2,
+                    "within_1cm": rate,
+                }
+        return out
+
+    per_seed = {0: results(1.0, 0.5), 1: results(1.0, 0.7)}
+    per_side = {s: pooled(r, sides) for s, r in per_seed.items()}
+    n_test = len(sides["test"])
+    assert per_side[0]["test"]["episodes"] == 30 + 10 * (n_test - 1)
+    assert per_side[0]["test"]["within_1cm"] == pytest.approx(
+        0.5 * 10 * (n_test - 1) / (30 + 10 * (n_test - 1))
+    )
+    summary = {**summarise(per_seed), **summarise(per_side)}
+    meta = {
+        "algo": "posereg",
+        "env": "smm_gym/Planar3DoF-v0",
+        "recipe": {"version": 3, "scenes": "tune", "scene_count": 512},
+        "timesteps": 1000,
+        "wall_time_s": 60.0,
+        "env_steps_per_s": 20.0,
+    }
+    text = card("posereg", meta, per_seed, summary, 0, None, per_side)
+    gap = summary["tune"]["within_1cm"]["mean"] - summary["test"]["within_1cm"]["mean"]
+    assert f"Generalisation gap (tune minus test): {100 * gap:+.0f} points within 1 cm" in text
+    test_mean = summary["test"]["within_1cm"]["mean"]
+    assert f"test within_1cm >= 90 %: {100 * test_mean:.0f} %, missed by" in text
+    assert "512 drawn from the tune split" in text
 
 
 def test_student_card_checks_the_shipped_ppo_6dof_on_shared_cells(monkeypatch):

@@ -8,7 +8,14 @@ import pytest
 
 pytest.importorskip("torch")
 
-from smm_gym.baselines.posereg import PoseRegressionServo, build_net, prepare, sample_offsets
+from smm_gym.baselines.common import env_kwargs
+from smm_gym.baselines.posereg import (
+    PoseRegressionServo,
+    build_net,
+    prepare,
+    render_pairs,
+    sample_offsets,
+)
 from smm_gym.baselines.train import train
 from smm_gym.benchmark import splits
 from smm_gym.benchmark.evaluation import evaluate
@@ -109,6 +116,35 @@ def test_training_on_the_tune_split_renders_no_test_scene_and_no_test_start(monk
     assert seeds and all(s is not None and s < splits.TEST_SEED_START for s in seeds)
 
 
+def test_domain_randomisation_perturbs_the_training_views_only(tmp_path):
+    """``randomize`` puts the env's lighting and noise on every training view (the labels and
+    the desired image stay clean); the same generator seed gives the same views."""
+    env = make_env("Planar3DoF-v0", 5, perturbations=("lighting", "noisy"))
+    observation, _ = env.reset(seed=0)
+    offsets = np.zeros((4, 6))
+    offsets[:, 0] = np.linspace(0.0, 0.1, 4)
+    clean, labels = render_pairs(env, offsets, 32, [0, 1, 5])
+    noisy, noisy_labels = render_pairs(env, offsets, 32, [0, 1, 5], np.random.default_rng(1))
+    again, _ = render_pairs(env, offsets, 32, [0, 1, 5], np.random.default_rng(1))
+    np.testing.assert_array_equal(labels, noisy_labels)
+    np.testing.assert_array_equal(noisy, again)
+    assert np.abs(noisy - clean).mean() > 0.5 / 255  # more than rounding
+    np.testing.assert_array_equal(
+        observation["desired_image"], env.unwrapped.render_view(env.unwrapped.desired_pose)
+    )
+    with pytest.raises(ValueError, match="recipe randomize must be a list of 'lighting', 'noisy'"):
+        train(
+            "posereg",
+            "Planar3DoF-v0",
+            10,
+            out_dir=tmp_path,
+            recipe_overrides={"randomize": ["fog"]},
+        )
+    assert env_kwargs({"image_size": [8, 8], "max_episode_steps": 5, "randomize": ["noisy"]})[
+        "perturbations"
+    ] == ("noisy",)
+
+
 def test_a_recipe_naming_a_test_scene_is_refused(tmp_path):
     with pytest.raises(ValueError, match="recipe scene 'text' is a test-split scene"):
         train(
@@ -130,6 +166,10 @@ def test_training_saves_weights_metadata_and_curve(tiny_posereg, check_figure):
     assert len(meta["history"]) == 1 and meta["history"][0]["success"] in (0.0, 1.0)
     check_figure(tiny_posereg.parent / "learning_curve.png")
     assert not list(tiny_posereg.parent.glob("*.tmp"))
+    # the epoch's checkpoint, with its metadata: a loadable model for the held-out curve
+    checkpoint = tiny_posereg.parent / "checkpoints" / "step_400.pt"
+    assert checkpoint.read_bytes() == tiny_posereg.read_bytes()
+    assert isinstance(make_controller(f"sb3:{checkpoint}"), PoseRegressionServo)
 
 
 def test_saved_model_is_a_harness_controller_acting_pbvs_on_its_prediction(tiny_posereg):

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.benchmark.scenario_files import is_scenario_file, load_scenario_file
-from smm_gym.benchmark.splits import TEST
+from smm_gym.benchmark.splits import TEST, TUNE
 from smm_gym.geometry import Pose, invert_pose, look_at, make_pose, make_pose_euler
 
 
@@ -478,7 +478,30 @@ def _test_split() -> list[Scenario]:
     return cells
 
 
-SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness(), *_test_split())})
+def _tune_split() -> list[Scenario]:
+    """Shells over each of the tune split's scenes (``TUNE.scenes()``), starts drawn from its
+    first start seed: the in-distribution side of a learned model's card (it trained on these
+    photographs and on dead-leaves scenes of the same family)."""
+    first = TUNE.start_seed(0)
+    shells = _shell_offsets(seed=first)
+    return [
+        Scenario(
+            f"tune-shells-{scene}",
+            1,
+            f"tune split: 8 starts per radius in {SHELL_RADII} m drawn from tune seed {first}, "
+            f"over {scene!r}",
+            families=("Planar3DoF", "FreeCamera6DoF"),
+            offsets=shells,
+            env_kwargs={"texture": scene},
+            first_seed=first,
+        )
+        for scene in TUNE.scenes()
+    ]
+
+
+SCENARIOS.update(
+    {s.name: s for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split())}
+)
 
 
 def get_scenario(name: str) -> Scenario:
