@@ -92,6 +92,32 @@ class Student:
         self.optimizer = torch.optim.Adam(self.model.policy.parameters(), lr=learning_rate)
         self._torch = torch
 
+    def load_weights(self, run: Path, env_id: str) -> dict[str, Any]:
+        """Start from the student saved in ``run`` (a ``bc`` or ``dagger`` run of ``env_id``
+        with this network); what it was, for the metadata."""
+        from stable_baselines3 import PPO
+
+        if not (run / "model.zip").is_file() or not (run / "model.json").is_file():
+            raise FileNotFoundError(
+                f"no saved student in {str(run)!r}: expected model.zip and model.json"
+            )
+        saved = json.loads((run / "model.json").read_text())
+        if saved.get("algo") not in ("bc", "dagger") or saved.get("env") != env_id:
+            raise ValueError(
+                f"{str(run)!r} holds {saved.get('algo')!r} on {saved.get('env')!r}: expected a "
+                f"bc or dagger student on {env_id!r}"
+            )
+        weights = PPO.load(run / "model.zip", device="cpu").policy.state_dict()
+        try:
+            self.model.policy.load_state_dict(weights)
+        except RuntimeError as exc:
+            first = str(exc).splitlines()[1].strip() if "\n" in str(exc) else str(exc)
+            raise ValueError(
+                f"the student in {str(run)!r} has another network than the recipe's "
+                f"(policy, image_size): {first}"
+            ) from None
+        return {"run": str(run), "algo": saved["algo"], "dataset": saved.get("dataset")}
+
     def image(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """The student's input: ServoImages at its size, channel-first."""
         return np.ascontiguousarray(servo_images(observation, self.size).transpose(2, 0, 1))
@@ -183,12 +209,14 @@ def train_dagger(
     progress_bar: bool = True,
     overrides: dict[str, Any] | None = None,
     from_student: str | Path | None = None,
+    init_student: str | Path | None = None,
     **_: Any,
 ) -> Path:
     """Train a student for ``timesteps`` labelled states over the recipe's rounds, then the
     recipe's PPO fine-tuning if any; returns the path of ``model.zip``. ``from_student``: a
     run directory whose saved student (and DAgger learning curve) the fine-tuning starts from,
-    the rounds skipped."""
+    the rounds skipped. ``init_student``: a run directory of a ``bc`` (or ``dagger``) student
+    whose weights the rounds start from."""
     from tqdm import tqdm
 
     env_id = full_env_id(env_id)
@@ -200,6 +228,7 @@ def train_dagger(
         return _finetune_saved(Path(from_student), env_id, recipe, seed, out, progress_bar)
     rng = np.random.default_rng(seed)
     student = Student(env_id, recipe, seed, recipe["student_learning_rate"])
+    initial = None if init_student is None else student.load_weights(Path(init_student), env_id)
     env = gym.make(env_id, **_teacher_env_kwargs(recipe))
     rounds = int(recipe["rounds"])
     per_round = max(timesteps // rounds, 1)
@@ -230,6 +259,8 @@ def train_dagger(
             best = (success, k, copy.deepcopy(student.model.policy.state_dict()))
     title = f"DAgger ({teacher} teacher) on {env_id}"
     metadata = {"algo": "dagger", "teacher": teacher, "env": env_id, "seed": seed}
+    if initial is not None:
+        metadata["init_student"] = initial
     if best is not None:  # the recipe's keep_best: the last round of the best evaluation
         student.model.policy.load_state_dict(best[2])
         metadata["kept_round"] = best[1]

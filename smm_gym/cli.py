@@ -186,6 +186,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 ("teacher", args.teacher),
                 ("base", args.base),
                 ("from_student", args.from_student),
+                ("init_student", args.init_student),
                 ("dataset", args.dataset),
                 (
                     "recipe_overrides" if args.algo == "posereg" else "overrides",
@@ -353,6 +354,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN",
         help="dagger: fine-tune the student saved in RUN (its model.zip and model.json) "
         "instead of running the DAgger rounds again",
+    )
+    tr.add_argument(
+        "--init-student",
+        metavar="RUN",
+        help="dagger: start the rounds from the student saved in RUN (a bc or dagger run)",
     )
     tr.add_argument(
         "--recipe-arg",

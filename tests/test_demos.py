@@ -75,3 +75,43 @@ def test_behaviour_cloning_trains_from_the_dataset_and_loads_as_a_controller(dem
         train("bc", "FreeCamera6DoF-v0", 20, out_dir=tmp_path, dataset=name, overrides=tiny)
     with pytest.raises(ValueError, match="give its name"):
         train("bc", "Planar3DoF-v0", 20, out_dir=tmp_path)
+
+
+def test_dagger_rounds_can_start_from_the_bc_student(demos, tmp_path):
+    """With a zero learning rate the DAgger student ends with the BC student's weights, so
+    they were carried over; a student of another env is refused by name."""
+    import torch
+    from stable_baselines3 import PPO
+
+    small = {"image_size": [36, 36], "n_steps": 64, "batch_size": 64, "eval_episodes": 1}
+    bc = train(
+        "bc",
+        "Planar3DoF-v0",
+        20,
+        out_dir=tmp_path / "bc",
+        dataset=demos,
+        overrides={**small, "epochs": 1, "max_episode_steps": 10},
+    )
+    short = {**small, "rounds": 1, "epochs": 1, "max_episode_steps": 10}
+    path = train(
+        "dagger",
+        "Planar3DoF-v0",
+        10,
+        out_dir=tmp_path / "dagger",
+        progress_bar=False,
+        init_student=bc.parent,
+        overrides={**short, "student_learning_rate": 0.0},
+    )
+    meta = json.loads(path.with_name("model.json").read_text())
+    assert meta["init_student"]["algo"] == "bc" and meta["init_student"]["dataset"]["name"] == demos
+    started, cloned = (PPO.load(p, device="cpu").policy.state_dict() for p in (path, bc))
+    assert all(torch.equal(started[k], cloned[k]) for k in cloned)
+    with pytest.raises(ValueError, match="expected a bc or dagger student on 'smm_gym/FreeCamera"):
+        train(
+            "dagger",
+            "FreeCamera6DoF-v0",
+            10,
+            out_dir=tmp_path / "wrong",
+            init_student=bc.parent,
+            overrides=short,
+        )

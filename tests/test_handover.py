@@ -83,3 +83,20 @@ def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
     assert records[0]["success"]  # precise: the direct servo finished
     (planar,) = evaluate("posereg-6dof+smm", "Planar3DoF-v0", "paper-table1", episodes=1)
     assert "trained on the axes" in planar["failure"]  # named at reset, not deep in a step
+
+
+def test_a_hand_over_naming_what_the_env_cannot_run_fails_with_the_names():
+    pytest.importorskip("torch")
+    from smm_gym.benchmark.harness import make_env
+    from smm_gym.controllers.handover import hand_over
+    from smm_gym.controllers.registry import CONTROLLERS
+
+    with pytest.raises(ValueError, match="unknown controller 'no-such-servo'"):
+        hand_over("posereg", "no-such-servo")
+    if "posereg" not in CONTROLLERS:
+        pytest.skip("the shipped posereg model is absent")
+    policy = hand_over("posereg", "smm")  # the planar regressor on the 6-DOF camera
+    env = make_env("FreeCamera6DoF-v0", 5)
+    observation, info = env.reset(seed=0)
+    with pytest.raises(ValueError, match="posereg was trained on the axes \\('vx', 'vy', 'wz'\\)"):
+        policy.reset(observation, info)

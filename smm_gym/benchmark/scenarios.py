@@ -499,9 +499,7 @@ def _tune_split() -> list[Scenario]:
     ]
 
 
-SCENARIOS.update(
-    {s.name: s for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split())}
-)
+SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split())})
 
 
 def get_scenario(name: str) -> Scenario:
