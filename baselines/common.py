@@ -16,14 +16,10 @@ import numpy as np
 
 from smm_gym.baselines.scenes import randomization
 from smm_gym.benchmark.harness import full_env_id
-from smm_gym.benchmark.splits import TEST_SEED_START
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: ``smm-gym train --algo`` values.
 ALGORITHMS = ("ppo", "sac", "dagger", "residual", "posereg", "bc")
-#: Seeds of the learning curves' episodes start here: tune-split start seeds (the test split's
-#: begin at ``splits.TEST_SEED_START``), far from the training seeds.
-EVAL_SEED = TEST_SEED_START - 100_000
 #: Keys of a recipe that are the suite's, not the algorithm's.
 SUITE_KEYS = (
     "timesteps",

@@ -24,11 +24,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from smm_gym.baselines.common import (
-    EVAL_SEED,
     algo_kwargs,
     env_kwargs,
     learning_curve,
@@ -38,7 +36,14 @@ from smm_gym.baselines.common import (
     versions,
     write_json,
 )
-from smm_gym.baselines.wrappers import make_training_env, servo_images
+from smm_gym.baselines.scenes import (
+    EVAL_SEED,
+    eval_scenes,
+    scene_metadata,
+    training_scenes,
+    training_seed,
+)
+from smm_gym.baselines.wrappers import make_training_env, scene_env, servo_images
 from smm_gym.benchmark.harness import full_env_id
 
 #: info keys a privileged teacher may read (the oracles of smm_gym.controllers).
@@ -78,7 +83,11 @@ class Student:
             make_training_env,
             n_envs=int(recipe.get("n_envs", 1)),
             seed=seed,
-            env_kwargs={"env_id": env_id, **training_env_kwargs(recipe)},
+            env_kwargs={
+                "env_id": env_id,
+                "scenes": training_scenes(recipe, seed)[:1],
+                **training_env_kwargs(recipe),
+            },
         )
         self.model = PPO(
             policy_class(recipe["policy"]),
@@ -169,13 +178,15 @@ def rollout(env, teacher_name, student, steps, drive_with_teacher, rng, seed):
                 and info["translation_error"] < 0.01
                 and info["rotation_error"] < 1.0
             )
-            observation, info = env.reset(seed=int(rng.integers(2**31)))
+            observation, info = env.reset(seed=training_seed(rng))
             teacher.reset(observation, info)
     return np.stack(images), np.stack(labels).astype(np.float32), finals
 
 
 def held_out_success(env_id, recipe, teacher_name, student, episodes, seed) -> float:
-    env = gym.make(env_id, **_teacher_env_kwargs(recipe))
+    """The student's rate within 1 cm and 1 deg over ``episodes`` tune-split starts (seeds from
+    ``EVAL_SEED``), on the recipe's learning-curve scenes."""
+    env = scene_env(env_id, eval_scenes(recipe, seed, episodes), **_teacher_env_kwargs(recipe))
     finals = []
     for k in range(episodes):
         observation, info = env.reset(seed=EVAL_SEED + seed * 1000 + k)
@@ -229,7 +240,8 @@ def train_dagger(
     rng = np.random.default_rng(seed)
     student = Student(env_id, recipe, seed, recipe["student_learning_rate"])
     initial = None if init_student is None else student.load_weights(Path(init_student), env_id)
-    env = gym.make(env_id, **_teacher_env_kwargs(recipe))
+    scenes = training_scenes(recipe, seed)
+    env = scene_env(env_id, scenes, **_teacher_env_kwargs(recipe))
     rounds = int(recipe["rounds"])
     per_round = max(timesteps // rounds, 1)
     images = np.empty((0, 3 * env.observation_space["image"].shape[2], *student.size), np.uint8)
@@ -259,6 +271,7 @@ def train_dagger(
             best = (success, k, copy.deepcopy(student.model.policy.state_dict()))
     title = f"DAgger ({teacher} teacher) on {env_id}"
     metadata = {"algo": "dagger", "teacher": teacher, "env": env_id, "seed": seed}
+    metadata.update(scene_metadata(scenes, eval_scenes(recipe, seed, recipe["eval_episodes"])))
     if initial is not None:
         metadata["init_student"] = initial
     if best is not None:  # the recipe's keep_best: the last round of the best evaluation
@@ -353,8 +366,12 @@ def finetune_with_ppo(
         **recipe,
         "policy_kwargs": {**recipe.get("policy_kwargs", {}), "share_features_extractor": False},
     }
-    venv = normalize_rewards(make_vec(env_id, recipe, int(recipe["n_envs"]), seed, False), recipe)
-    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
+    scenes = training_scenes(recipe, seed)
+    curve = eval_scenes(recipe, seed, int(recipe["eval_episodes"]))
+    venv = normalize_rewards(
+        make_vec(env_id, recipe, int(recipe["n_envs"]), seed, False, scenes), recipe
+    )
+    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False, curve))
     model = new_model(PPO, recipe, venv, seed, out)
     weights = {}
     for key, value in student_policy.state_dict().items():

@@ -187,20 +187,24 @@ def pooled(results: dict[str, Any], sides: dict[str, tuple[Cell, ...]]) -> dict[
 
 
 def summarise(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
-    """Mean, min and max over seeds of every rate of every cell."""
-    first = next(iter(per_seed.values()))
-    summary = {}
-    for cell, rates in first.items():
-        summary[cell] = {}
-        for key in rates:
-            if key.endswith("episodes"):
+    """Mean, min and max over the seeds measured on it (``seeds``) of every rate of every
+    cell."""
+    summary: dict[str, Any] = {}
+    for results in per_seed.values():
+        for cell, rates in results.items():
+            if cell in summary:
                 continue
-            values = [per_seed[s][cell][key] for s in per_seed]
-            summary[cell][key] = {
-                "mean": statistics.fmean(values),
-                "min": min(values),
-                "max": max(values),
-            }
+            measured = [s for s in per_seed if cell in per_seed[s]]
+            summary[cell] = {"seeds": len(measured)}
+            for key in rates:
+                if key.endswith("episodes"):
+                    continue
+                values = [per_seed[s][cell][key] for s in measured]
+                summary[cell][key] = {
+                    "mean": statistics.fmean(values),
+                    "min": min(values),
+                    "max": max(values),
+                }
     return summary
 
 
@@ -328,11 +332,18 @@ def card(
     ]
     sides = [side for side in SIDES if side in summary]
     if sides:
+        only_shipped = metadata.get("held_out", {}).get("sides_of_shipped_seed_only")
         lines += [
             "Held-out success on each side (mean over seeds [min, max]): `default` the "
             "leaderboard's starts on the default scene, `tune` shells over the tune split's "
             "scenes, `test` shells over the test split's (scenes and starts no training or "
-            "tuning saw):",
+            "tuning saw)"
+            + (
+                f"; the sides are of the shipped seed {shipped_seed} alone (the other seeds' "
+                "runs were not kept), the default cells below of every seed:"
+                if only_shipped
+                else ":"
+            ),
             "",
             "| side | episodes per seed | within 1 cm, 1 deg | precise (1 mm, 0.1 deg) | "
             "shells <= 0.3 m within 1 cm |",
@@ -466,14 +477,63 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
     return target
 
 
+def recard(name: str, workers: int = 1, cache: Path = Path("runs/recard")) -> Path:
+    """Add the tune and test sides to a shipped model's card whose other seeds' runs were not
+    kept: the shipped model alone on those sides (its card says so), every seed on the default
+    side as before. The shipped model's results are kept in ``cache/NAME``."""
+    if name not in SHIPPED:
+        raise ValueError(f"unknown shipped model {name!r}: expected one of {', '.join(SHIPPED)}")
+    target = MODELS / SHIPPED[name][0]
+    meta = json.loads(target.with_suffix(".json").read_text())
+    run = cache / name
+    run.mkdir(parents=True, exist_ok=True)
+    copy = run / ("model.pt" if target.suffix == ".pt" else "model.zip")
+    if not copy.exists() or copy.read_bytes() != target.read_bytes():
+        shutil.copyfile(target, copy)
+    shutil.copyfile(target.with_suffix(".json"), run / "model.json")
+    sides = cells(name)
+    new_cells = sides["tune"] + sides["test"]
+    shipped_seed = int(meta["seed"])
+    per_seed = {int(s): r for s, r in meta["held_out"]["per_seed"].items()}
+    per_seed[shipped_seed] = {**per_seed[shipped_seed], **cached_held_out(run, new_cells, workers)}
+    per_seed_sides = {shipped_seed: pooled(per_seed[shipped_seed], sides)}
+    summary = {**summarise(per_seed), **summarise(per_seed_sides)}
+    reference = meta["held_out"].get("reference")
+    if name in REFERENCE:
+        reference = {**reference, **held_out(meta[REFERENCE[name]], new_cells, workers)}
+        reference.update(pooled(reference, sides))
+    meta["held_out"] = {
+        "per_seed": per_seed,
+        "per_seed_sides": per_seed_sides,
+        "summary": summary,
+        "reference": reference,
+        "sides_of_shipped_seed_only": True,
+    }
+    write_json(target.with_suffix(".json"), meta)
+    target.with_suffix(".md").write_text(
+        card(name, meta, per_seed, summary, shipped_seed, reference, per_seed_sides)
+    )
+    return target
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("name", choices=sorted(SHIPPED))
-    parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--ship", type=int, required=True, help="the seed to ship")
+    parser.add_argument("runs", nargs="*", type=Path)
+    parser.add_argument("--ship", type=int, help="the seed to ship")
+    parser.add_argument(
+        "--recard",
+        action="store_true",
+        help="add the tune and test sides to the shipped model's card (its runs not kept)",
+    )
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args()
-    print(ship(args.name, args.runs, args.ship, args.workers))
+    if args.recard:
+        print(recard(args.name, args.workers))
+    elif args.runs and args.ship is not None:
+        print(ship(args.name, args.runs, args.ship, args.workers))
+    else:
+        parser.error("give the runs and --ship SEED, or --recard")
 
 
 if __name__ == "__main__":

@@ -24,8 +24,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from smm_gym.baselines.common import EVAL_SEED, learning_curve, load_recipe, versions, write_json
-from smm_gym.baselines.scenes import eval_scenes, randomization, training_scenes
+from smm_gym.baselines.common import learning_curve, load_recipe, versions, write_json
+from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, randomization, training_scenes
 from smm_gym.benchmark.harness import make_env, run_episode
 from smm_gym.benchmark.scenarios import EpisodeSpec
 from smm_gym.controllers.feature import to_grey_u8

@@ -22,12 +22,12 @@ import numpy as np
 from gymnasium import spaces
 
 from smm_gym.baselines.common import (
-    EVAL_SEED,
     env_kwargs,
     load_recipe,
 )
-from smm_gym.baselines.rl import learn_and_save, new_model, normalize_rewards
-from smm_gym.baselines.wrappers import ServoImages
+from smm_gym.baselines.rl import learn_and_save, new_model, normalize_rewards, vec_over_scenes
+from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, scene_metadata, training_scenes
+from smm_gym.baselines.wrappers import ServoImages, scene_env
 from smm_gym.benchmark.harness import full_env_id
 
 
@@ -119,11 +119,12 @@ def make_residual_env(
     gate: ResidualGate,
     size: tuple[int, int],
     seed: int | None = None,
+    scenes: tuple[str | None, ...] = (None,),
     **kwargs: Any,
 ) -> gym.Env:
     """The env as the residual agent sees it: residual actions, ``ServoImages`` of ``size``
-    (the base controller sees the env's own images)."""
-    env = ServoImages(ResidualAction(gym.make(env_id, **kwargs), base, scale, gate), size)
+    (the base controller sees the env's own images); on ``scenes`` (``scene_env``)."""
+    env = ServoImages(ResidualAction(scene_env(env_id, scenes, **kwargs), base, scale, gate), size)
     if seed is not None:
         env.reset(seed=seed)
     return env
@@ -151,7 +152,6 @@ def train_residual(
 ) -> Path:
     """Train the residual with PPO; returns the path of ``model.zip``."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecTransposeImage
 
     env_id = full_env_id(env_id)
@@ -169,11 +169,13 @@ def train_residual(
     n_envs = int(n_envs or recipe["n_envs"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    scenes = training_scenes(recipe, seed)
+    curve = eval_scenes(recipe, seed, int(recipe["eval_episodes"]))
     venv = normalize_rewards(
-        make_vec_env(make_residual_env, n_envs=n_envs, seed=seed, env_kwargs=settings), recipe
+        vec_over_scenes(make_residual_env, n_envs, seed, scenes, False, **settings), recipe
     )
     eval_env = VecTransposeImage(
-        make_vec_env(make_residual_env, n_envs=1, seed=EVAL_SEED + seed, env_kwargs=settings)
+        vec_over_scenes(make_residual_env, 1, EVAL_SEED + seed, curve, False, **settings)
     )
     model = new_model(PPO, recipe, venv, seed, out)
     zero_residual(model)
@@ -187,6 +189,7 @@ def train_residual(
         "env": env_id,
         "seed": seed,
         "n_envs": n_envs,
+        **scene_metadata(scenes, curve),
     }
     return learn_and_save(
         model,

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from smm_gym.baselines.common import (
-    EVAL_SEED,
     algo_kwargs,
     learning_curve,
     load_recipe,
@@ -25,6 +24,7 @@ from smm_gym.baselines.common import (
     write_json,
 )
 from smm_gym.baselines.curriculum import StartCurriculum
+from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, scene_metadata, training_scenes
 from smm_gym.baselines.wrappers import make_training_env
 from smm_gym.benchmark.harness import full_env_id
 
@@ -45,35 +45,70 @@ def normalize_rewards(venv, recipe: dict[str, Any]):
     )
 
 
-def make_vec(env_id: str, recipe: dict[str, Any], n_envs: int, seed: int, subprocess: bool):
+def make_vec(
+    env_id: str,
+    recipe: dict[str, Any],
+    n_envs: int,
+    seed: int,
+    subprocess: bool,
+    scenes: tuple[str | None, ...] = (None,),
+):
     """``n_envs`` training envs: one native vector env (``NativeVecEnv``, the envs stepped as
-    one batch) where the id has one and the recipe's ``vec_env`` is ``"native"`` (the
-    default), else a DummyVecEnv (``"dummy"``); SubprocVecEnv workers that build their own
-    envs with ``subprocess``. All three give the same observations and rewards."""
+    one batch) where the id has one, the recipe's ``vec_env`` is ``"native"`` (the default)
+    and the envs share one scene, else a DummyVecEnv; SubprocVecEnv workers that build their
+    own envs with ``subprocess``. All three give the same observations and rewards. Over
+    several ``scenes``, env ``i`` samples its episodes' scenes from ``scenes[i::n_envs]``."""
     import gymnasium as gym
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import VecMonitor
 
     from smm_gym.baselines.native_vec_env import NativeVecEnv
 
+    scenes = tuple(dict.fromkeys(scenes))  # distinct, in order
     choice = recipe.get("vec_env", "native")
     if choice not in ("native", "dummy"):
         raise ValueError(f"recipe vec_env must be 'native' or 'dummy', got {choice!r}")
     native = gym.spec(env_id).vector_entry_point is not None and choice == "native"
-    if native and not subprocess:
+    if native and not subprocess and tuple(scenes) == (None,):
         kwargs = training_env_kwargs(recipe)
         venv = NativeVecEnv(env_id, n_envs, **kwargs)
         venv.seed(seed)
         return VecMonitor(venv)  # episode returns for SB3's logs, as make_vec_env's Monitor
-    vec_cls = SubprocVecEnv if subprocess and n_envs > 1 else DummyVecEnv
-    return make_vec_env(
+    return vec_over_scenes(
         make_training_env,
-        n_envs=n_envs,
-        seed=seed,
-        vec_env_cls=vec_cls,
-        vec_env_kwargs={"start_method": "spawn"} if vec_cls is SubprocVecEnv else None,
-        env_kwargs={"env_id": env_id, **training_env_kwargs(recipe)},
+        n_envs,
+        seed,
+        scenes,
+        subprocess,
+        env_id=env_id,
+        **training_env_kwargs(recipe),
     )
+
+
+def vec_over_scenes(
+    make, n_envs: int, seed: int, scenes: tuple[str | None, ...], subprocess: bool, **kwargs
+):
+    """SB3's ``make_vec_env(make, n_envs, seed, env_kwargs=kwargs)`` (env ``i`` first reset
+    with ``seed + i``, wrapped in a ``Monitor``), env ``i`` given ``scenes=scenes[i::n_envs]``
+    (all of them round-robin when there are fewer scenes than envs)."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    def thunk(i: int):
+        share = tuple(scenes[i::n_envs]) or (scenes[i % len(scenes)],)
+
+        def build():
+            env = make(**kwargs, scenes=share)
+            env.action_space.seed(seed + i)
+            return Monitor(env)
+
+        return build
+
+    if subprocess and n_envs > 1:
+        venv = SubprocVecEnv([thunk(i) for i in range(n_envs)], start_method="spawn")
+    else:
+        venv = DummyVecEnv([thunk(i) for i in range(n_envs)])
+    venv.seed(seed)  # the first reset of env i with seed + i, as make_vec_env
+    return venv
 
 
 def train_rl(
@@ -96,8 +131,10 @@ def train_rl(
     n_envs = int(n_envs or recipe["n_envs"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    venv = normalize_rewards(make_vec(env_id, recipe, n_envs, seed, subprocess), recipe)
-    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False))
+    scenes = training_scenes(recipe, seed)
+    venv = normalize_rewards(make_vec(env_id, recipe, n_envs, seed, subprocess, scenes), recipe)
+    curve = eval_scenes(recipe, seed, int(recipe["eval_episodes"]))
+    eval_env = VecTransposeImage(make_vec(env_id, recipe, 1, EVAL_SEED + seed, False, curve))
     model = new_model({"ppo": PPO, "sac": SAC}[algo], recipe, venv, seed, out)
     return learn_and_save(
         model,
@@ -112,6 +149,7 @@ def train_rl(
             "seed": seed,
             "n_envs": n_envs,
             "velocity_limits": velocity_limits(eval_env),
+            **scene_metadata(scenes, curve),
         },
         f"{algo.upper()} on {env_id}",
         progress_bar,

@@ -23,7 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.benchmark.splits import DEAD_LEAVES_SHARE, TUNE
+from smm_gym.benchmark.splits import DEAD_LEAVES_SHARE, TEST_SEED_START, TUNE
+
+#: Seeds of the learning curves' episodes start here: tune-split start seeds (the test split's
+#: begin at ``splits.TEST_SEED_START``), far from the training seeds.
+EVAL_SEED = TEST_SEED_START - 100_000
 
 #: The perturbations a recipe's ``randomize`` may name.
 RANDOMIZATIONS = ("lighting", "noisy")
@@ -75,3 +79,16 @@ def randomization(recipe: dict[str, Any]) -> tuple[str, ...]:
             f"got {names!r}"
         )
     return tuple(names)
+
+
+def scene_metadata(scenes: tuple, curve: tuple) -> dict[str, Any]:
+    """The model card's record of the training and learning-curve scenes (none: the env's
+    own scene)."""
+    if tuple(scenes) == (None,):
+        return {}
+    return {"scenes": list(scenes), "eval_scenes": list(dict.fromkeys(curve))}
+
+
+def training_seed(rng: np.random.Generator) -> int:
+    """A fresh episode seed for training: a tune-split start seed below ``EVAL_SEED``."""
+    return int(rng.integers(EVAL_SEED))

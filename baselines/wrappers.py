@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import cv2
@@ -9,6 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import RescaleAction
+
+from smm_gym.baselines.scenes import training_seed
 
 
 class ServoImages(gym.ObservationWrapper):
@@ -43,16 +46,66 @@ def servo_images(observation: dict[str, np.ndarray], size: tuple[int, int] | Non
     return np.concatenate([current, desired, difference.astype(np.uint8)], axis=-1)
 
 
+#: Stream of the generator that draws a ``SceneSampler``'s scenes (apart from the env's own).
+SCENE_STREAM = 104_729
+
+
+class SceneSampler(gym.Wrapper):
+    """An env over several scenes: each reset draws the episode's scene (uniform over
+    ``scenes``) and resets that scene's env, built by ``make(scene)`` when first drawn and
+    kept. The draws come from a generator seeded by the reset seed; a reset without one seeds
+    the drawn env from that generator (a tune-split seed, ``training_seed``), so a seeded
+    first reset fixes every later episode."""
+
+    def __init__(self, make: Callable[[str], gym.Env], scenes: Sequence[str]) -> None:
+        if not scenes:
+            raise ValueError("a SceneSampler needs at least one scene")
+        self._make, self.scenes = make, tuple(scenes)
+        self._envs: dict[str, gym.Env] = {}
+        self.scene = self.scenes[0]
+        super().__init__(self._env(self.scene))
+        self._draws = np.random.default_rng(SCENE_STREAM)
+
+    def _env(self, scene: str) -> gym.Env:
+        if scene not in self._envs:
+            self._envs[scene] = self._make(scene)
+        return self._envs[scene]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._draws = np.random.default_rng([seed, SCENE_STREAM])
+        else:
+            seed = training_seed(self._draws)
+        self.scene = self.scenes[int(self._draws.integers(len(self.scenes)))]
+        self.env = self._env(self.scene)
+        observation, info = self.env.reset(seed=seed, options=options)
+        return observation, {**info, "scene": self.scene}
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+
+
+def scene_env(env_id: str, scenes: Sequence[str | None] = (None,), **env_kwargs: Any) -> gym.Env:
+    """``gym.make(env_id, **env_kwargs)``, on ``scenes`` (textures; ``None``: the env's own)
+    through a ``SceneSampler`` when they are more than its own scene."""
+    scenes = tuple(dict.fromkeys(scenes))  # distinct, in order
+    if scenes == (None,):
+        return gym.make(env_id, **env_kwargs)
+    return SceneSampler(lambda scene: gym.make(env_id, **{**env_kwargs, "texture": scene}), scenes)
+
+
 def make_training_env(
     env_id: str,
     seed: int | None = None,
     size: tuple[int, int] | None = None,
+    scenes: Sequence[str | None] = (None,),
     **env_kwargs: Any,
 ) -> gym.Env:
     """The env as the RL baselines see it: actions in [-1, 1], ``ServoImages`` observations
     resized to ``size = (H, W)`` if given (a model then trains on the pipeline it is evaluated
-    on: the env's renders, area-resized)."""
-    env = gym.make(env_id, **env_kwargs)
+    on: the env's renders, area-resized); on ``scenes`` (``scene_env``)."""
+    env = scene_env(env_id, scenes, **env_kwargs)
     ones = np.ones(env.action_space.shape, np.float32)
     env = RescaleAction(env, min_action=-ones, max_action=ones)
     env = ServoImages(env, size)

@@ -20,8 +20,9 @@ from typing import Any
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecTransposeImage
 
-from smm_gym.baselines.common import EVAL_SEED, HYPERPARAMS, algo_kwargs, env_kwargs, load_recipe
+from smm_gym.baselines.common import HYPERPARAMS, algo_kwargs, env_kwargs, load_recipe
 from smm_gym.baselines.curriculum import StartCurriculum
+from smm_gym.baselines.scenes import EVAL_SEED
 from smm_gym.baselines.wrappers import make_training_env
 
 

@@ -599,3 +599,42 @@ def test_student_card_checks_the_shipped_ppo_6dof_on_shared_cells(monkeypatch):
     }
     text = model_card.card("student-smm", meta, per_seed, model_card.summarise(per_seed), 0)
     assert "shells within_1cm >= `ppo-6dof`'s (90 %): 80 %, missed by 10 points." in text
+
+
+def test_recard_adds_the_split_sides_of_the_shipped_seed(monkeypatch, tmp_path):
+    import shutil
+
+    from smm_gym.baselines import model_card
+    from smm_gym.baselines.sb3_policy import MODELS
+
+    for path in MODELS.glob("ppo_freecamera6dof*"):
+        shutil.copyfile(path, tmp_path / path.name)
+    before = json.loads((tmp_path / "ppo_freecamera6dof.json").read_text())["held_out"]
+    monkeypatch.setattr(model_card, "MODELS", tmp_path)
+
+    def fake(run, cells, workers=1):
+        assert (run / "model.zip").read_bytes() == (
+            tmp_path / "ppo_freecamera6dof.zip"
+        ).read_bytes()
+        return {
+            f"{e}/{s}": {
+                "episodes": 4,
+                "precise": 0.0,
+                "within_1cm": 0.25 if "tune" in s else 0.0,
+                "near_episodes": 2,
+                "near_within_1cm": 0.5 if "tune" in s else 0.0,
+            }
+            for e, s, _ in cells
+        }
+
+    monkeypatch.setattr(model_card, "cached_held_out", fake)
+    target = model_card.recard("ppo-6dof", cache=tmp_path / "cache")
+    text = target.with_suffix(".md").read_text()
+    meta = json.loads(target.with_suffix(".json").read_text())["held_out"]
+    assert "the sides are of the shipped seed 0 alone" in text
+    assert "Generalisation gap (tune minus test): +25 points within 1 cm" in text
+    assert "test near_within_1cm >= 70 %: 0 %, missed by 70 points." in text
+    assert meta["summary"]["test"]["seeds"] == 1
+    cell = "FreeCamera6DoF-v0/shells"
+    assert meta["summary"][cell]["seeds"] == 3
+    assert meta["summary"][cell]["within_1cm"] == before["summary"][cell]["within_1cm"]
