@@ -210,3 +210,13 @@ def test_cli_rebuilds_one_suite_from_a_shared_store(tmp_path, monkeypatch, capsy
     assert "Planar3DoF" in (tmp_path / "results" / "leaderboard.md").read_text()
     assert main([*argv, "--suite", "occlusion"]) != 0
     assert "holds no episode of the 'occlusion' suite" in capsys.readouterr().err
+
+
+def test_a_learned_row_names_few_training_scenes_and_counts_many(monkeypatch):
+    from smm_gym.benchmark import leaderboard
+
+    row = {"controller": "posereg", "privileged": False}
+    monkeypatch.setattr(leaderboard, "trained_scenes", lambda name: ("camera",))
+    assert leaderboard.row_label(row) == "posereg (trained on camera)"
+    monkeypatch.setattr(leaderboard, "trained_scenes", lambda name: tuple(map(str, range(512))))
+    assert leaderboard.row_label(row) == "posereg (trained on 512 scenes)"

@@ -398,7 +398,9 @@ def row_label(row: dict[str, Any]) -> str:
     shipped learned baseline."""
     name = row["controller"] + (" (oracle)" if row["privileged"] else "")
     if row["controller"] in SHIPPED:
-        name += f" (trained on {', '.join(trained_scenes(row['controller']))})"
+        scenes = trained_scenes(row["controller"])
+        named = ", ".join(scenes) if len(scenes) <= 3 else f"{len(scenes)} scenes"
+        name += f" (trained on {named})"
     return name
 
 
