@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -52,23 +53,32 @@ SCENE_STREAM = 104_729
 
 class SceneSampler(gym.Wrapper):
     """An env over several scenes: each reset draws the episode's scene (uniform over
-    ``scenes``) and resets that scene's env, built by ``make(scene)`` when first drawn and
-    kept. The draws come from a generator seeded by the reset seed; a reset without one seeds
-    the drawn env from that generator (a tune-split seed, ``training_seed``), so a seeded
-    first reset fixes every later episode."""
+    ``scenes``) and resets that scene's env, built by ``make(scene)`` when drawn (the
+    ``cache`` most recent kept). The draws come from a generator seeded by the reset seed; a
+    reset without one seeds the drawn env from that generator (a tune-split seed,
+    ``training_seed``), so a seeded first reset fixes every later episode."""
 
-    def __init__(self, make: Callable[[str], gym.Env], scenes: Sequence[str]) -> None:
+    def __init__(
+        self, make: Callable[[str], gym.Env], scenes: Sequence[str], cache: int = 64
+    ) -> None:
         if not scenes:
             raise ValueError("a SceneSampler needs at least one scene")
-        self._make, self.scenes = make, tuple(scenes)
-        self._envs: dict[str, gym.Env] = {}
+        if not (isinstance(cache, int) and cache >= 1):
+            raise ValueError(f"cache must be a positive number of envs, got {cache!r}")
+        self._make, self.scenes, self._cache = make, tuple(scenes), cache
+        self._envs: OrderedDict[str, gym.Env] = OrderedDict()
         self.scene = self.scenes[0]
         super().__init__(self._env(self.scene))
         self._draws = np.random.default_rng(SCENE_STREAM)
 
     def _env(self, scene: str) -> gym.Env:
-        if scene not in self._envs:
+        """The scene's env; the ``cache`` most recently drawn are kept, older ones closed."""
+        if scene in self._envs:
+            self._envs.move_to_end(scene)
+        else:
             self._envs[scene] = self._make(scene)
+            if len(self._envs) > self._cache:
+                self._envs.popitem(last=False)[1].close()
         return self._envs[scene]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -89,3 +89,9 @@ def test_a_scene_sampler_draws_scenes_from_the_reset_seed():
     assert len({s for s, _ in first}) > 1
     with pytest.raises(ValueError, match="at least one scene"):
         SceneSampler(make, ())
+    # a cache of one env rebuilds each scene it draws again: the same episodes
+    small = SceneSampler(make, scenes, cache=1)
+    out = [small.reset(seed=3)] + [small.reset() for _ in range(5)]
+    assert [info["scene"] for _, info in out] == [s for s, _ in first]
+    assert all(np.array_equal(o["image"], a) for (o, _), (_, a) in zip(out, first, strict=True))
+    assert len(small._envs) == 1
