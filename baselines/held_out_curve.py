@@ -21,7 +21,7 @@ from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.splits import TEST, TUNE
 
 #: Starts per scene of the curve's cells (fewer than the card's: one row per checkpoint).
-CURVE_EPISODES = {"tune": 4, "test": 8}
+CURVE_EPISODES = {"tune": 2, "test": 4}
 #: Step limit of the curve's episodes (the card's).
 CURVE_STEPS = 400
 _STEP = re.compile(r"step_(\d+)\.(pt|zip)$")
