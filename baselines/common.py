@@ -154,3 +154,15 @@ def learning_curve(history: list[dict[str, Any]], path: Path, title: str) -> Pat
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def save_checkpoint(model, out: Path, timesteps: int, metadata: dict[str, Any]) -> Path:
+    """An SB3 model saved as ``out/checkpoints/step_<timesteps>.zip`` with its metadata beside
+    (``.json``: what ``sb3_policy.load`` reads), for the held-out curve drawn after training."""
+    folder = out / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"step_{timesteps}.zip"
+    model.save(folder / f"step_{timesteps}.tmp.zip")
+    (folder / f"step_{timesteps}.tmp.zip").replace(path)
+    write_json(path.with_suffix(".json"), {**metadata, "timesteps": timesteps})
+    return path

@@ -32,6 +32,7 @@ from smm_gym.baselines.common import (
     learning_curve,
     load_recipe,
     policy_class,
+    save_checkpoint,
     training_env_kwargs,
     versions,
     write_json,
@@ -257,6 +258,7 @@ def train_dagger(
         labels = np.concatenate([labels, new_labels])
         loss = student.fit(images, labels, int(recipe["epochs"]), rng)
         success = held_out_success(env_id, recipe, teacher, student, recipe["eval_episodes"], seed)
+        save_checkpoint(student.model, out, (k + 1) * per_round, {"algo": "dagger", "env": env_id})
         history.append(
             {
                 "timesteps": (k + 1) * per_round,

@@ -283,6 +283,12 @@ def test_dagger_student_learns_the_teachers_actions(tmp_path):
     assert isinstance(student, SB3Policy) and not isinstance(student, ResidualPolicy)
     records = evaluate(f"sb3:{path}", "FreeCamera6DoF-v0", "paper-table2", episodes=1, max_steps=5)
     assert records[0]["iterations"] == 5
+    # a checkpoint a round, each loadable (the held-out curve after training)
+    from smm_gym.baselines.held_out_curve import checkpoints
+
+    kept = checkpoints(tmp_path)
+    assert [steps for steps, _ in kept] == [60, 120]
+    assert all(isinstance(load(p), SB3Policy) for _, p in kept)
 
 
 def test_dagger_keep_best_saves_the_round_of_the_best_evaluation(tmp_path, monkeypatch):
