@@ -82,8 +82,15 @@ class HandOver:
         return action
 
 
-def hand_over(far: str, near: str, translation: float = 0.02, rotation_deg: float = 2.0):
-    """The registered hand-over of the controllers named ``far`` and ``near``."""
+def hand_over(
+    far: str,
+    near: str,
+    translation: float = 0.02,
+    rotation_deg: float = 2.0,
+    name: str | None = None,
+):
+    """The hand-over of the controllers named ``far`` and ``near`` (``name``: the registered
+    one's)."""
     from smm_gym.controllers.registry import make_controller
 
-    return HandOver(make_controller(far), make_controller(near), translation, rotation_deg)
+    return HandOver(make_controller(far), make_controller(near), translation, rotation_deg, name)

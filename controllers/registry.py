@@ -74,12 +74,16 @@ for _name, (_file, _text) in SHIPPED.items():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
 
 
-#: A shipped pose regressor handing over to the direct servo: name -> (far, near).
-HANDOVERS = {"posereg+smm": ("posereg", "smm"), "posereg-6dof+smm": ("posereg-6dof", "smm")}
+#: A shipped pose regressor handing over to the direct servo at its tuned setting (the best
+#: configuration the tune split found, ``controllers/tuned/smm.json``): name -> (far, near).
+HANDOVERS = {
+    "posereg+smm": ("posereg", "smm@tuned"),
+    "posereg-6dof+smm": ("posereg-6dof", "smm@tuned"),
+}
 for _name, (_far, _near) in HANDOVERS.items():
     if _far in CONTROLLERS:
         CONTROLLERS[_name] = (
-            functools.partial(hand_over, _far, _near),
+            functools.partial(hand_over, _far, _near, name=_name),
             f"{_far} until its own estimate is within 2 cm and 2 deg, then {_near}",
         )
 

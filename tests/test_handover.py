@@ -78,7 +78,7 @@ def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
     if "posereg-6dof+smm" not in CONTROLLERS:
         pytest.skip("the shipped posereg-6dof model is absent")
     policy = make_controller("posereg-6dof+smm")
-    assert policy.far.name == "posereg-6dof" and policy.near.name == "smm"
+    assert policy.far.name == "posereg-6dof" and policy.near.name == "smm@tuned"
     records = evaluate("posereg-6dof+smm", "FreeCamera6DoF-v0", "paper-table2", episodes=1)
     assert records[0]["success"]  # precise: the direct servo finished
     (planar,) = evaluate("posereg-6dof+smm", "Planar3DoF-v0", "paper-table1", episodes=1)

@@ -173,6 +173,16 @@ LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
             for name in ("ppo-6dof", "student-smm", "smm-residual", "posereg-6dof")
             for s in TEST.scenes()
         ),
+        # the regressor alone and handed over to smm@tuned, beside smm@tuned's Table 2 cells
+        *(
+            (name, Cell("FreeCamera6DoF-v0", f"test-table2-{s}"))
+            for name in ("posereg-6dof", "posereg-6dof+smm")
+            for s in TEST.scenes()
+        ),
+        *(
+            ("posereg-6dof+smm", Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 24))
+            for s in TEST.scenes()
+        ),
     ),
     "paper": (
         ("ppo", Cell("Planar3DoF-v0", "paper-table1")),
