@@ -393,6 +393,22 @@ def card(
                 f"| {cell}: `{reference_name}` (reference) | {100 * r['within_1cm']:.0f} % | "
                 f"{100 * r['precise']:.0f} % | {near} |"
             )
+    curve = metadata.get("held_out_curve") or []
+    if curve:
+        lines += [
+            "",
+            f"Curve on held-out scenes (shipped seed; {curve[0]['tune']['episodes']} tune and "
+            f"{curve[0]['test']['episodes']} test starts a checkpoint):",
+            "",
+            "| steps | tune within 1 cm | tune precise | test within 1 cm | test precise |",
+            "|---|---|---|---|---|",
+            *(
+                f"| {p['steps']:,} | {100 * p['tune']['within_1cm']:.0f} % | "
+                f"{100 * p['tune']['precise']:.0f} % | {100 * p['test']['within_1cm']:.0f} % | "
+                f"{100 * p['test']['precise']:.0f} % |"
+                for p in curve
+            ),
+        ]
     targets = _targets(name, summary, reference, reference_name)
     if targets:
         lines += ["", "Targets (seeds' mean):", "", *targets]

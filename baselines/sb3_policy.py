@@ -41,11 +41,11 @@ SHIPPED = {
     ),
     "posereg": (
         "posereg_planar3dof.pt",
-        "PBVS on the pose a Siamese CNN regresses from the images, Planar3DoF-v0",
+        "PBVS on the pose a CNN regresses from the image pair, Planar3DoF-v0, 512 tune scenes",
     ),
     "posereg-6dof": (
         "posereg_freecamera6dof.pt",
-        "PBVS on the pose a Siamese CNN regresses from the images, FreeCamera6DoF-v0",
+        "PBVS on the pose a CNN regresses from the image pair, FreeCamera6DoF-v0, 512 tune scenes",
     ),
 }
 
