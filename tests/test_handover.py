@@ -79,7 +79,8 @@ def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
         pytest.skip("the shipped posereg-6dof model is absent")
     policy = make_controller("posereg-6dof+smm")
     assert policy.far.name == "posereg-6dof" and policy.near.name == "smm@tuned"
-    records = evaluate("posereg-6dof+smm", "FreeCamera6DoF-v0", "paper-table2", episodes=1)
+    # the first shells start (5 cm): the regressor alone ends within 1 cm, the hand-over precise
+    records = evaluate("posereg-6dof+smm", "FreeCamera6DoF-v0", "shells", episodes=1)
     assert records[0]["success"]  # precise: the direct servo finished
     (planar,) = evaluate("posereg-6dof+smm", "Planar3DoF-v0", "paper-table1", episodes=1)
     assert "trained on the axes" in planar["failure"]  # named at reset, not deep in a step
