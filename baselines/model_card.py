@@ -496,7 +496,8 @@ def ship(name: str, runs: list[Path], shipped_seed: int, workers: int = 1) -> Pa
 def recard(name: str, workers: int = 1, cache: Path = Path("runs/recard")) -> Path:
     """Add the tune and test sides to a shipped model's card whose other seeds' runs were not
     kept: the shipped model alone on those sides (its card says so), every seed on the default
-    side as before. The shipped model's results are kept in ``cache/NAME``."""
+    side as before. The shipped model's results are kept in ``cache/NAME``; the card's held-out
+    results go to ``<file>_sides.json``, the model's metadata left unchanged."""
     if name not in SHIPPED:
         raise ValueError(f"unknown shipped model {name!r}: expected one of {', '.join(SHIPPED)}")
     target = MODELS / SHIPPED[name][0]
@@ -525,7 +526,9 @@ def recard(name: str, workers: int = 1, cache: Path = Path("runs/recard")) -> Pa
         "reference": reference,
         "sides_of_shipped_seed_only": True,
     }
-    write_json(target.with_suffix(".json"), meta)
+    # the model's metadata stays as it was: the policy reads it, so it is part of the
+    # controller's fingerprint and of every stored episode's identity
+    write_json(target.with_name(f"{target.stem}_sides.json"), meta["held_out"])
     target.with_suffix(".md").write_text(
         card(name, meta, per_seed, summary, shipped_seed, reference, per_seed_sides)
     )

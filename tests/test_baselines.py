@@ -636,7 +636,8 @@ def test_recard_adds_the_split_sides_of_the_shipped_seed(monkeypatch, tmp_path):
     monkeypatch.setattr(model_card, "cached_held_out", fake)
     target = model_card.recard("ppo-6dof", cache=tmp_path / "cache")
     text = target.with_suffix(".md").read_text()
-    meta = json.loads(target.with_suffix(".json").read_text())["held_out"]
+    assert json.loads(target.with_suffix(".json").read_text())["held_out"] == before
+    meta = json.loads((tmp_path / "ppo_freecamera6dof_sides.json").read_text())
     assert "the sides are of the shipped seed 0 alone" in text
     assert "Generalisation gap (tune minus test): +25 points within 1 cm" in text
     assert "test near_within_1cm >= 70 %: 0 %, missed by 70 points." in text
