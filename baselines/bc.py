@@ -4,8 +4,8 @@
 (``dagger.Student``: an SB3 PPO policy on ``ServoImages``) to the demonstrated actions by
 mean-squared error on the mean action, the actions scaled to [-1, 1] by the env's velocity
 limits. The dataset must be of the same env id and action space. The saved ``model.zip``
-loads like any SB3 model (``sb3:PATH``) and a DAgger run can fine-tune it
-(``--from-student``: its rounds skipped).
+loads like any SB3 model (``sb3:PATH``) and DAgger's rounds can start from it
+(``smm-gym train --algo dagger --init-student RUN``).
 """
 
 from __future__ import annotations

@@ -27,13 +27,20 @@ CURVE_STEPS = 400
 _STEP = re.compile(r"step_(\d+)\.(pt|zip)$")
 
 
-def curve_cells(env_id: str) -> dict[str, tuple[tuple[str, str, int], ...]]:
-    """The curve's cells on each side: shells over the tune split's scenes (two dead-leaves
-    seeds of each kind) and over every test-split scene."""
+def split_cells(
+    env_id: str, episodes: dict[str, int]
+) -> dict[str, tuple[tuple[str, str, int], ...]]:
+    """Shells on each side, ``episodes[side]`` starts per scene: over the tune split's scenes
+    (two dead-leaves seeds of each kind) and over every test-split scene."""
     return {
-        "tune": tuple((env_id, f"tune-shells-{s}", CURVE_EPISODES["tune"]) for s in TUNE.scenes(2)),
-        "test": tuple((env_id, f"test-shells-{s}", CURVE_EPISODES["test"]) for s in TEST.scenes()),
+        "tune": tuple((env_id, f"tune-shells-{s}", episodes["tune"]) for s in TUNE.scenes(2)),
+        "test": tuple((env_id, f"test-shells-{s}", episodes["test"]) for s in TEST.scenes()),
     }
+
+
+def curve_cells(env_id: str) -> dict[str, tuple[tuple[str, str, int], ...]]:
+    """The curve's cells on each side (``CURVE_EPISODES`` starts per scene)."""
+    return split_cells(env_id, CURVE_EPISODES)
 
 
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
@@ -61,10 +68,10 @@ def held_out_curve(run: Path, env_id: str, workers: int = 1) -> list[dict[str, A
         if key in points:
             continue
         point: dict[str, Any] = {"steps": steps}
+        policy = functools.partial(load, model, name=f"{run.name}@{steps}")
         for side, side_cells in cells.items():
             records = []
             for env, scenario, episodes in side_cells:
-                policy = functools.partial(load, model, name=f"{run.name}@{steps}")
                 records += evaluate(
                     policy,
                     env,

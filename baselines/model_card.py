@@ -25,10 +25,14 @@ from pathlib import Path
 from typing import Any
 
 from smm_gym.baselines.common import write_json
-from smm_gym.baselines.held_out_curve import checkpoints, held_out_curve, plot_held_out_curve
+from smm_gym.baselines.held_out_curve import (
+    checkpoints,
+    held_out_curve,
+    plot_held_out_curve,
+    split_cells,
+)
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load
 from smm_gym.benchmark.evaluation import evaluate
-from smm_gym.benchmark.splits import TEST, TUNE
 
 Cell = tuple[str, str, int | None]
 #: Held-out cells of each shipped model on its default scene: (env, scenario, episodes or None
@@ -68,11 +72,9 @@ def cells(name: str) -> dict[str, tuple[Cell, ...]]:
     on the env of its first default cell."""
     if name not in DEFAULT_CELLS:
         raise ValueError(f"unknown shipped model {name!r}: expected one of {', '.join(SHIPPED)}")
-    env_id = DEFAULT_CELLS[name][0][0]
     return {
         "default": DEFAULT_CELLS[name],
-        "tune": tuple((env_id, f"tune-shells-{s}", SPLIT_EPISODES["tune"]) for s in TUNE.scenes(2)),
-        "test": tuple((env_id, f"test-shells-{s}", SPLIT_EPISODES["test"]) for s in TEST.scenes()),
+        **split_cells(DEFAULT_CELLS[name][0][0], SPLIT_EPISODES),
     }
 
 

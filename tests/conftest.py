@@ -92,3 +92,26 @@ def pytest_runtest_makereport(item, call):
 def pytest_make_collect_report(collector):
     outcome = yield
     _import_skip_fails(outcome.get_result())
+
+
+@pytest.fixture
+def recorded(monkeypatch):
+    """The textures loaded and the reset seeds drawn while the fixture lives (training runs
+    assert that all of them are of the tune split)."""
+    from smm_gym.envs import textured_plane_env
+    from smm_gym.envs.servo_env import ServoEnv
+
+    textures, seeds = [], []
+    load, reset = textured_plane_env.load_texture, ServoEnv.reset
+
+    def recording_load(texture, *args, **kwargs):
+        textures.append(texture)
+        return load(texture, *args, **kwargs)
+
+    def recording_reset(self, *, seed=None, options=None):
+        seeds.append(seed)
+        return reset(self, seed=seed, options=options)
+
+    monkeypatch.setattr(textured_plane_env, "load_texture", recording_load)
+    monkeypatch.setattr(ServoEnv, "reset", recording_reset)
+    return textures, seeds

@@ -21,8 +21,6 @@ from smm_gym.benchmark import splits
 from smm_gym.benchmark.evaluation import evaluate
 from smm_gym.benchmark.harness import make_env
 from smm_gym.controllers.registry import make_controller
-from smm_gym.envs import textured_plane_env
-from smm_gym.envs.servo_env import ServoEnv
 from smm_gym.geometry import make_pose
 
 
@@ -83,23 +81,10 @@ def tiny_posereg(tmp_path_factory):
     return path
 
 
-def test_training_on_the_tune_split_renders_no_test_scene_and_no_test_start(monkeypatch, tmp_path):
+def test_training_on_the_tune_split_renders_no_test_scene_and_no_test_start(recorded, tmp_path):
     """Every texture the run loads and every reset seed it draws, training pairs and learning
     curve alike, are of the tune split."""
-    textures, seeds = [], []
-    load = textured_plane_env.load_texture
-    reset = ServoEnv.reset
-
-    def recording_load(texture, *args, **kwargs):
-        textures.append(texture)
-        return load(texture, *args, **kwargs)
-
-    def recording_reset(self, *, seed=None, options=None):
-        seeds.append(seed)
-        return reset(self, seed=seed, options=options)
-
-    monkeypatch.setattr(textured_plane_env, "load_texture", recording_load)
-    monkeypatch.setattr(ServoEnv, "reset", recording_reset)
+    textures, seeds = recorded
     path = train(
         "posereg",
         "Planar3DoF-v0",

@@ -13,8 +13,6 @@ pytest.importorskip("torch")
 from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import SceneSampler
 from smm_gym.benchmark import splits
-from smm_gym.envs import textured_plane_env
-from smm_gym.envs.servo_env import ServoEnv
 
 SMALL = {"image_size": [36, 36], "max_episode_steps": 10, "eval_episodes": 2}
 SCENES = {"scenes": "tune", "scene_count": 3}
@@ -26,25 +24,6 @@ RUNS = {
         {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "eval_freq": 32, "n_envs": 2},
     ),
 }
-
-
-@pytest.fixture
-def recorded(monkeypatch):
-    """The textures loaded and the reset seeds drawn while the fixture lives."""
-    textures, seeds = [], []
-    load, reset = textured_plane_env.load_texture, ServoEnv.reset
-
-    def recording_load(texture, *args, **kwargs):
-        textures.append(texture)
-        return load(texture, *args, **kwargs)
-
-    def recording_reset(self, *, seed=None, options=None):
-        seeds.append(seed)
-        return reset(self, seed=seed, options=options)
-
-    monkeypatch.setattr(textured_plane_env, "load_texture", recording_load)
-    monkeypatch.setattr(ServoEnv, "reset", recording_reset)
-    return textures, seeds
 
 
 @pytest.mark.parametrize("algo", sorted(RUNS))

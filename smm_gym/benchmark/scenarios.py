@@ -455,16 +455,7 @@ def _test_split() -> list[Scenario]:
     ]
     for scene in TEST.scenes():
         cells += [
-            Scenario(
-                f"test-shells-{scene}",
-                1,
-                f"test split: 8 starts per radius in {SHELL_RADII} m drawn from test seed "
-                f"{first}, over {scene!r}",
-                families=("Planar3DoF", "FreeCamera6DoF"),
-                offsets=shells,
-                env_kwargs={"texture": scene},
-                first_seed=first,
-            ),
+            _split_shells("test", scene, first, shells),
             Scenario(
                 f"test-table2-{scene}",
                 1,
@@ -484,19 +475,22 @@ def _tune_split() -> list[Scenario]:
     photographs and on dead-leaves scenes of the same family)."""
     first = TUNE.start_seed(0)
     shells = _shell_offsets(seed=first)
-    return [
-        Scenario(
-            f"tune-shells-{scene}",
-            1,
-            f"tune split: 8 starts per radius in {SHELL_RADII} m drawn from tune seed {first}, "
-            f"over {scene!r}",
-            families=("Planar3DoF", "FreeCamera6DoF"),
-            offsets=shells,
-            env_kwargs={"texture": scene},
-            first_seed=first,
-        )
-        for scene in TUNE.scenes()
-    ]
+    return [_split_shells("tune", scene, first, shells) for scene in TUNE.scenes()]
+
+
+def _split_shells(split: str, scene: str, first: int, shells: tuple[Pose, ...]) -> Scenario:
+    """``<split>-shells-<scene>``: the split's shells (drawn from its seed ``first``) over
+    ``scene``, episode seeds from ``first``."""
+    return Scenario(
+        f"{split}-shells-{scene}",
+        1,
+        f"{split} split: 8 starts per radius in {SHELL_RADII} m drawn from {split} seed {first}, "
+        f"over {scene!r}",
+        families=("Planar3DoF", "FreeCamera6DoF"),
+        offsets=shells,
+        env_kwargs={"texture": scene},
+        first_seed=first,
+    )
 
 
 SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split())})
