@@ -45,8 +45,9 @@ for _family, (_entry_point, _vector_entry_point, _text) in _FAMILIES.items():
                 kwargs={"perturbations": _perturbations},
             )
 
-#: The MuJoCo UR5 envs: id -> (entry point, kwargs, description).
-_ARM_ENVS = {
+#: The MuJoCo envs (the UR5 arm, the free camera in 3-D scenes): id -> (entry point, kwargs,
+#: description).
+_MUJOCO_ENVS = {
     "UR5Tabletop-v0": (
         "smm_gym.envs.ur5_tabletop:UR5TabletopEnv",
         {},
@@ -62,8 +63,18 @@ _ARM_ENVS = {
         {},
         "UR5 from a view of the cluster to a close view of one object",
     ),
+    "FreeCamera6DoF-Scene-v0": (
+        "smm_gym.envs.free_camera_scene:FreeCamera6DoFSceneEnv",
+        {},
+        "free 6-DOF camera in a 3-D scene: relief or tabletop clutter (MuJoCo)",
+    ),
+    "FreeCamera6DoF-Scene-Occluded-v0": (
+        "smm_gym.envs.free_camera_scene:FreeCamera6DoFSceneEnv",
+        {"occluded": True},
+        "FreeCamera6DoF-Scene; a box slides between the camera and the scene",
+    ),
 }
-for _name, (_entry_point, _kwargs, _text) in _ARM_ENVS.items():
+for _name, (_entry_point, _kwargs, _text) in _MUJOCO_ENVS.items():
     _id = f"{NAMESPACE}/{_name}"
     DESCRIPTIONS[_id] = _text
     if _id not in gym.registry:

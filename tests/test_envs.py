@@ -15,6 +15,11 @@ from smm_gym.geometry import make_pose, make_pose_euler
 SMALL = {"image_size": (40, 48)}  # fast, and not square, so axes cannot be swapped unseen
 
 
+def is_plane_env(env_id: str) -> bool:
+    """Whether ``env_id`` is a textured-plane env (a ``texture`` argument)."""
+    return "UR5" not in env_id and "Scene" not in env_id
+
+
 def make(env_id, **kwargs):
     return gym.make(env_id, **{**SMALL, **kwargs})
 
@@ -41,7 +46,7 @@ def assert_same_rollout(a, b):
 
 
 def test_env_ids_are_registered():
-    assert len(smm_gym.ENV_IDS) == 11  # 8 textured-plane ids, 3 UR5 ids
+    assert len(smm_gym.ENV_IDS) == 13  # 8 textured-plane ids, 3 UR5 ids, 2 3-D scene ids
     for env_id in smm_gym.ENV_IDS:
         assert env_id in gym.registry and env_id.startswith("smm_gym/")
 
@@ -75,7 +80,7 @@ def test_an_episode_does_not_depend_on_the_episodes_before(env_id):
     """A reused env (the harness's workers keep theirs) replays a seed exactly, whatever it
     rendered before (the renderer's caches hold nothing that changes an image). On the smooth
     ``moon`` at 100x100 smm-gym 0.2.0's first-sight render path differed in 8-bit images."""
-    textured = {} if "UR5" in env_id else {"texture": "moon"}
+    textured = {"texture": "moon"} if is_plane_env(env_id) else {}
     env = make(env_id, image_size=(100, 100), **textured)
     first = rollout(env, 3)
     rollout(env, 4)
@@ -124,6 +129,11 @@ def test_info_keys_and_render(env_id):
     if env_id.startswith("smm_gym/UR5"):
         assert 0.15 < info["desired_depth"] < 0.7  # median depth of the target objects
         assert info["joint_positions"].shape == (6,) and info["landmarks"].shape[1] == 3
+    elif "Scene" in env_id:
+        depth_map = info["desired_depth_map"]
+        assert depth_map.shape == (40, 48) and depth_map.dtype == np.float32
+        assert info["desired_depth"] == pytest.approx(np.median(depth_map[depth_map > 0]))
+        assert 0.8 < info["desired_depth"] < 1.5 and info["landmarks"].shape[1] == 3
     else:
         assert info["desired_depth"] == pytest.approx(2.0)
     assert info["translation_error"] == pytest.approx(np.linalg.norm(info["pose_error"][:3]))

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode
 
 import smm_gym
 
-PLANE_IDS = [i for i in smm_gym.ENV_IDS if "UR5" not in i]
+PLANE_IDS = [i for i in smm_gym.ENV_IDS if "UR5" not in i and "Scene" not in i]
 SMALL = {"image_size": (40, 48), "max_episode_steps": 12}
 
 
