@@ -66,15 +66,18 @@ def dct(
     interaction: str = "current",
     border: int | None = None,
     law: str = "adaptive-lm",
+    depth: str = "constant",
     name: str = "dct",
 ) -> DirectServo:
     """DCT VS with ViSP's ``photometricMappingVisualServoing`` features and gain (32
     components, gain 5/s, ``L`` at the current image) under the suite's adaptive
     Levenberg-Marquardt law from mu 0.01; ``law="lm"`` gives ViSP's schedule (mu 0.01, then
-    1e-4 after 50 iterations, an eighth of its 400). ``law`` as ``controllers.laws.make_law``."""
+    1e-4 after 50 iterations, an eighth of its 400). ``law`` as ``controllers.laws.make_law``,
+    ``depth`` (``"constant"`` Z* or ``"map"``) as ``DirectServo``'s."""
     return DirectServo(
         name=name,
         feature=DCTFeature(components, border),
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
         interaction=interaction,
+        depth=depth,
     )

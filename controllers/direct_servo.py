@@ -31,6 +31,9 @@ INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired", "current
 DEPTH_KEEPING_AXES = ("vx", "vy", "wz")
 #: The depth of L at the current image: the desired one, or the plane estimated online.
 CURRENT_DEPTHS = ("desired", "estimated")
+#: The depth of L's pixels: the constant Z*, or the desired view's depth map (reset info
+#: ``desired_depth_map``, from an RGB-D sensor or the simulator; Z* where it has no surface).
+DEPTH_SOURCES = ("constant", "map")
 #: Where robust weights act: on the feature residual (IRLS) or on the pixels before the feature.
 ROBUST_TARGETS = ("feature", "pixels")
 
@@ -71,7 +74,9 @@ class DirectServo:
     estimated depth on the optical axis joins the image as one more feature, ``log(Z / Z*)``
     (2 1/2 D visual servoing), against the camera retreat of image-based servoing
     (``DepthPrior``; per-pixel features and envs that move the depth only). Uses only the
-    images, the intrinsics, the desired depth and the camera's own motion. An
+    images, the intrinsics, the desired depth and the camera's own motion; with
+    ``depth="map"`` also the desired view's depth map, which sets each pixel's depth in L (at
+    the desired image exactly, at the current one as Z* does: the desired depths). An
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
 
@@ -96,6 +101,7 @@ class DirectServo:
     #: option existed keep their digests (``smm_gym.benchmark.fingerprint``).
     current_depth = "desired"
     depth_prior = False  # likewise
+    depth_source = "constant"  # likewise (the ``depth`` argument)
 
     def __init__(
         self,
@@ -109,7 +115,15 @@ class DirectServo:
         normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None,
         current_depth: str = "desired",
         depth_prior: bool = False,
+        depth: str = "constant",
     ) -> None:
+        if depth not in DEPTH_SOURCES:
+            raise ValueError(f"depth must be one of {DEPTH_SOURCES}, got {depth!r}")
+        if depth == "map" and current_depth == "estimated":
+            raise ValueError(
+                "depth='map' gives L the desired view's per-pixel depths; "
+                "current_depth='estimated' replaces them by one plane's: choose one"
+            )
         if interaction not in INTERACTION_MODES:
             raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
         if current_depth not in CURRENT_DEPTHS:
@@ -145,6 +159,8 @@ class DirectServo:
         if depth_prior:
             self.depth_prior = True
             self._prior = DepthPrior()
+        if depth != DirectServo.depth_source:
+            self.depth_source = depth
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
 
@@ -157,6 +173,7 @@ class DirectServo:
 
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         self.camera, self.depth, self.columns, self.limits = read_reset_info(self.name, info)
+        self._L_depth = self.depth if self.depth_source == "constant" else self._depth_map(info)
         self._mode = self.interaction
         planar = set(info["twist_axes"]) <= set(DEPTH_KEEPING_AXES)
         if self._mode == "current-if-planar":
@@ -296,7 +313,29 @@ class DirectServo:
         return repaired.reshape(*repaired.shape, 1) if image.ndim == 3 else repaired, extra
 
     def _interaction(self, image: np.ndarray) -> np.ndarray:
-        return self.feature.interaction(image, self.depth)[:, self.columns]
+        return self.feature.interaction(image, self._L_depth)[:, self.columns]
+
+    @property
+    def reads_depth_map(self) -> bool:
+        """Whether the servo reads the desired view's depth map (labelled so on boards)."""
+        return self.depth_source == "map"
+
+    def _depth_map(self, info: dict[str, Any]) -> np.ndarray:
+        """The desired view's depth map (H, W) (m) from the reset info, Z* where it has no
+        surface; a ValueError naming the env's lack of one."""
+        depth_map = info.get("desired_depth_map")
+        if depth_map is None:
+            raise ValueError(
+                f"{self.name}: depth='map' needs 'desired_depth_map' in the reset info; this "
+                "env gives none (the FreeCamera6DoF-Scene and textured-plane envs do)"
+            )
+        depth_map = np.asarray(depth_map, dtype=np.float64)
+        if depth_map.shape != self.camera.shape:
+            raise ValueError(
+                f"{self.name}: desired_depth_map has shape {depth_map.shape}, the image "
+                f"{self.camera.shape}"
+            )
+        return np.where(depth_map > 0, depth_map, self.depth)
 
     def _current_interaction(self, image: np.ndarray, features: np.ndarray) -> np.ndarray:
         """L at the current image, at the depth Z* or at the estimated plane's (after taking
@@ -308,6 +347,10 @@ class DirectServo:
         twist = self._moved if self._comparable else None
         self._plane.observe(features, unit_translation, L[:, 3:], twist)
         self._observed = True
+        if self.current_depth == "desired" and self.depth_source == "map":
+            # the prior's plane, and L at the desired depth map (per-pixel rows)
+            depths = self._L_depth[self._feature_pixels]
+            return np.column_stack([unit_translation / depths[:, None], L[:, 3:]])[:, self.columns]
         if self.current_depth == "desired":  # the estimate serves the depth prior only
             return L[:, self.columns]
         translation = unit_translation * self._plane.inverse_depth()[:, None]

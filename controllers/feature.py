@@ -28,9 +28,9 @@ class VisualFeature(Protocol):
     def compute(self, image: np.ndarray) -> np.ndarray:
         """Feature vector ``s`` (n,) of a uint8 image (H, W) or (H, W, C)."""
 
-    def interaction(self, image: np.ndarray, depth: float) -> np.ndarray:
+    def interaction(self, image: np.ndarray, depth: float | np.ndarray) -> np.ndarray:
         """Interaction matrix ``L`` (n, 6) of ``s`` at ``image``, ``ds/dt = L (v, w)``, for a
-        scene at constant depth ``depth`` (m)."""
+        scene at constant depth ``depth`` (m) or with a per-pixel depth map (H, W) (m)."""
 
 
 def interior_mask(camera: Camera, border: int | None) -> np.ndarray:
@@ -46,6 +46,24 @@ def interior_mask(camera: Camera, border: int | None) -> np.ndarray:
     mask = np.zeros(camera.shape, bool)
     mask[b : camera.height - b, b : camera.width - b] = True
     return mask
+
+
+def _depth_at(depth: float | np.ndarray, camera: Camera, mask: np.ndarray) -> float | np.ndarray:
+    """The depth (m) at the pixels of ``mask``: a positive constant, or a depth map's values
+    there (positive and finite)."""
+    if np.ndim(depth) == 0:
+        if not (np.isfinite(depth) and depth > 0):
+            raise ValueError(f"depth must be a positive distance (m), got {depth!r}")
+        return float(depth)
+    depth = np.asarray(depth, dtype=np.float64)
+    if depth.shape != camera.shape:
+        raise ValueError(
+            f"a depth map must have the image's shape {camera.shape}, got {depth.shape}"
+        )
+    values = depth[mask]
+    if not (np.all(np.isfinite(values)) and np.all(values > 0)):
+        raise ValueError("a depth map must be positive and finite (m) at every pixel used")
+    return values
 
 
 def to_grey_u8(image: np.ndarray) -> np.ndarray:
@@ -75,16 +93,19 @@ def image_gradient(grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dense_interaction(
-    grad_u: np.ndarray, grad_v: np.ndarray, camera: Camera, depth: float, mask: np.ndarray
+    grad_u: np.ndarray,
+    grad_v: np.ndarray,
+    camera: Camera,
+    depth: float | np.ndarray,
+    mask: np.ndarray,
 ) -> np.ndarray:
     """``-grad S^T L_x`` (n, 6) for a dense feature map ``S`` with pixel gradients
-    ``(dS/du, dS/dv)``, at the pixels of ``mask``, for a plane at constant ``depth`` (m)."""
-    if not (np.isfinite(depth) and depth > 0):
-        raise ValueError(f"depth must be a positive distance (m), got {depth!r}")
+    ``(dS/du, dS/dv)``, at the pixels of ``mask``, for a plane at constant ``depth`` (m) or a
+    per-pixel depth map ``depth`` (H, W) (m)."""
     x, y = (g[mask] for g in camera.normalized_grid)
     sx = camera.fx * grad_u[mask].astype(np.float64)
     sy = camera.fy * grad_v[mask].astype(np.float64)
-    inv_z = 1.0 / depth
+    inv_z = 1.0 / _depth_at(depth, camera, mask)
     return np.column_stack(
         [
             sx * inv_z,

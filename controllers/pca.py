@@ -214,13 +214,15 @@ def pca(
     interaction: str = "current",
     border: int | None = None,
     law: str = "adaptive-lm",
+    depth: str = "constant",
     name: str = "pca",
 ) -> PCAServo:
     """PCA VS on 32 components learned from 2000 views (ViSP's sampler, module doc, at twice
     its spread: views up to a quarter of the footprint away), gain 5/s, ``L`` at the current
     image, the suite's adaptive Levenberg-Marquardt law from mu 0.01; ``spread=0.125,
     law="lm"`` is ViSP's example (mu 0.01, then 1e-4 after 50 iterations). ``law`` as
-    ``controllers.laws.make_law``."""
+    ``controllers.laws.make_law``, ``depth`` (``"constant"`` Z* or ``"map"``) as
+    ``DirectServo``'s."""
     return PCAServo(
         components,
         samples,
@@ -231,4 +233,5 @@ def pca(
         name=name,
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
         interaction=interaction,
+        depth=depth,
     )

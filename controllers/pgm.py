@@ -95,6 +95,7 @@ def pgm(
     mu: float = 0.01,
     border: int | None = None,
     border_lambdas: float = 3.0,
+    depth: str = "constant",
     name: str = "pgm",
 ) -> DirectServo:
     """PGM with the coarse-to-fine ``lambda_g`` schedule (start ``lambda_start`` px, halve
@@ -105,8 +106,8 @@ def pgm(
     with L at the desired image and ViSP's schedule (gain 30/s, mu 0.01 then 1e-4), so that the
     leaderboard compares features, not laws. The authors' law is
     ``pgm(law="gn", interaction="current", gain=4.0)`` (Gauss-Newton, gain 0.16 per 0.04 s
-    iteration, L at the current image). ``interaction``, ``current_depth`` and ``depth_prior`` as
-    ``DirectServo``'s.
+    iteration, L at the current image). ``interaction``, ``current_depth``, ``depth_prior`` and
+    ``depth`` (``"constant"`` Z* or ``"map"``) as ``DirectServo``'s.
     """
     control = make_law(law, gain, mu)
     schedule = CoarseToFine("lambda_g", lambda_start, lambda_final, min_iterations, stall, patience)
@@ -118,4 +119,5 @@ def pgm(
         current_depth=current_depth,
         depth_prior=depth_prior,
         schedule=schedule,
+        depth=depth,
     )

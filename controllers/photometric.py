@@ -59,11 +59,13 @@ def photometric(
     depth_prior: bool = False,
     border: int | None = None,
     law: str = "lm",
+    depth: str = "constant",
     name: str = "photometric",
 ) -> DirectServo:
     """Photometric VS with ViSP's Levenberg-Marquardt schedule (gain 30/s, mu 0.01 then 1e-4
     after 90 iterations, L at the desired image); ``law`` as ``controllers.laws.make_law``,
-    ``interaction``, ``current_depth`` and ``depth_prior`` as ``DirectServo``'s."""
+    ``interaction``, ``current_depth``, ``depth_prior`` and ``depth`` (``"constant"`` Z* or
+    ``"map"``, the desired view's depth map) as ``DirectServo``'s."""
     return DirectServo(
         name=name,
         feature=PhotometricFeature(border),
@@ -71,4 +73,5 @@ def photometric(
         interaction=interaction,
         current_depth=current_depth,
         depth_prior=depth_prior,
+        depth=depth,
     )

@@ -88,6 +88,10 @@ for _name, (_far, _near) in HANDOVERS.items():
         )
 
 
+#: Name suffixes that set a direct servo's depth (``DirectServo``'s ``depth``):
+#: ``smm@tuned/depth-map`` is ``smm@tuned`` with L on the desired view's depth map.
+DEPTH_SUFFIXES: dict[str, dict[str, Any]] = {"/depth-map": {"depth": "map"}}
+
 BUILTIN = frozenset(CONTROLLERS)
 _PLUGINS = entry_point_controllers()
 warn_shadowed(set(_PLUGINS), set(BUILTIN))
@@ -128,9 +132,15 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
 
     ``sb3:PATH`` loads a saved learned model (code execution: load only files you trust);
     ``module:factory`` imports a plug-in (``controllers/plugins.py``); ``C@published`` and
-    ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), named so."""
+    ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), named so;
+    ``C/depth-map`` is ``C`` with ``depth="map"`` (``DEPTH_SUFFIXES``)."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
+    for suffix, extra in DEPTH_SUFFIXES.items():
+        if name.endswith(suffix):
+            policy = make_controller(name.removesuffix(suffix), **{**extra, **overrides})
+            policy.name = name
+            return policy
     base, setting = (name, None) if is_import_path(name) else split_setting(name)
     if setting is not None:
         policy = make_controller(base, **{**setting_parameters(base, setting), **overrides})

@@ -238,6 +238,7 @@ def smm(
     final_bandwidth: float | str | None = "auto",
     stall_damping: float = 1.0,
     floor_handback: bool = True,
+    depth: str = "constant",
     name: str = "smm",
 ) -> DirectServo:
     """SMM visual servoing, the study's best reading (docs/smm-study.md) at its tuned configuration
@@ -274,7 +275,8 @@ def smm(
     ``floor_handback``: at the fine stage's floor the same stall hands back to constant-mu LM
     (``FinerOnNoise``), which steps on through the noise instead of stopping. ``normaliser``:
     ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own
-    ``Z``."""
+    ``Z``. ``depth``: ``"constant"`` (Z*) or ``"map"`` (the desired view's depth map), as
+    ``DirectServo``'s."""
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -300,11 +302,12 @@ def smm(
         interaction=interaction,
         schedule=schedule,
         current_depth=(
-            ("estimated" if interaction == "current" else "desired")
+            ("estimated" if interaction == "current" and depth == "constant" else "desired")
             if current_depth is None
             else current_depth
         ),
         depth_prior=interaction != "desired" if depth_prior is None else depth_prior,
+        depth=depth,
     )
 
 

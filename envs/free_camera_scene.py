@@ -196,9 +196,9 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
             self._renderer = RgbdRenderer(self.model, self.camera.height, self.camera.width)
         return self._renderer
 
-    def _draw(self, wTc: Pose, clean: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``(image (H, W) or (H, W, 3) uint8, depth (H, W) m)`` at ``wTc``; without the
-        occluder if ``clean``."""
+    def _draw(self, wTc: Pose, clean: bool, depth: bool = True):
+        """``(image (H, W) or (H, W, 3) uint8, depth (H, W) m or None if not ``depth``)`` at
+        ``wTc``; without the occluder if ``clean``."""
         if self._occluder is not None:
             self.data.mocap_pos[self._occluder] = (
                 (0.0, 0.0, -50.0) if clean else self._occluder_position()
@@ -206,9 +206,9 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         self._place(wTc)
         renderer = self._renderer_for()
         renderer.update_scene(self.data, camera=self._camera_id)
-        rgb, depth = renderer.render_rgbd()
+        rgb, depth_map = renderer.render_rgbd(depth)
         image = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if self.channels == 1 else rgb
-        return image, depth
+        return image, depth_map
 
     def render_depth(self, wTc: Pose) -> np.ndarray:
         """The clean scene's depth map (H, W) float32 (m, 0 for no surface) at any pose."""
@@ -247,6 +247,10 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         """Median depth (m) of the desired view's surface."""
         return self._target_depth
 
+    def desired_depth_map(self, wTd: Pose) -> np.ndarray:
+        """The desired view's rendered depth (m, 0 where no surface is within the far plane)."""
+        return self._desired_depth_map.copy()
+
     def _set_desired(self, wTd: Pose) -> None:
         key = wTd.tobytes()
         if key == self._desired_key:
@@ -280,6 +284,23 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         z = depth[v, u].astype(np.float64)
         points = np.column_stack([(u - c.cx) / c.fx * z, (v - c.cy) / c.fy * z, z])
         return points @ wTc[:3, :3].T + wTc[:3, 3]
+
+    def hidden_fraction(self, wTc: Pose) -> float:
+        """Share of the desired view's surface pixels that a camera at ``wTc`` has in its image
+        but behind nearer geometry (parallax occlusion; the clean scene, depth tolerance 1 %)."""
+        depth = self._desired_depth_map
+        v, u = np.nonzero(depth > 0)
+        points = self._back_project(u, v, depth, self._desired_pose) - wTc[:3, 3]
+        camera_frame = points @ wTc[:3, :3]
+        z = camera_frame[:, 2]
+        ahead = z > 1e-6
+        pixels = self.camera.project(camera_frame[ahead])
+        columns, rows = np.rint(pixels[:, 0]).astype(int), np.rint(pixels[:, 1]).astype(int)
+        inside = (columns >= 0) & (columns < self.camera.width)
+        inside &= (rows >= 0) & (rows < self.camera.height)
+        seen = self.render_depth(wTc)[rows[inside], columns[inside]]
+        hidden = (seen > 0) & (seen < z[ahead][inside] * 0.99)
+        return float(hidden.sum() / len(u))
 
     def _landmarks(self, wTd: Pose) -> np.ndarray:
         """A 5 x 5 grid of the desired view's surface points (world, m), skipping pixels that
@@ -332,22 +353,18 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         return self._target(wTc)
 
     def _render_view(self, wTc: Pose) -> np.ndarray:
-        return self._draw(wTc, clean=True)[0]
+        return self._draw(wTc, clean=True, depth=False)[0]
 
     def _render_desired(self, wTd: Pose) -> np.ndarray:
         return self._desired_render
 
     def _observe(self) -> dict[str, np.ndarray]:
-        image, depth = self._draw(self._pose, clean=False)
+        rgbd = self.observation == "rgbd"
+        image, depth = self._draw(self._pose, clean=False, depth=rgbd)
         observation = self._observe_image(image)
-        if self.observation == "rgbd":
+        if rgbd:
             observation["depth"] = depth[..., None]
         return observation
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        observation, info = super().reset(seed=seed, options=options)
-        info["desired_depth_map"] = self._desired_depth_map.copy()
-        return observation, info
 
     def close(self) -> None:
         if self._renderer is not None:

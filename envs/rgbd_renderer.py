@@ -12,18 +12,20 @@ class RgbdRenderer(mujoco.Renderer):
     the optical axis, 0 where nothing lies within the far clipping plane) of one render, where
     the parent class renders the scene once per image kind."""
 
-    def render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(rgb (H, W, 3) uint8, depth (H, W) float32)`` of the scene last updated."""
+    def render_rgbd(self, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(rgb (H, W, 3) uint8, depth (H, W) float32 or None if not ``depth``)`` of the
+        scene last updated."""
         if self._gl_context:
             self._gl_context.make_current()
         rgb = np.empty((self._height, self._width, 3), np.uint8)
-        buffer = np.empty((self._height, self._width), np.float32)
+        buffer = np.empty((self._height, self._width), np.float32) if depth else None
         mujoco.mjr_render(self._rect, self._scene, self._mjr_context)
         mujoco.mjr_readPixels(rgb, buffer, self._rect, self._mjr_context)
-        depth = linear_depth(buffer, self._model)
         if self._gl_context:  # EGL and OSMesa read bottom-up
-            rgb, depth = rgb[::-1], depth[::-1]
-        return np.ascontiguousarray(rgb), np.ascontiguousarray(depth)
+            rgb = rgb[::-1]
+            buffer = None if buffer is None else buffer[::-1]
+        metric = None if buffer is None else linear_depth(buffer, self._model)
+        return np.ascontiguousarray(rgb), metric
 
 
 def linear_depth(buffer: np.ndarray, model: mujoco.MjModel) -> np.ndarray:

@@ -6,7 +6,8 @@ inside |x|, |y| <= ``SCENE_HALF_SIZE``. Names:
 - ``relief-SEED``: a height field (``RELIEF_GRID`` x ``RELIEF_GRID`` samples, up to
   ``RELIEF_HEIGHT`` m) from smooth seeded noise, textured with one texture;
 - ``clutter-SEED``: a textured table top with ``CLUTTER_OBJECTS`` textured objects at varied
-  heights: at least one box, cylinder, sphere and convex mesh (a seeded "rock").
+  heights: at least one box, cylinder, sphere and convex mesh (a seeded "rock"), and a tall
+  post (``POST_HEIGHTS``) off the centre, which hides the scene behind it as the camera moves.
 
 Textures come from the split of the seed (``smm_gym.benchmark.splits``: seeds from
 ``TEST_SEED_START`` are test scenes, with test-split textures; below, tune scenes with tune-split
@@ -21,7 +22,6 @@ pose is the desired pose.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +29,8 @@ import cv2
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from smm_gym.benchmark.splits import SCENE_3D_PATTERN as NAME_PATTERN
+from smm_gym.benchmark.splits import TEST_SEED_START, get_split
 from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.geometry import Pose
 from smm_gym.textures import load_texture
@@ -41,15 +43,14 @@ RELIEF_HEIGHT = 0.4
 #: Objects of a clutter scene, and their height range (m).
 CLUTTER_OBJECTS = 7
 CLUTTER_HEIGHTS = (0.08, 0.4)
+#: The clutter's post: height range (m) and its distance range from the centre (m).
+POST_HEIGHTS = (0.55, 0.7)
+POST_DISTANCES = (0.22, 0.32)
 #: The desired camera: distance (m) to the scene's centre and tilt off the vertical (deg).
 DESIRED_DISTANCE = 1.1
 DESIRED_TILT_DEG = (10.0, 25.0)
 #: Texture side (px) uploaded to MuJoCo.
 TEXTURE_SIDE = 256
-#: Scene names the generator builds.
-NAME_PATTERN = re.compile(r"(relief|clutter)-(\d+)")
-#: Seed of the first test scene (as the dead-leaves scenes: ``splits.TEST_SEED_START``).
-TEST_SEED_START = 1_000_000
 #: Camera name that marks a user's scene file's desired pose.
 DESIRED_CAMERA = "desired"
 #: Rotation from a MuJoCo camera frame (y up, looking along -z) to the vision frame.
@@ -93,8 +94,6 @@ def build_scene(scene: str | Path) -> Scene:
 
 
 def _textures(seed: int, count: int, rng: np.random.Generator) -> tuple[str, ...]:
-    from smm_gym.benchmark.splits import get_split  # the evaluation layer's split of textures
-
     return get_split(split_of_scene_seed(seed)).sample_scenes(rng, count)
 
 
@@ -122,7 +121,7 @@ def _base_spec(name: str) -> mujoco.MjSpec:
     world.add_geom(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[4.0, 4.0, 0.1],
+        size=[4.0, 4.0, 4.0],  # the third: the render grid's spacing (few triangles)
         pos=[0.0, 0.0, -0.3],
         rgba=[0.32, 0.32, 0.34, 1.0],
     )
@@ -221,7 +220,7 @@ def _rock_mesh(rng: np.random.Generator, radius: float, height: float):
 
 def _clutter(name: str, seed: int) -> Scene:
     rng = np.random.default_rng([seed, 0xC1])
-    textures = _textures(seed, CLUTTER_OBJECTS + 1, rng)
+    textures = _textures(seed, CLUTTER_OBJECTS + 2, rng)
     spec = _base_spec(name)
     world = spec.worldbody
     table = world.add_geom(
@@ -234,8 +233,19 @@ def _clutter(name: str, seed: int) -> Scene:
     _scene_geom(table)
     kinds = ["box", "cylinder", "sphere", "mesh"]
     kinds += [str(k) for k in rng.choice(kinds, CLUTTER_OBJECTS - len(kinds))]
-    placed: list[tuple[float, float, float]] = []
-    names = ["table"]
+    angle, distance = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(*POST_DISTANCES)
+    post_radius, post_height = rng.uniform(0.08, 0.11), rng.uniform(*POST_HEIGHTS)
+    post_xy = (distance * math.cos(angle), distance * math.sin(angle))
+    post = world.add_geom(
+        name="post",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[post_radius, post_height / 2],
+        pos=[*post_xy, post_height / 2],
+        material=_material(spec, "post", textures[-1]),
+    )
+    _scene_geom(post)
+    placed: list[tuple[float, float, float]] = [(*post_xy, post_radius)]
+    names = ["table", "post"]
     for i, kind in enumerate(kinds):
         height = rng.uniform(*CLUTTER_HEIGHTS)
         radius = rng.uniform(0.05, 0.11)

@@ -190,6 +190,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
     def desired_depth(self, wTd: Pose) -> float:
         raise NotImplementedError
 
+    def desired_depth_map(self, wTd: Pose) -> np.ndarray:
+        """The desired view's depth map (H, W) float32: each pixel's depth along the optical
+        axis (m), 0 where it sees no surface (the reset info's ``desired_depth_map``)."""
+        raise NotImplementedError
+
     # ------------------------------------------------------------------------- Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -226,6 +231,7 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         info.update(
             camera=self.camera,
             desired_depth=self.desired_depth(wTd),
+            desired_depth_map=self.desired_depth_map(wTd),
             twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes),
             velocity_limits=self._high.copy(),
             dt=self.dt,

@@ -125,6 +125,19 @@ class TexturedPlaneEnv(ServoEnv):
             raise ValueError("the desired camera's optical axis does not point at the plane")
         return float(-wTd[2, 3] / axis_z)
 
+    def desired_depth_map(self, wTd: Pose) -> np.ndarray:
+        """Depth (m) of each pixel's ray to the rectangle, 0 where the ray misses it."""
+        x, y = self.camera.normalized_grid
+        rays = np.stack([x, y, np.ones_like(x)], -1) @ wTd[:3, :3].T
+        origin, normal = self.plane.pose[:3, 3], self.plane.pose[:3, 2]
+        along = rays @ normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = ((origin - wTd[:3, 3]) @ normal) / along
+        local = (wTd[:3, 3] + depth[..., None] * rays - origin) @ self.plane.pose[:3, :2]
+        half = np.asarray(self.plane.size) / 2
+        hit = np.isfinite(depth) & (depth > 0) & np.all(np.abs(local) <= half, axis=-1)
+        return np.where(hit, depth, 0.0).astype(np.float32)
+
     def _set_desired(self, wTd: Pose) -> None:
         if self._overlap is None or not np.array_equal(self._overlap_pose, wTd):
             self._overlap = ViewOverlap(self.plane, self.camera, wTd)

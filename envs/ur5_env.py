@@ -244,11 +244,17 @@ class UR5Env(ServoEnv):
         points_c = np.column_stack([(u[keep] - c.cx) / c.fx * z, (v[keep] - c.cy) / c.fy * z, z])
         self._target = PointsInView(points_c @ wTd[:3, :3].T + wTd[:3, 3], c)
         self._target_depth = float(np.median(depth[mask]))
+        far = self.model.vis.map.zfar * self.model.stat.extent
+        self._desired_depth_map = np.where(depth < 0.999 * far, depth, 0.0).astype(np.float32)
         self._desired_render = image
 
     def desired_depth(self, wTd: Pose) -> float:
         """Median depth (m) of the target objects in the desired view."""
         return self._target_depth
+
+    def desired_depth_map(self, wTd: Pose) -> np.ndarray:
+        """The desired view's rendered depth (m, 0 where no surface is within the far plane)."""
+        return self._desired_depth_map.copy()
 
     def _start_from_joints(self, joints: Any) -> Pose:
         """Validate a start joint configuration (rad) and return its camera pose."""

@@ -17,6 +17,7 @@ from smm_gym.benchmark.leaderboard import (
 )
 from smm_gym.benchmark.reproduce import markdown, reproduce
 from smm_gym.benchmark.results import KEY_FIELDS, read_records
+from smm_gym.benchmark.scenarios import SCENE_CELL_SCENES
 from smm_gym.cli import main
 
 
@@ -116,6 +117,8 @@ def test_the_test_suites_run_only_test_cells_with_tuned_and_published_rows():
         assert all(t.spec.seed in TEST.start_seeds for t in tasks)
         scenes = {t.env_kwargs["texture"] for t in tasks if "texture" in t.env_kwargs}
         assert scenes and {split_of_scene(s) for s in scenes} == {"test"}
+        scenes_3d = {t.env_kwargs["scene"] for t in tasks if "scene" in t.env_kwargs}
+        assert scenes_3d and {split_of_scene(s) for s in scenes_3d} == {"test"}
         assert all(t.scenario.startswith("test-") for t in tasks)
     controllers, cells = SUITES["quick"]
     for name in controllers:
@@ -123,12 +126,18 @@ def test_the_test_suites_run_only_test_cells_with_tuned_and_published_rows():
         assert setting != "tuned" or (TUNED / f"{base}.json").is_file()
         assert setting != "published" or base in PUBLISHED
     assert {"smm@tuned", "photometric@published", "ibvs", "pbvs"} <= set(controllers)
-    assert {c.env for c in cells} == {"FreeCamera6DoF-v0", "Planar3DoF-v0", "UR5Tabletop-v0"}
-    # 13 rows x (5 scenes x 8 shells on the 6-DOF camera, 2 x 8 planar, 4 UR5 starts)
-    assert len(suite_tasks("quick")) == 13 * (40 + 16 + 4) == 780
+    assert {c.env for c in cells} == {
+        "FreeCamera6DoF-v0",
+        "Planar3DoF-v0",
+        "UR5Tabletop-v0",
+        "FreeCamera6DoF-Scene-v0",
+    }
+    # 13 rows x (5 scenes x 8 shells on the 6-DOF camera, 2 x 8 planar, 4 UR5 starts, 6 3-D)
+    assert len(suite_tasks("quick")) == 13 * (40 + 16 + 4 + 6) == 858
     full = {t.scenario for t in suite_tasks("full")}
     assert {f"test-shells-{s}" for s in TEST.scenes()} <= full  # every test cell
     assert {f"test-table2-{s}" for s in TEST.scenes()} <= full
+    assert {f"test-scene-shells-{s}" for s in SCENE_CELL_SCENES["test"]} <= full
     with pytest.raises(ValueError, match="unknown suite"):
         suite_tasks("huge")
 

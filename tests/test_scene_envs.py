@@ -5,7 +5,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from smm_gym.benchmark.harness import make_env, run_episode
+from smm_gym.benchmark.parallax_starts import load as load_parallax_starts
+from smm_gym.benchmark.parallax_starts import search
+from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.benchmark.splits import split_of_scene
+from smm_gym.controllers.registry import make_controller
 from smm_gym.envs.free_camera_scene import FreeCamera6DoFSceneEnv
 from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.envs.scene_builder import _textures, build_scene, look_at_from
@@ -197,3 +202,34 @@ def test_bad_scene_files_are_one_line_errors(scene_file, tmp_path):
         with pytest.raises(ValueError, match=message) as caught:
             FreeCamera6DoFSceneEnv(scene=path).reset(seed=0)
         assert "\n" not in str(caught.value).strip(), str(caught.value)
+
+
+def test_the_parallax_starts_hide_a_fifth_and_rebuild_identically():
+    stored = load_parallax_starts()
+    scene, offsets = next(iter(stored["test"].items()))
+    assert search(scene) == offsets  # the generator is deterministic
+    env = FreeCamera6DoFSceneEnv(scene=scene)
+    _, info = env.reset(seed=0)
+    for offset in offsets:
+        wTc = info["desired_camera_pose"] @ make_pose_euler(offset[:3], offset[3:])
+        assert env.hidden_fraction(wTc) >= 0.2 and env._target(wTc) >= 0.5
+    assert env.hidden_fraction(info["desired_camera_pose"]) == 0.0
+    assert {split_of_scene(s) for s in stored["test"]} == {"test"}
+    assert {split_of_scene(s) for s in stored["tune"]} == {"tune"}
+
+
+@pytest.mark.parametrize("controller", ["ibvs", "pbvs"])
+def test_the_oracles_converge_from_parallax_and_far_shell_starts(controller):
+    """On the test split's first parallax set and the largest shells of a relief: every start
+    ends precise (the full board runs them on every start of every scene cell)."""
+    first_parallax = next(iter(load_parallax_starts()["test"]))
+    for scenario, count in (
+        (f"test-scene-parallax-{first_parallax}", 4),
+        ("test-scene-shells-relief-1000001", 6),
+    ):
+        spec = get_scenario(scenario)
+        episodes = spec.episodes()[-count:]  # the shells' last six: one per radius
+        env = make_env("smm_gym/FreeCamera6DoF-Scene-v0", 300, **spec.env_kwargs)
+        for episode in episodes:
+            record = run_episode(env, make_controller(controller), episode, scenario=scenario)
+            assert record.success, (scenario, episode.label, record.final_translation_error)

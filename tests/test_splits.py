@@ -79,14 +79,19 @@ def test_dead_leaves_have_a_photograph_power_spectrum():
 
 
 def test_test_cells_hold_test_scenes_and_seeds_only():
-    from smm_gym.benchmark.scenarios import SCENARIOS
+    from smm_gym.benchmark.parallax_starts import load
+    from smm_gym.benchmark.scenarios import SCENARIOS, SCENE_CELL_SCENES
 
     cells = [s for name, s in SCENARIOS.items() if name.startswith("test-")]
-    assert len(cells) == 1 + 2 * len(splits.TEST.scenes())
+    scene_cells = len(SCENE_CELL_SCENES["test"]) + len(load()["test"])
+    assert len(cells) == 1 + 2 * len(splits.TEST.scenes()) + scene_cells
     for cell in cells:
         assert all(e.seed in splits.TEST.start_seeds for e in cell.episodes(count=60))
-        texture = cell.env_kwargs.get("texture")
-        assert texture is None or splits.split_of_scene(texture) == "test"
+        scene = cell.env_kwargs.get("texture", cell.env_kwargs.get("scene"))
+        assert scene is None or splits.split_of_scene(scene) == "test"
+    for cell in (s for name, s in SCENARIOS.items() if name.startswith("tune-")):
+        scene = cell.env_kwargs.get("texture", cell.env_kwargs.get("scene"))
+        assert splits.split_of_scene(scene) == "tune", cell.name
     tune_shells = SCENARIOS["shells"]
     assert all(e.seed in splits.TUNE.start_seeds for e in tune_shells.episodes())
     test_shells = SCENARIOS["test-shells-text"].offsets

@@ -76,6 +76,8 @@ class EpisodeResult:
     policy_ms_per_step: float
     privileged: bool
     trajectory: dict[str, list] | None = None
+    #: whether the policy read the desired view's depth map (``depth="map"``)
+    reads_depth_map: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -232,6 +234,7 @@ def run_episode(
         policy_ms_per_step=1e3 * policy_time / max(steps, 1),
         privileged=bool(getattr(policy, "privileged", False)),
         trajectory=trajectory,
+        reads_depth_map=bool(getattr(policy, "reads_depth_map", False)),
     )
 
 
@@ -276,6 +279,7 @@ def _invalid_start(
         policy_ms_per_step=0.0,
         privileged=bool(getattr(policy, "privileged", False)),
         trajectory=None,
+        reads_depth_map=bool(getattr(policy, "reads_depth_map", False)),
     )
 
 

@@ -49,6 +49,7 @@ def headline_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "cells": len({(r["env"], r["scenario"]) for r in rs}),
             "episodes": len(rs),
             "privileged": any(r.get("privileged") for r in rs),
+            "reads_depth_map": any(r.get("reads_depth_map") for r in rs),
         }
         for key in HEADLINE_KEYS:
             rate, low, high = aggregate(by_cell(_outcomes(rs, key), key))

@@ -41,6 +41,7 @@ from smm_gym.benchmark.headline import (
     succeeded,
 )
 from smm_gym.benchmark.metrics import mean_ci, wilson_interval
+from smm_gym.benchmark.parallax_starts import load as load_parallax_starts
 from smm_gym.benchmark.results import atomic_text
 from smm_gym.benchmark.scenarios import (
     IMAGE_SIZES,
@@ -48,6 +49,7 @@ from smm_gym.benchmark.scenarios import (
     OCCLUSION_SWEEP,
     PLANE_TEXTURES,
     SCENARIOS,
+    SCENE_CELL_SCENES,
     TABLE_TEXTURES,
 )
 from smm_gym.benchmark.splits import TEST
@@ -71,7 +73,6 @@ TEST_ROWS = (
     "pbvs",
 )
 DIRECT = ("smm", "pgm", "photometric")
-ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,28 @@ class Cell:
     episodes: int | None = None
 
 
+#: The dense servos at their tuned settings, each on one depth Z* and on the desired view's
+#: depth map (``/depth-map``): the rows that price the planar assumption in 3-D scenes.
+DEPTH_ROWS = tuple(
+    f"{c}@tuned{suffix}"
+    for c in ("smm", "pgm", "photometric", "dct", "pca")
+    for suffix in ("", "/depth-map")
+)
+#: The 3-D scene cells of the test split: shells (12 starts, two per radius) in every test
+#: scene and the parallax-occlusion starts of its clutter scenes.
+SCENE_CELLS = (
+    *(
+        Cell("FreeCamera6DoF-Scene-v0", f"test-scene-shells-{s}", 12)
+        for s in SCENE_CELL_SCENES["test"]
+    ),
+    *(
+        Cell("FreeCamera6DoF-Scene-v0", f"test-scene-parallax-{s}")
+        for s in load_parallax_starts()["test"]
+    ),
+)
+ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")
+
+
 SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
     "quick": (
         TEST_ROWS,
@@ -90,6 +113,9 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
             *(Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 8) for s in TEST.scenes(1)),
             *(Cell("Planar3DoF-v0", f"test-shells-{s}", 8) for s in TEST.scenes(1)[1::3]),
             Cell("UR5Tabletop-v0", "test-random", 4),
+            Cell(
+                "FreeCamera6DoF-Scene-v0", f"test-scene-shells-{SCENE_CELL_SCENES['test'][-1]}", 6
+            ),
         ),
     ),
     "full": (
@@ -101,8 +127,10 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
             *(Cell("FreeCamera6DoF-Occluded-v0", f"test-table2-{s}") for s in TEST.photographs),
             Cell("UR5Tabletop-v0", "test-random", 20),
             Cell("UR5Tabletop-Occluded-v0", "test-random", 10),
+            *SCENE_CELLS,
         ),
     ),
+    "scenes": ((*DEPTH_ROWS, "homography@tuned", "ibvs", "pbvs"), SCENE_CELLS),
     "paper": (
         (*CLASSICAL, "smm-paper"),
         (
@@ -159,6 +187,9 @@ VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
         for c in ROBUST
         for v in ("", "-Occluded", "-Lighting")
     ),
+    "full": tuple(
+        (c, cell) for c in DEPTH_ROWS if c.endswith("/depth-map") for cell in SCENE_CELLS
+    ),
 }
 
 
@@ -182,6 +213,18 @@ LEARNED: dict[str, tuple[tuple[str, Cell], ...]] = {
         *(
             ("posereg-6dof+smm", Cell("FreeCamera6DoF-v0", f"test-shells-{s}", 24))
             for s in TEST.scenes()
+        ),
+        # the 6-DOF models, trained over planes, in the 3-D scenes
+        *(
+            (name, cell)
+            for name in (
+                "ppo-6dof",
+                "student-smm",
+                "smm-residual",
+                "posereg-6dof",
+                "posereg-6dof+smm",
+            )
+            for cell in SCENE_CELLS
         ),
     ),
     "paper": (
@@ -285,6 +328,7 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "controller": controller,
             "episodes": n,
             "privileged": any(r.get("privileged") for r in rs),
+            "reads_depth_map": any(r.get("reads_depth_map") for r in rs),
         }
         for key in SUCCESS_KEYS:
             k = sum(succeeded(r, key) for r in rs)
@@ -404,9 +448,10 @@ README_START, README_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -
 
 
 def row_label(row: dict[str, Any]) -> str:
-    """A row's name, marked (oracle) where it reads the true state and (trained on ...) for a
-    shipped learned baseline."""
+    """A row's name, marked (oracle) where it reads the true state, (depth map) where it reads
+    the desired view's depth map, and (trained on ...) for a shipped learned baseline."""
     name = row["controller"] + (" (oracle)" if row["privileged"] else "")
+    name += " (depth map)" if row.get("reads_depth_map") else ""
     if row["controller"] in SHIPPED:
         scenes = trained_scenes(row["controller"])
         named = ", ".join(scenes) if len(scenes) <= 3 else f"{len(scenes)} scenes"

@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from smm_gym.benchmark.parallax_starts import load as load_parallax_starts
 from smm_gym.benchmark.scenario_files import is_scenario_file, load_scenario_file
-from smm_gym.benchmark.splits import TEST, TUNE
+from smm_gym.benchmark.splits import TEST, TUNE, get_split
 from smm_gym.geometry import Pose, invert_pose, look_at, make_pose, make_pose_euler
 
 
@@ -98,11 +99,26 @@ class Scenario:
 
     def check_env(self, env_id: str) -> None:
         """Raise ValueError if the scenario does not fit the env id."""
-        family = env_id.split(":")[-1].split("/")[-1].split("-")[0]
+        family = env_family(env_id)
         if family not in self.families:
             raise ValueError(
                 f"scenario {self.name!r} is for {', '.join(self.families)} envs, not {env_id!r}"
             )
+
+
+#: The suite's env families whose name holds a dash: their ids' first token is another's.
+DASHED_FAMILIES = ("FreeCamera6DoF-Scene",)
+
+
+def env_family(env_id: str) -> str:
+    """The family of an env id: a dashed family its name starts with
+    (``smm_gym/FreeCamera6DoF-Scene-Occluded-v0`` -> ``FreeCamera6DoF-Scene``), else its
+    name's first token (``smm_gym_example/Planar3DoF-Coffee-v0`` -> ``Planar3DoF``)."""
+    name = env_id.split(":")[-1].split("/")[-1]
+    for family in DASHED_FAMILIES:
+        if name.startswith(f"{family}-"):
+            return family
+    return name.split("-")[0]
 
 
 #: Seed paper, Table 1: (tx m, ty m, theta_z deg) starts of the 2-D positioning task.
@@ -302,7 +318,13 @@ SCENARIOS: dict[str, Scenario] = {
             "random",
             1,
             "starts sampled by the env's own seeded np_random (its documented range)",
-            families=("Planar3DoF", "FreeCamera6DoF", "UR5Tabletop", "UR5Pursuit"),
+            families=(
+                "Planar3DoF",
+                "FreeCamera6DoF",
+                "FreeCamera6DoF-Scene",
+                "UR5Tabletop",
+                "UR5Pursuit",
+            ),
         ),
     )
 }
@@ -493,7 +515,74 @@ def _split_shells(split: str, scene: str, first: int, shells: tuple[Pose, ...]) 
     )
 
 
-SCENARIOS.update({s.name: s for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split())})
+#: The 3-D scenes (``FreeCamera6DoF-Scene``) of each split's cells.
+SCENE_CELL_SCENES = {
+    "tune": ("relief-0", "relief-1", "clutter-0", "clutter-1"),
+    "test": (
+        *(f"relief-{s}" for s in range(TEST.start_seed(0), TEST.start_seed(4))),
+        *(f"clutter-{s}" for s in range(TEST.start_seed(0), TEST.start_seed(4))),
+    ),
+}
+#: Displacement radii (m) of the 3-D scenes' shells; rotations grow to 10 deg with them.
+SCENE_SHELL_RADII = (0.02, 0.05, 0.1, 0.15, 0.2, 0.25)
+
+
+def _scene_shell_offsets(seed: int, per_shell: int = 8) -> tuple[Pose, ...]:
+    """3-D offsets of graded size: for each radius (m) a seeded direction in space and a
+    rotation of (radius / 0.25) * 10 deg about a seeded axis, radii interleaved."""
+    rng = np.random.default_rng(seed)
+    offsets = []
+    for _ in range(per_shell):
+        for radius in SCENE_SHELL_RADII:
+            direction, axis = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+            angle = math.radians(radius / SCENE_SHELL_RADII[-1] * 10.0)
+            offsets.append(make_pose(radius * direction, angle * axis))
+    return tuple(offsets)
+
+
+def _scene_cells() -> list[Scenario]:
+    """Each split's 3-D scene cells: shells on every scene of ``SCENE_CELL_SCENES`` and the
+    parallax-occlusion starts of its clutter scenes (``parallax_starts``)."""
+    cells = []
+    parallax = load_parallax_starts()
+    for split, scenes in SCENE_CELL_SCENES.items():
+        first = get_split(split).start_seed(0)
+        shells = _scene_shell_offsets(first)
+        cells += [
+            Scenario(
+                f"{split}-scene-shells-{scene}",
+                1,
+                f"{split} split: 8 3-D starts per radius in {SCENE_SHELL_RADII} m (rotations up "
+                f"to 10 deg) drawn from {split} seed {first}, in the 3-D scene {scene!r}",
+                families=("FreeCamera6DoF-Scene",),
+                offsets=shells,
+                env_kwargs={"scene": scene},
+                first_seed=first,
+            )
+            for scene in scenes
+        ]
+        cells += [
+            Scenario(
+                f"{split}-scene-parallax-{scene}",
+                1,
+                f"{split} split: starts in the 3-D scene {scene!r} from which nearer objects "
+                "hide at least 20 % of the desired view (parallax occlusion)",
+                families=("FreeCamera6DoF-Scene",),
+                offsets=tuple(make_pose_euler(o[:3], o[3:]) for o in offsets),
+                env_kwargs={"scene": scene},
+                first_seed=first,
+            )
+            for scene, offsets in parallax[split].items()
+        ]
+    return cells
+
+
+SCENARIOS.update(
+    {
+        s.name: s
+        for s in (*_sweeps(), *_robustness(), *_test_split(), *_tune_split(), *_scene_cells())
+    }
+)
 
 
 def get_scenario(name: str) -> Scenario:

@@ -8,6 +8,8 @@ Tuning (``smm-gym tune``) sees the ``TUNE`` split only; the leaderboard ranks on
 - Procedural patterns: the suite's three fixed patterns were studied, so they are tune scenes.
 - Dead-leaves scenes (``smm_gym.dead_leaves``): grey and colour, from disjoint seed ranges, so
   fresh test scenes never run out.
+- 3-D scenes (``FreeCamera6DoF-Scene``, ``relief-SEED`` and ``clutter-SEED``): the seed
+  decides the side, as for dead-leaves scenes, and their textures come from that side.
 - Starts: random starts come from env reset seeds; the two sides' seed ranges are disjoint, for
   the planes and the UR5 arm alike. The paper's fixed tables are test starts: no tuning runs
   them.
@@ -15,6 +17,7 @@ Tuning (``smm-gym tune``) sees the ``TUNE`` split only; the leaderboard ranks on
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -40,6 +43,8 @@ PHOTOGRAPH_REASONS: dict[str, str] = {
     "text": "test: no study ran on it (printed text: sparse, high-contrast strokes)",
 }
 
+#: Names of the generated 3-D scenes (``smm_gym.envs.scene_builder``): kind and seed.
+SCENE_3D_PATTERN = re.compile(r"(relief|clutter)-(\d+)")
 #: Default share of dead-leaves scenes among those ``Split.sample_scenes`` draws.
 DEAD_LEAVES_SHARE = 0.75
 #: Seeds at or above this are test seeds (scenes and starts); below, tune seeds.
@@ -147,9 +152,9 @@ def get_split(name: str) -> Split:
 
 
 def split_of_scene(scene: str) -> str | None:
-    """``"tune"`` or ``"test"`` for a scene of either split, None for any other (a user's
-    file or array)."""
-    match = NAME_PATTERN.fullmatch(scene)
+    """``"tune"`` or ``"test"`` for a scene of either split (a texture or a generated 3-D
+    scene), None for any other (a user's file or array)."""
+    match = NAME_PATTERN.fullmatch(scene) or SCENE_3D_PATTERN.fullmatch(scene)
     if match is not None:
         return "test" if int(match.group(2)) >= TEST_SEED_START else "tune"
     for split in SPLITS.values():
