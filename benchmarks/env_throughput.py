@@ -1,6 +1,6 @@
 """Env steps per second on one core, next to a bare cv2.warpPerspective of the same image size.
 
-Usage: python benchmarks/env_throughput.py [--steps N] [--split-only] [--no-arm]
+Usage: python benchmarks/env_throughput.py [--steps N] [--split-only] [--no-arm] [--no-scene]
 
 Each env is built with gym.make (so Gymnasium's wrappers are included) and stepped with small
 seeded random twists; episodes restart at the time limit. The textured-plane envs run in every
@@ -12,7 +12,9 @@ same script measures an older checkout (``--split-only`` with that checkout's in
 The native vector envs (``gym.make_vec(..., vectorization_mode="vector_entry_point")``) run
 beside a ``SyncVectorEnv`` over the same single envs at N = 16 and 64, alternated, best of 3.
 The UR5 envs' split times a render as the env does it (geoms outside the view left out) beside
-MuJoCo's own scene update, which draws every geom, in the same run.
+MuJoCo's own scene update, which draws every geom, in the same run. The 3-D scene envs run
+on a relief and a clutter scene, with the image observation and with ``rgbd`` (one render
+read as colour and depth).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ VARIANTS = tuple(f"{e[:-3]}-{v}-v0" for e in ENVS for v in ("Occluded", "Lightin
 VECTOR_SIZES = (16, 64)
 ARM_ENVS = ("smm_gym/UR5Tabletop-v0", "smm_gym/UR5Tabletop-Occluded-v0", "smm_gym/UR5Pursuit-v0")
 SIZES = ((100, 100), (240, 320))
+SCENE_ENVS = ("smm_gym/FreeCamera6DoF-Scene-v0", "smm_gym/FreeCamera6DoF-Scene-Occluded-v0")
+SCENES = ("clutter-0", "relief-0")
+OBSERVATIONS = ("image", "rgbd")
 
 
 def env_steps_per_second(env_id: str, size: tuple[int, int], steps: int, **kwargs) -> float:
@@ -164,6 +169,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--split-only", action="store_true", help="only the step split")
     parser.add_argument("--no-arm", action="store_true", help="leave the UR5 envs out")
+    parser.add_argument("--no-scene", action="store_true", help="leave the 3-D scene envs out")
     args = parser.parse_args()
     _common.one_core()
 
@@ -224,6 +230,25 @@ def main() -> None:
                 }
             )
 
+    scene_rows = [
+        {
+            "env": env_id,
+            "scene": scene,
+            "observation": observation,
+            "image_size": list(size),
+            "steps_per_s": round(
+                env_steps_per_second(
+                    env_id, size, args.steps // 5, scene=scene, observation=observation
+                ),
+                1,
+            ),
+        }
+        for size in (() if args.no_scene else SIZES)
+        for env_id in SCENE_ENVS
+        for scene in SCENES
+        for observation in OBSERVATIONS
+    ]
+
     print(
         f"{'env':<28} {'pixel model':<12} {'size':>9} {'steps/s':>10} {'bare warp/s':>12} "
         f"{'step / warp':>12}"
@@ -275,6 +300,16 @@ def main() -> None:
         "render time unculled / culled: "
         + ", ".join(f"{r['render_speedup_from_culling']:.2f}x" for r in arm_rows)
     )
+    print(f"\n{'3-D scene env':<40} {'scene':<10} {'observation':<12} {'size':>9} {'steps/s':>10}")
+    for r in scene_rows:
+        h, w = r["image_size"]
+        print(
+            f"{r['env']:<40} {r['scene']:<10} {r['observation']:<12} {f'{h}x{w}':>9} "
+            f"{r['steps_per_s']:>10.0f}"
+        )
+    if scene_rows:
+        slowest = min(r["steps_per_s"] for r in scene_rows if r["image_size"] == [100, 100])
+        print(f"slowest 3-D scene env at 100x100: {slowest:.0f} steps/s (target >= 500)")
     print(
         json.dumps(
             {
@@ -284,6 +319,7 @@ def main() -> None:
                 "split_us": split,
                 "vector": vector_rows,
                 "ur5": arm_rows,
+                "scenes": scene_rows,
             }
         )
     )

@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from smm_gym.camera import Camera
-from smm_gym.envs.mujoco_backend import mujoco
+from smm_gym.envs.mujoco_backend import RendererOwner, mujoco
 from smm_gym.envs.rgbd_renderer import RgbdRenderer
 from smm_gym.envs.scene_builder import LENS_GROUP, SCENE_GROUP, Scene, build_scene
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
@@ -31,7 +31,7 @@ OCCLUDER_STEPS = (10, 60)
 OCCLUDER_HALF_SIZE = 0.08
 
 
-class FreeCamera6DoFSceneEnv(ServoEnv):
+class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
     """
     ## Description
     A free-flying camera with six degrees of freedom servos to the desired view of a 3-D scene
@@ -89,6 +89,8 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
     - v0 (unreleased, on 0.3.1): initial release.
     """
 
+    renderer_class = RgbdRenderer
+
     def __init__(
         self,
         *,
@@ -131,7 +133,6 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         self._eye = self.model.jnt_qposadr[self.model.joint("eye").id]
         self._camera_id = self.model.camera("eye").id
         self._occluder = self.model.body("occluder").mocapid[0] if self.occluded else None
-        self._renderer: RgbdRenderer | None = None
         self._target: PointsInView | None = None
         self._desired_key: bytes | None = None
         f = height / (2.0 * math.tan(math.radians(fovy_deg) / 2.0))
@@ -190,11 +191,6 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         self.data.qpos[self._eye + 3 : self._eye + 7] = quat
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
-
-    def _renderer_for(self) -> RgbdRenderer:
-        if self._renderer is None:
-            self._renderer = RgbdRenderer(self.model, self.camera.height, self.camera.width)
-        return self._renderer
 
     def _draw(self, wTc: Pose, clean: bool, depth: bool = True):
         """``(image (H, W) or (H, W, 3) uint8, depth (H, W) m or None if not ``depth``)`` at
@@ -365,16 +361,6 @@ class FreeCamera6DoFSceneEnv(ServoEnv):
         if rgbd:
             observation["depth"] = depth[..., None]
         return observation
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # each copy (subprocess worker) opens its own renderer
-        return state
 
 
 def _half_widths(values: Sequence[float], name: str) -> np.ndarray:

@@ -21,4 +21,39 @@ except Exception as exc:  # mujoco refuses to import with an unusable MUJOCO_GL
         "and install the mujoco package."
     ) from exc
 
-__all__ = ["mujoco"]
+
+class RendererOwner:
+    """Mixin of the MuJoCo envs (``self.model``, ``self.camera``): one offscreen renderer of
+    ``renderer_class``, opened at the first render, closed by ``close``, dropped when the env
+    is pickled (each copy, a subprocess worker, opens its own)."""
+
+    renderer_class: type = mujoco.Renderer
+    _renderer = None
+
+    def _renderer_for(self):
+        if self._renderer is None:
+            try:
+                self._renderer = self.renderer_class(
+                    self.model, self.camera.height, self.camera.width
+                )
+            except Exception as exc:
+                raise RuntimeError(
+                    f"MuJoCo could not open an offscreen renderer with MUJOCO_GL="
+                    f"{os.environ.get('MUJOCO_GL')!r} ({exc}). Set MUJOCO_GL=egl before the "
+                    "first import of mujoco and install Mesa's EGL (Debian: libegl1 "
+                    "libgl1-mesa-dri), or use MUJOCO_GL=osmesa with libosmesa6."
+                ) from exc
+        return self._renderer
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+__all__ = ["RendererOwner", "mujoco"]

@@ -13,7 +13,6 @@ or its objects, or the target leaving the view.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -22,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from smm_gym.camera import Camera
-from smm_gym.envs.mujoco_backend import mujoco
+from smm_gym.envs.mujoco_backend import RendererOwner, mujoco
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.envs.ur5_model import (
     BASE_HEIGHT,
@@ -66,7 +65,7 @@ def look_down_at(target: Sequence[float], offset: Sequence[float]) -> Pose:
     return pose
 
 
-class UR5Env(ServoEnv):
+class UR5Env(RendererOwner, ServoEnv):
     """Base of UR5Tabletop and UR5Pursuit; see their docstrings."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}  # noqa: RUF012
@@ -146,7 +145,6 @@ class UR5Env(ServoEnv):
         self.min_start_visible_fraction = float(min_start_visible_fraction)
         self._camera_id = self.model.camera("eye").id
         self._camera_body = int(self.model.cam_bodyid[self._camera_id])
-        self._renderer: mujoco.Renderer | None = None
         self._q = np.array(IK_SEEDS[0])
         self._qdot = np.zeros(6)
         self._q_desired = self._q.copy()
@@ -364,19 +362,6 @@ class UR5Env(ServoEnv):
         """Names of the objects the desired view is about."""
         return self.object_names
 
-    def _renderer_for(self) -> mujoco.Renderer:
-        if self._renderer is None:
-            try:
-                self._renderer = mujoco.Renderer(self.model, self.camera.height, self.camera.width)
-            except Exception as exc:
-                raise RuntimeError(
-                    f"MuJoCo could not open an offscreen renderer with MUJOCO_GL="
-                    f"{os.environ.get('MUJOCO_GL')!r} ({exc}). Set MUJOCO_GL=egl before the "
-                    "first import of mujoco and install Mesa's EGL (Debian: libegl1 "
-                    "libgl1-mesa-dri), or use MUJOCO_GL=osmesa with libosmesa6."
-                ) from exc
-        return self._renderer
-
     def _scene_hook(self, clean: bool) -> None:
         """Adjust the scene before a render of the current view, or of the clean scene (the
         desired view, ``render_view``): the occluded variant moves its cube here."""
@@ -422,16 +407,6 @@ class UR5Env(ServoEnv):
             segmentation[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
         )
         return image, depth, mask
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # each copy (subprocess worker) opens its own renderer
-        return state
 
 
 #: The geom group a render leaves out (MuJoCo's default scene option shows groups 0-2).
