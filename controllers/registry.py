@@ -88,9 +88,14 @@ for _name, (_far, _near) in HANDOVERS.items():
         )
 
 
-#: Name suffixes that set a direct servo's depth (``DirectServo``'s ``depth``):
-#: ``smm@tuned/depth-map`` is ``smm@tuned`` with L on the desired view's depth map.
-DEPTH_SUFFIXES: dict[str, dict[str, Any]] = {"/depth-map": {"depth": "map"}}
+#: Name suffixes that set the depth of a direct servo's L: ``smm@tuned/depth-map`` is
+#: ``smm@tuned`` on the desired view's depth map (``depth="map"``), ``/depth-plane`` on the plane
+#: estimated online (``current_depth="estimated"``; per-pixel features with L at the current
+#: image only); without a suffix, the constant Z*.
+DEPTH_SUFFIXES: dict[str, dict[str, Any]] = {
+    "/depth-map": {"depth": "map"},
+    "/depth-plane": {"current_depth": "estimated"},
+}
 
 BUILTIN = frozenset(CONTROLLERS)
 _PLUGINS = entry_point_controllers()
@@ -133,7 +138,7 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
     ``sb3:PATH`` loads a saved learned model (code execution: load only files you trust);
     ``module:factory`` imports a plug-in (``controllers/plugins.py``); ``C@published`` and
     ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), named so;
-    ``C/depth-map`` is ``C`` with ``depth="map"`` (``DEPTH_SUFFIXES``)."""
+    ``C/depth-map`` and ``C/depth-plane`` set the depth of its L (``DEPTH_SUFFIXES``)."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
     for suffix, extra in DEPTH_SUFFIXES.items():

@@ -99,6 +99,10 @@ def test_a_servo_on_the_depth_map_runs_and_is_labelled_so():
     named = make_controller("smm@tuned/depth-map")
     assert named.name == "smm@tuned/depth-map" and named.reads_depth_map
     assert named.law.gain == make_controller("smm@tuned").law.gain  # the tuned setting kept
+    plane = make_controller("smm@tuned/depth-plane")
+    assert plane.current_depth == "estimated" and not plane.reads_depth_map
+    with pytest.raises(ValueError, match="interaction='desired' never uses"):
+        make_controller("pgm@tuned/depth-plane")  # its L is the desired image's only
 
 
 def test_depth_options_that_cannot_work_are_one_line_errors():

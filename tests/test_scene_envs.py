@@ -233,3 +233,16 @@ def test_the_oracles_converge_from_parallax_and_far_shell_starts(controller):
         for episode in episodes:
             record = run_episode(env, make_controller(controller), episode, scenario=scenario)
             assert record.success, (scenario, episode.label, record.final_translation_error)
+
+
+def test_the_cli_runs_a_users_scene_file_and_reports_a_bad_one(scene_file, tmp_path, capsys):
+    from smm_gym.cli import main
+
+    base = ["run", "--env", "FreeCamera6DoF-Scene-v0", "--controller", "pbvs", "--json"]
+    args = ["--episodes", "1", "--max-steps", "300"]
+    assert main([*base, "--env-arg", f"scene={scene_file()}", *args]) == 0
+    assert '"success": true' in capsys.readouterr().out
+    no_camera = scene_file("no_camera", camera=False)
+    assert main([*base, "--env-arg", f"scene={no_camera}", *args]) == 2
+    error = capsys.readouterr().err.strip()
+    assert "has no camera named 'desired'" in error and "\n" not in error

@@ -84,12 +84,17 @@ class Cell:
     episodes: int | None = None
 
 
-#: The dense servos at their tuned settings, each on one depth Z* and on the desired view's
-#: depth map (``/depth-map``): the rows that price the planar assumption in 3-D scenes.
-DEPTH_ROWS = tuple(
-    f"{c}@tuned{suffix}"
-    for c in ("smm", "pgm", "photometric", "dct", "pca")
-    for suffix in ("", "/depth-map")
+#: The dense servos at their tuned settings, each on one depth Z*, on the desired view's
+#: depth map (``/depth-map``) and, where their L at the current image allows it, on the plane
+#: estimated online (``/depth-plane``): the rows that price the planar assumption in 3-D scenes.
+DEPTH_ROWS = (
+    "smm@tuned/depth-plane",
+    "photometric@tuned/depth-plane",
+    *(
+        f"{c}@tuned{suffix}"
+        for c in ("smm", "pgm", "photometric", "dct", "pca")
+        for suffix in ("", "/depth-map")
+    ),
 )
 #: The 3-D scene cells of the test split: shells (12 starts, two per radius) in every test
 #: scene and the parallax-occlusion starts of its clutter scenes.
@@ -187,9 +192,7 @@ VARIANTS: dict[str, tuple[tuple[str, Cell], ...]] = {
         for c in ROBUST
         for v in ("", "-Occluded", "-Lighting")
     ),
-    "full": tuple(
-        (c, cell) for c in DEPTH_ROWS if c.endswith("/depth-map") for cell in SCENE_CELLS
-    ),
+    "full": tuple((c, cell) for c in DEPTH_ROWS if "/depth-" in c for cell in SCENE_CELLS),
 }
 
 
