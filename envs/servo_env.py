@@ -4,8 +4,9 @@ A subclass supplies the scene through hooks: ``_render_view`` (clean image at a 
 ``_visible_fraction`` (share of the desired view still in sight), ``_sample_start`` (a start pose
 from ``self.np_random``), ``_check_poses`` (validate a scenario's poses),
 ``_workspace_failure`` (a reason string when the camera left its workspace), ``_landmarks``,
-``default_desired_pose`` and ``desired_depth``. Arm envs also override ``_advance`` (how an
-action moves the camera) and ``_render_desired`` / ``_render_current``.
+``default_desired_pose`` and ``desired_depth``, and optionally ``desired_depth_map``. Arm envs
+also override ``_advance`` (how an action moves the camera) and ``_render_desired`` /
+``_render_current``.
 """
 
 from __future__ import annotations
@@ -190,10 +191,11 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
     def desired_depth(self, wTd: Pose) -> float:
         raise NotImplementedError
 
-    def desired_depth_map(self, wTd: Pose) -> np.ndarray:
+    def desired_depth_map(self, wTd: Pose) -> np.ndarray | None:
         """The desired view's depth map (H, W) float32: each pixel's depth along the optical
-        axis (m), 0 where it sees no surface (the reset info's ``desired_depth_map``)."""
-        raise NotImplementedError
+        axis (m), 0 where it sees no surface (the reset info's ``desired_depth_map``); None for
+        an env that has none (the key is then left out)."""
+        return None
 
     # ------------------------------------------------------------------------- Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -231,12 +233,14 @@ class ServoEnv(gym.Env[dict, np.ndarray]):
         info.update(
             camera=self.camera,
             desired_depth=self.desired_depth(wTd),
-            desired_depth_map=self.desired_depth_map(wTd),
             twist_axes=tuple(TWIST_AXES[i] for i in self.twist_axes),
             velocity_limits=self._high.copy(),
             dt=self.dt,
             landmarks=self._landmarks(wTd),
         )
+        depth_map = self.desired_depth_map(wTd)
+        if depth_map is not None:
+            info["desired_depth_map"] = depth_map
         return observation, info
 
     def step(self, action):
