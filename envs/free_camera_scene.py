@@ -14,11 +14,16 @@ from gymnasium import spaces
 from smm_gym.camera import Camera
 from smm_gym.envs.mujoco_backend import RendererOwner, mujoco
 from smm_gym.envs.rgbd_renderer import RgbdRenderer
-from smm_gym.envs.scene_builder import LENS_GROUP, SCENE_GROUP, Scene, build_scene
+from smm_gym.envs.scene_builder import (
+    LENS_GROUP,
+    SCENE_GROUP,
+    Scene,
+    build_scene,
+    textured_material,
+)
 from smm_gym.envs.servo_env import ServoEnv, parse_image_size
 from smm_gym.geometry import Pose, make_pose_euler
 from smm_gym.rendering import PointsInView
-from smm_gym.textures import load_texture
 
 #: Observation kinds: the images, or the images and the current depth map.
 OBSERVATIONS = ("image", "rgbd")
@@ -163,21 +168,11 @@ class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
         )
         if self.occluded:
             box = spec.worldbody.add_body(name="occluder", mocap=True, pos=[0.0, 0.0, -50.0])
-            image = np.ascontiguousarray(cv2.resize(load_texture("gravel", 3), (128, 128)))
-            tex = spec.add_texture(
-                name="tex_occluder",
-                type=mujoco.mjtTexture.mjTEXTURE_2D,
-                width=128,
-                height=128,
-                nchannel=3,
-            )
-            tex.data = image.tobytes()
-            spec.add_material(name="mat_occluder", textures=["", "tex_occluder"], specular=0.0)
             box.add_geom(
                 name="occluder",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[OCCLUDER_HALF_SIZE] * 3,
-                material="mat_occluder",
+                material=textured_material(spec, "occluder", "gravel"),
                 contype=0,
                 conaffinity=0,
             )

@@ -128,7 +128,9 @@ def _base_spec(name: str) -> mujoco.MjSpec:
     return spec
 
 
-def _material(spec: mujoco.MjSpec, name: str, texture: str) -> str:
+def textured_material(spec: mujoco.MjSpec, name: str, texture: str) -> str:
+    """A matte material ``mat_NAME`` of ``texture`` (any ``load_texture`` name), added to
+    ``spec``; its name."""
     image = load_texture(texture, 3)
     image = np.ascontiguousarray(
         cv2.resize(image, (TEXTURE_SIDE, TEXTURE_SIDE), interpolation=cv2.INTER_AREA)
@@ -193,7 +195,7 @@ def _relief(name: str, seed: int) -> Scene:
         name="relief",
         type=mujoco.mjtGeom.mjGEOM_HFIELD,
         hfieldname="relief",
-        material=_material(spec, "relief", texture),
+        material=textured_material(spec, "relief", texture),
     )
     _scene_geom(geom)
     centre = (0.0, 0.0, float(RELIEF_HEIGHT * heights[RELIEF_GRID // 2, RELIEF_GRID // 2]))
@@ -228,7 +230,7 @@ def _clutter(name: str, seed: int) -> Scene:
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[SCENE_HALF_SIZE, SCENE_HALF_SIZE, 0.02],
         pos=[0.0, 0.0, -0.02],
-        material=_material(spec, "table", textures[0]),
+        material=textured_material(spec, "table", textures[0]),
     )
     _scene_geom(table)
     kinds = ["box", "cylinder", "sphere", "mesh"]
@@ -241,7 +243,7 @@ def _clutter(name: str, seed: int) -> Scene:
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
         size=[post_radius, post_height / 2],
         pos=[*post_xy, post_height / 2],
-        material=_material(spec, "post", textures[-1]),
+        material=textured_material(spec, "post", textures[-1]),
     )
     _scene_geom(post)
     placed: list[tuple[float, float, float]] = [(*post_xy, post_radius)]
@@ -254,7 +256,7 @@ def _clutter(name: str, seed: int) -> Scene:
             if all(math.hypot(x - px, y - py) > radius + pr + 0.03 for px, py, pr in placed):
                 break
         placed.append((x, y, radius))
-        material = _material(spec, f"object{i}", textures[i + 1])
+        material = textured_material(spec, f"object{i}", textures[i + 1])
         geom_name = f"{kind}{i}"
         if kind == "box":
             yaw = rng.uniform(0.0, math.pi)
