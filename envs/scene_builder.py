@@ -38,7 +38,7 @@ from smm_gym.textures import load_texture
 #: Half-extent (m) of the square the generated scenes occupy around the world origin.
 SCENE_HALF_SIZE = 0.8
 #: Height-field samples per side, and its top (m) above the ground.
-RELIEF_GRID = 48
+RELIEF_GRID = 32
 RELIEF_HEIGHT = 0.4
 #: Objects of a clutter scene, and their height range (m).
 CLUTTER_OBJECTS = 7
