@@ -61,18 +61,12 @@ LENS_GROUP, SCENE_GROUP = 1, 2
 
 @dataclass(frozen=True)
 class Scene:
-    """A scene ready to compile: its MjSpec, desired camera pose (vision frame, world) and the
-    names of the geoms the desired view is about (every scene geom)."""
+    """A scene ready to compile: its name, MjSpec and desired camera pose (vision frame,
+    world)."""
 
     name: str
     spec: mujoco.MjSpec
     desired_pose: Pose
-    geoms: tuple[str, ...]
-
-
-def split_of_scene_seed(seed: int) -> str:
-    """``"test"`` for seeds from ``TEST_SEED_START``, else ``"tune"``."""
-    return "test" if seed >= TEST_SEED_START else "tune"
 
 
 def build_scene(scene: str | Path) -> Scene:
@@ -94,7 +88,8 @@ def build_scene(scene: str | Path) -> Scene:
 
 
 def _textures(seed: int, count: int, rng: np.random.Generator) -> tuple[str, ...]:
-    return get_split(split_of_scene_seed(seed)).sample_scenes(rng, count)
+    """``count`` texture names drawn with ``rng`` from the split of scene seed ``seed``."""
+    return get_split("test" if seed >= TEST_SEED_START else "tune").sample_scenes(rng, count)
 
 
 def _base_spec(name: str) -> mujoco.MjSpec:
@@ -199,7 +194,7 @@ def _relief(name: str, seed: int) -> Scene:
     )
     _scene_geom(geom)
     centre = (0.0, 0.0, float(RELIEF_HEIGHT * heights[RELIEF_GRID // 2, RELIEF_GRID // 2]))
-    return Scene(name, spec, _desired_pose(rng, centre), ("relief",))
+    return Scene(name, spec, _desired_pose(rng, centre))
 
 
 def _rock_mesh(rng: np.random.Generator, radius: float, height: float):
@@ -247,7 +242,6 @@ def _clutter(name: str, seed: int) -> Scene:
     )
     _scene_geom(post)
     placed: list[tuple[float, float, float]] = [(*post_xy, post_radius)]
-    names = ["table", "post"]
     for i, kind in enumerate(kinds):
         height = rng.uniform(*CLUTTER_HEIGHTS)
         radius = rng.uniform(0.05, 0.11)
@@ -299,8 +293,7 @@ def _clutter(name: str, seed: int) -> Scene:
                 material=material,
             )
         _scene_geom(geom)
-        names.append(geom_name)
-    return Scene(name, spec, _desired_pose(rng, (0.0, 0.0, 0.0)), tuple(names))
+    return Scene(name, spec, _desired_pose(rng, (0.0, 0.0, 0.0)))
 
 
 def _from_file(path: Path) -> Scene:
@@ -328,12 +321,8 @@ def _from_file(path: Path) -> Scene:
     spec.visual.quality.offsamples = 0
     spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, 640)
     spec.visual.global_.offheight = max(spec.visual.global_.offheight, 480)
-    names = []
-    for i, geom in enumerate(spec.geoms):
-        if not geom.name:
-            geom.name = f"geom{i}"
-        _scene_geom(geom)
-        names.append(geom.name)
-    if not names:
+    if not spec.geoms:
         raise ValueError(f"scene file {str(path)!r} holds no geoms: nothing to see")
-    return Scene(path.stem, spec, pose, tuple(names))
+    for geom in spec.geoms:
+        _scene_geom(geom)
+    return Scene(path.stem, spec, pose)
