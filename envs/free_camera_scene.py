@@ -21,7 +21,7 @@ from smm_gym.envs.scene_builder import (
     build_scene,
     textured_material,
 )
-from smm_gym.envs.servo_env import ServoEnv, parse_image_size
+from smm_gym.envs.servo_env import ServoEnv, half_widths, parse_image_size
 from smm_gym.geometry import Pose, make_pose_euler
 from smm_gym.rendering import PointsInView
 
@@ -129,8 +129,12 @@ class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
         self.occluded = bool(occluded)
         self.observation = observation
         self.lens_radius, self.workspace_radius = float(lens_radius), float(workspace_radius)
-        self.start_translation_range = _half_widths(start_translation_range, "translation")
-        self.start_rotation_range_deg = _half_widths(start_rotation_range_deg, "rotation")
+        self.start_translation_range = half_widths(
+            start_translation_range, "start_translation_range"
+        )
+        self.start_rotation_range_deg = half_widths(
+            start_rotation_range_deg, "start_rotation_range_deg"
+        )
         self.min_start_visible_fraction = float(min_start_visible_fraction)
         self._scene_desired_pose = built.desired_pose
         self.model = self._compile(built, fovy_deg)
@@ -356,10 +360,3 @@ class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
         if rgbd:
             observation["depth"] = depth[..., None]
         return observation
-
-
-def _half_widths(values: Sequence[float], name: str) -> np.ndarray:
-    array = np.asarray(values, dtype=np.float64)
-    if array.shape != (3,) or not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise ValueError(f"start {name} ranges must be 3 non-negative half-widths, got {values!r}")
-    return array

@@ -10,7 +10,9 @@ from smm_gym.envs.mujoco_backend import mujoco
 class RgbdRenderer(mujoco.Renderer):
     """``mujoco.Renderer`` plus ``render_rgbd``: the colour image and the depth map (m along
     the optical axis, 0 where nothing lies within the far clipping plane) of one render, where
-    the parent class renders the scene once per image kind."""
+    the parent class renders the scene once per image kind. It reads the parent's render
+    context (``_rect``, ``_scene``, ``_mjr_context``, ``_gl_context``); a test compares it with
+    the parent's own renders, so a MuJoCo release that changes them fails there."""
 
     def render_rgbd(self, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """``(rgb (H, W, 3) uint8, depth (H, W) float32 or None if not ``depth``)`` of the

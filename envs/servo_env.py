@@ -367,6 +367,15 @@ def parse_image_size(image_size: Any) -> tuple[int, int]:
     return int(height), int(width)
 
 
+def half_widths(values: Sequence[float], name: str) -> np.ndarray:
+    """Three non-negative, finite half-widths of a start range as an array, or a ValueError
+    naming ``name`` and the bad value."""
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape != (3,) or not np.all(np.isfinite(array)) or np.any(array < 0):
+        raise ValueError(f"{name} must be 3 non-negative half-widths, got {values!r}")
+    return array
+
+
 def _positive(**values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

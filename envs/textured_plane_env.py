@@ -16,7 +16,7 @@ import numpy as np
 
 from smm_gym.camera import Camera
 from smm_gym.envs.perturbations import LightingChange, Perturbation, PlanarOccluder, SensorNoise
-from smm_gym.envs.servo_env import ServoEnv, parse_image_size
+from smm_gym.envs.servo_env import ServoEnv, half_widths, parse_image_size
 from smm_gym.geometry import Pose, make_pose
 from smm_gym.pixel_models import DEFAULT_PIXEL_MODEL
 from smm_gym.rendering import PlaneRenderer, TexturedPlane, ViewOverlap
@@ -77,9 +77,11 @@ class TexturedPlaneEnv(ServoEnv):
         self.plane = TexturedPlane(tex, tuple(float(s) for s in plane_size))
         self.renderer = PlaneRenderer(self.plane, camera, background, pixel_model)
         self.desired_depth_default = float(desired_depth)
-        self.start_translation_range = _ranges(start_translation_range, "start_translation_range")
+        self.start_translation_range = half_widths(
+            start_translation_range, "start_translation_range"
+        )
         self.start_rotation_range = np.radians(
-            _ranges(start_rotation_range_deg, "start_rotation_range_deg")
+            half_widths(start_rotation_range_deg, "start_rotation_range_deg")
         )
         if not 0.0 <= min_start_visible_fraction <= 1.0:
             raise ValueError(
@@ -206,10 +208,3 @@ def _make_camera(image_size, horizontal_fov_deg, intrinsics) -> Camera:
     return Camera(
         fx=float(fx), fy=float(fy), cx=float(cx), cy=float(cy), width=int(width), height=int(height)
     )
-
-
-def _ranges(values: Sequence[float], name: str) -> np.ndarray:
-    arr = np.asarray(values, dtype=np.float64)
-    if arr.shape != (3,) or np.any(~np.isfinite(arr)) or np.any(arr < 0):
-        raise ValueError(f"{name} must be 3 non-negative half-widths, got {values!r}")
-    return arr

@@ -246,3 +246,17 @@ def test_the_cli_runs_a_users_scene_file_and_reports_a_bad_one(scene_file, tmp_p
     assert main([*base, "--env-arg", f"scene={no_camera}", *args]) == 2
     error = capsys.readouterr().err.strip()
     assert "has no camera named 'desired'" in error and "\n" not in error
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"start_translation_range": (0.1, -0.1, 0.1)}, "start_translation_range must be 3"),
+        ({"observation": "depth"}, "observation must be one of"),
+        ({"lens_radius": 0}, "lens_radius must be a positive distance"),
+    ],
+)
+def test_bad_env_arguments_are_one_line_errors(kwargs, message):
+    with pytest.raises(ValueError, match=message) as caught:
+        FreeCamera6DoFSceneEnv(**kwargs)
+    assert "\n" not in str(caught.value)

@@ -41,7 +41,6 @@ from smm_gym.benchmark.headline import (
     succeeded,
 )
 from smm_gym.benchmark.metrics import mean_ci, wilson_interval
-from smm_gym.benchmark.parallax_starts import load as load_parallax_starts
 from smm_gym.benchmark.results import atomic_text
 from smm_gym.benchmark.scenarios import (
     IMAGE_SIZES,
@@ -50,6 +49,7 @@ from smm_gym.benchmark.scenarios import (
     PLANE_TEXTURES,
     SCENARIOS,
     SCENE_CELL_SCENES,
+    SCENE_PARALLAX_SCENES,
     TABLE_TEXTURES,
 )
 from smm_gym.benchmark.splits import TEST
@@ -105,7 +105,7 @@ SCENE_CELLS = (
     ),
     *(
         Cell("FreeCamera6DoF-Scene-v0", f"test-scene-parallax-{s}")
-        for s in load_parallax_starts()["test"]
+        for s in SCENE_PARALLAX_SCENES["test"]
     ),
 )
 ROBUST = ("smm-robust", "pgm-robust", "photometric-robust")

@@ -540,11 +540,16 @@ def _scene_shell_offsets(seed: int, per_shell: int = 8) -> tuple[Pose, ...]:
     return tuple(offsets)
 
 
+#: Each split's parallax-occlusion starts by scene (``parallax_starts``): offsets.
+PARALLAX_STARTS = load_parallax_starts()
+#: The clutter scenes holding each split's parallax set.
+SCENE_PARALLAX_SCENES = {split: tuple(scenes) for split, scenes in PARALLAX_STARTS.items()}
+
+
 def _scene_cells() -> list[Scenario]:
     """Each split's 3-D scene cells: shells on every scene of ``SCENE_CELL_SCENES`` and the
-    parallax-occlusion starts of its clutter scenes (``parallax_starts``)."""
+    parallax-occlusion starts of its clutter scenes (``PARALLAX_STARTS``)."""
     cells = []
-    parallax = load_parallax_starts()
     for split, scenes in SCENE_CELL_SCENES.items():
         first = get_split(split).start_seed(0)
         shells = _scene_shell_offsets(first)
@@ -572,7 +577,7 @@ def _scene_cells() -> list[Scenario]:
                 env_kwargs={"scene": scene},
                 first_seed=first,
             )
-            for scene, offsets in parallax[split].items()
+            for scene, offsets in PARALLAX_STARTS[split].items()
         ]
     return cells
 
