@@ -137,7 +137,7 @@ class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
         )
         self.min_start_visible_fraction = float(min_start_visible_fraction)
         self._scene_desired_pose = built.desired_pose
-        self.model = self._compile(built, fovy_deg)
+        self.model = self._compile(built, fovy_deg, (height, width))
         self.data = mujoco.MjData(self.model)
         self._eye = self.model.jnt_qposadr[self.model.joint("eye").id]
         self._camera_id = self.model.camera("eye").id
@@ -154,10 +154,12 @@ class FreeCamera6DoFSceneEnv(RendererOwner, ServoEnv):
             depth = spaces.Box(0.0, np.inf, (height, width, 1), np.float32)
             self.observation_space = spaces.Dict({**self.observation_space.spaces, "depth": depth})
 
-    def _compile(self, scene: Scene, fovy_deg: float) -> mujoco.MjModel:
+    def _compile(self, scene: Scene, fovy_deg: float, size: tuple[int, int]) -> mujoco.MjModel:
         """The scene plus the camera's body (a free body with the camera and its lens sphere)
-        and, when occluded, the occluder's."""
+        and, when occluded, the occluder's; the offscreen buffer of the image's ``size``
+        (llvmpipe clears all of it on every render)."""
         spec = scene.spec
+        spec.visual.global_.offheight, spec.visual.global_.offwidth = size
         # a free body (not mocap: MuJoCo skips contacts between static bodies and the world)
         eye = spec.worldbody.add_body(name="eye")
         eye.add_freejoint(name="eye")

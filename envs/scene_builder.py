@@ -101,8 +101,6 @@ def _base_spec(name: str) -> mujoco.MjSpec:
     spec.visual.headlight.diffuse = [0.0, 0.0, 0.0]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
     spec.stat.extent, spec.stat.center = 3.0, [0.0, 0.0, 0.3]  # clip planes 0.03-150 m
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
     world = spec.worldbody
     for direction, level in (((0.3, 0.2, -1.0), 0.55), ((-0.4, -0.3, -0.8), 0.25)):
         world.add_light(
@@ -319,8 +317,6 @@ def _from_file(path: Path) -> Scene:
     pose[:3, 3] = data.cam_xpos[camera]
     spec.visual.quality.shadowsize = 0
     spec.visual.quality.offsamples = 0
-    spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, 640)
-    spec.visual.global_.offheight = max(spec.visual.global_.offheight, 480)
     if not spec.geoms:
         raise ValueError(f"scene file {str(path)!r} holds no geoms: nothing to see")
     for geom in spec.geoms:

@@ -135,6 +135,8 @@ class UR5Env(RendererOwner, ServoEnv):
             is_scene = geom.name == "table" or geom.name in {o.name for o in objects}
             geom.contype = ARM_GROUP if is_arm else (SCENE_GROUP if is_scene else 0)
             geom.conaffinity = SCENE_GROUP if is_arm else (ARM_GROUP if is_scene else 0)
+        # the offscreen buffer of the image's size: llvmpipe clears all of it on every render
+        spec.visual.global_.offheight, spec.visual.global_.offwidth = height, width
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.object_names = tuple(o.name for o in objects)

@@ -129,8 +129,6 @@ def build_spec(
     spec.visual.quality.shadowsize = 4096 if shadows else 0
     spec.visual.quality.offsamples = 4 if multisampling else 0
     spec.stat.extent, spec.stat.center = 2.0, [0.3, 0.0, 0.8]  # fixed clip planes for variants
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
     world = spec.worldbody
     world.add_light(
         pos=[0.4, -0.6, 2.2], dir=[0.0, 0.3, -1.0], diffuse=[0.7, 0.7, 0.7], castshadow=shadows
