@@ -1,6 +1,6 @@
 """A student image policy taught by a classical controller with DAgger (Ross et al. 2011).
 
-Round 0 lets the teacher (the recipe's, ``smm-lm-mean``) drive and records its actions (behaviour
+Round 0 lets the teacher (the recipe's, ``smm@lm-mean``) drive and records its actions (behaviour
 cloning); every later round lets the student drive, with the teacher labelling each state the
 student visits with the action it would have taken. The teacher must be memoryless (its action
 a function of the images and the iteration: ``make_teacher`` refuses an adaptive law or a
@@ -61,13 +61,13 @@ def make_teacher(name: str, info: dict[str, Any]):
         if missing:
             raise ValueError(
                 f"teacher {name!r} reads privileged state this env does not provide "
-                f"(missing info keys {missing}); use an image-based teacher such as 'smm-lm-mean'"
+                f"(missing info keys {missing}); use an image-based teacher such as 'smm@lm-mean'"
             )
     if not getattr(teacher, "memoryless", True):
         raise ValueError(
             f"teacher {name!r} remembers its own steps (an adaptive law or a schedule): its "
             "label for a state the student drove to would answer steps it never took (an undo "
-            "of one); use a memoryless reading such as 'smm-lm-mean' or 'smm-lm'"
+            "of one); use a memoryless reading such as 'smm@lm-mean' or 'smm@lm'"
         )
     return teacher
 

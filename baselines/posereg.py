@@ -201,12 +201,16 @@ class PoseRegressionServo:
         self.name, self.gain = name or f"posereg:{path}", float(gain)
         self.diagnostics: dict[str, Any] = {}
 
-    def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+    def fits(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        """A one-line ValueError if the env's twist axes are not the model's."""
         if tuple(info["twist_axes"]) != self.axes:
             raise ValueError(
                 f"{self.name} was trained on the axes {self.axes}, the env moves "
                 f"{tuple(info['twist_axes'])}"
             )
+
+    def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        self.fits(observation, info)
         self.limits = np.asarray(info.get("velocity_limits", np.inf), dtype=np.float64)
         import torch
 

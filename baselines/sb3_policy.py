@@ -33,11 +33,11 @@ SHIPPED = {
     "ppo-6dof": ("ppo_freecamera6dof.zip", "PPO from images on FreeCamera6DoF-v0 (48x48)"),
     "student-smm": (
         "student_smm_freecamera6dof.zip",
-        "image policy taught by smm-lm-mean with DAgger, FreeCamera6DoF-v0 (48x48)",
+        "image policy taught by smm@lm-mean with DAgger, FreeCamera6DoF-v0 (48x48)",
     ),
     "smm-residual": (
         "smm_residual_freecamera6dof.zip",
-        "smm-lm plus a PPO residual faded out near the goal, FreeCamera6DoF-v0",
+        "smm@lm plus a PPO residual faded out near the goal, FreeCamera6DoF-v0",
     ),
     "posereg": (
         "posereg_planar3dof.pt",
@@ -135,16 +135,15 @@ class SB3Policy:
         self.deterministic = deterministic
         self.diagnostics: dict[str, Any] = {}
 
-    def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        limits = np.asarray(info["velocity_limits"], dtype=np.float64)
+    def fits(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        """A one-line ValueError if the env's twist axes or image channels are not the
+        model's (``evaluate`` asks before the first episode)."""
         n = self.model.action_space.shape[0]
-        if limits.shape != (n,):
+        if len(info["velocity_limits"]) != n:
             raise ValueError(
                 f"{self.name} acts on {n} twist components, the env on "
-                f"{limits.shape[0]} ({info.get('twist_axes')})"
+                f"{len(info['velocity_limits'])} ({info.get('twist_axes')})"
             )
-        trained = self.metadata.get("velocity_limits")  # absent: the env's own limits
-        self.limits = limits if trained is None else np.minimum(trained, limits)
         groups = 2 if self._legacy else 3
         channels = observation["image"].shape[2]
         if channels * groups != self._channels:
@@ -152,6 +151,12 @@ class SB3Policy:
                 f"{self.name} was trained on {self._channels // groups}-channel images, the env "
                 f"gives {channels}-channel images (channels=...)"
             )
+
+    def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        self.fits(observation, info)
+        limits = np.asarray(info["velocity_limits"], dtype=np.float64)
+        trained = self.metadata.get("velocity_limits")  # absent: the env's own limits
+        self.limits = limits if trained is None else np.minimum(trained, limits)
         self.diagnostics = {}
 
     def _prepare(self, observation: dict[str, np.ndarray]) -> np.ndarray:

@@ -148,7 +148,7 @@ def main() -> None:
 
     iterations: dict[str, dict[str, float]] = {}
     for scene in SCENES:
-        for name in ("smm", "smm-fast", "pgm", "photometric"):
+        for name in ("smm", "smm@fast", "pgm", "photometric"):
             # the same 60 steps first: they build every evaluator the run meets (the fine
             # stage factorizes a bank per halving, mid-episode), cached per process
             servo_iteration_ms(name, scene, 60)

@@ -4,8 +4,8 @@ Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR] [--
                                       [--texture NAME_OR_FILE]
 
 Every variant is a named SMM preset of the registry (``smm_gym.controllers.smm.SMM_PRESETS``)
-that changes one choice of the study's base ``smm-desired``, the adaptive Levenberg-Marquardt
-law with L at the desired image (the default ``smm`` runs as ``smm-mean``, L at the mean image):
+that changes one choice of the study's base ``smm@desired``, the adaptive Levenberg-Marquardt
+law with L at the desired image (the default ``smm`` runs as ``smm@mean``, L at the mean image):
 the mixing weights, the dof (from sigma, fixed at 3, or the Gaussian limit 1e6), the bandwidth
 (1-8 px, and coarse to fine from 8 px), the law (Gauss-Newton, constant-mu LM) and the
 interaction matrix (desired, mean, current); photometric and PGM run with their default law
@@ -37,7 +37,7 @@ from smm_gym.controllers.smm import SMM_PRESETS
 
 #: variant name -> (registry controller, keyword overrides): the default ``smm`` (the mean's
 #: basin, L* near the goal, its fine stage down to 0.5 px), the SMM presets of the registry
-#: (``SMM_PRESETS``, one choice changed from ``smm-desired``; ``smm-mean`` is the default ``smm``
+#: (``SMM_PRESETS``, one choice changed from ``smm@desired``; ``smm@mean`` is the default ``smm``
 #: up to the adaptive rule's release, where ``smm`` turns to L at the desired image), and
 #: photometric and PGM with their default law and with the adaptive one (PGM also with L at the
 #: current image, at Z* and at the depth estimated online).
@@ -63,47 +63,47 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     ),
 }
 GROUPS = {
-    "model": ("smm-desired", "smm-uniform", "smm-nu3", "smm-gauss"),
-    "feature": ("smm-desired", "smm-mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
+    "model": ("smm@desired", "smm@uniform", "smm@nu3", "smm@gauss"),
+    "feature": ("smm@desired", "smm@mean", "photometric", "photometric-alm", "pgm", "pgm-alm"),
     "bandwidth": (
-        "smm-desired",
-        "smm-h1",
-        "smm-h4",
-        "smm-h8",
-        "smm-c2f",
+        "smm@desired",
+        "smm@h1",
+        "smm@h4",
+        "smm@h8",
+        "smm@c2f",
         "smm",
-        "smm-single-scale",
+        "smm@single-scale",
     ),
     "law and interaction": (
-        "smm-desired",
-        "smm-gn",
-        "smm-lm",
-        "smm-mean",
-        "smm-current",
+        "smm@desired",
+        "smm@gn",
+        "smm@lm",
+        "smm@mean",
+        "smm@current",
         "smm",
-        "smm-at-current",
+        "smm@at-current",
     ),
     "depth at the current image": (
         "smm",
-        "smm-estimated",
-        "smm-at-current",
-        "smm-at-current-estimated",
+        "smm@estimated",
+        "smm@at-current",
+        "smm@at-current-estimated",
         "pgm-current-alm",
         "pgm-current-alm-estimated",
     ),
     "depth prior": (
         "smm",
-        "smm-without-depth-prior",
-        "smm-at-current-depth-prior",
-        "smm-at-current-estimated",
+        "smm@without-depth-prior",
+        "smm@at-current-depth-prior",
+        "smm@at-current-estimated",
     ),
     "normaliser, floor, shape": (
-        "smm-0.3",
-        "smm-floor-stop",
-        "smm-own",
-        "smm-own-exact",
+        "smm@0.3",
+        "smm@floor-stop",
+        "smm@own",
+        "smm@own-exact",
         "smm",
-        "smm-iso",
+        "smm@iso",
     ),
 }
 CELLS = ("shells", "lookat")

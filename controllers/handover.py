@@ -55,6 +55,11 @@ class HandOver:
         self.diagnostics: dict[str, Any] = {}
         self.handed_over_at: int | None = None
 
+    def fits(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        """The far policy's refusal of an env it was not trained on, if any."""
+        if hasattr(self.far, "fits"):
+            self.far.fits(observation, info)
+
     def reset(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         """Reset both (the near one now too, so that an env it cannot run fails at once)."""
         self.far.reset(observation, info)

@@ -13,6 +13,7 @@ from smm_gym.controllers.dct import dct
 from smm_gym.controllers.handover import hand_over
 from smm_gym.controllers.homography import HomographyServo
 from smm_gym.controllers.ibvs import IBVS
+from smm_gym.controllers.names import current_name
 from smm_gym.controllers.pbvs import PBVS
 from smm_gym.controllers.pca import pca
 from smm_gym.controllers.pgm import pgm
@@ -27,51 +28,57 @@ from smm_gym.controllers.plugins import (
     warn_shadowed,
 )
 from smm_gym.controllers.robust_servos import pgm_robust, photometric_robust, smm_robust
-from smm_gym.controllers.settings import setting_parameters, split_setting
+from smm_gym.controllers.settings import SETTINGS, setting_parameters
 from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
 
-#: name -> (factory accepting keyword overrides, one-line description)
+#: The methods: name -> (factory accepting keyword overrides, one-line description).
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
-    "smm": (
-        smm,
-        "Student's t mixture model VS (seed paper): adaptive LM, L at the mean image then at I* "
-        "(at the current image on Planar3DoF), the depth of the plane estimated online as a "
-        "feature far from the goal (depth prior), both mixtures over Z(I*), 2 px halved at each "
-        "noise stall down to 0.5 px, then constant-mu LM",
-    ),
-    **{
-        name: (functools.partial(smm_preset, name), summary)
-        for name, (_, summary) in SMM_PRESETS.items()
-    },
-    "smm-paper": (smm_paper, "SMM with the paper's literal reading (uniform weights, sigma = I)"),
-    "smm-fast": (smm_fast, "SMM in float32 with tails cut at 64 px, for large images"),
-    "pgm": (pgm, "photometric Gaussian mixture VS, coarse-to-fine lambda_g"),
-    "gmm": (pgm, "alias of pgm"),
-    "photometric": (photometric, "Collewet-Marchand photometric VS, ViSP's LM schedule"),
-    "dct": (dct, "photometric VS on the lowest zigzag DCT coefficients (ViSP vpLuminanceDCT)"),
+    "smm": (smm, "Student's t mixture model VS (the seed paper), at its tuned setting"),
+    "pgm": (pgm, "photometric Gaussian mixture VS (Crombez et al.), coarse-to-fine lambda_g"),
+    "photometric": (photometric, "photometric VS (Collewet and Marchand), ViSP's LM schedule"),
+    "dct": (dct, "photometric VS on the lowest zigzag DCT coefficients (ViSP)"),
     "pca": (pca, "photometric VS on a PCA basis learned from views around the goal (ViSP)"),
+    "smm-robust": (smm_robust, "SMM on IRLS-reweighted pixels with a smooth lighting field"),
+    "pgm-robust": (pgm_robust, "PGM on IRLS-reweighted pixels with a smooth lighting field"),
     "photometric-robust": (
         photometric_robust,
-        "photometric VS with eroded IRLS weights and a smooth lighting field",
+        "photometric VS on eroded IRLS weights with a smooth lighting field",
     ),
-    "pgm-robust": (pgm_robust, "PGM on pixels reweighted by IRLS, with a smooth lighting field"),
-    "smm-robust": (
-        smm_robust,
-        "SMM on pixels reweighted by IRLS, a smooth lighting field, L at the mean image, "
-        "2 -> 0.5 px",
+    "homography": (HomographyServo, "IBVS on a lattice tracked by an ECC homography"),
+    "ibvs": (IBVS, "point-feature IBVS on landmark points the env reveals (privileged)"),
+    "pbvs": (PBVS, "pose-based VS on the true pose error (privileged)"),
+}
+
+#: Each method's family, as ``smm-gym list`` groups them.
+FAMILIES: dict[str, str] = {
+    **dict.fromkeys(
+        ("smm", "pgm", "photometric", "dct", "pca", "smm-robust", "pgm-robust"), "direct"
     ),
-    "homography": (
-        HomographyServo,
-        "IBVS on a lattice of the desired image tracked by an ECC homography (large motions)",
-    ),
-    "ibvs": (IBVS, "point-feature IBVS on privileged landmark points (privileged)"),
-    "pbvs": (PBVS, "pose-based VS oracle on the true pose error (privileged)"),
+    "photometric-robust": "direct",
+    "homography": "geometric",
+    "ibvs": "oracle",
+    "pbvs": "oracle",
+}
+
+#: Named readings of a method, addressed as ``BASE@PRESET`` (``smm-gym list --presets``):
+#: base -> preset -> (factory, one-line description). The SMM study's readings
+#: (docs/smm-study.md) were named ``smm-PRESET`` before 0.4.0 (``controllers/names.py``).
+PRESETS: dict[str, dict[str, tuple[Callable[..., Policy], str]]] = {
+    "smm": {
+        **{
+            preset: (functools.partial(smm_preset, preset), summary)
+            for preset, (_, summary) in SMM_PRESETS.items()
+        },
+        "paper": (smm_paper, "SMM with the paper's literal reading (uniform weights, sigma = I)"),
+        "fast": (smm_fast, "SMM in float32 with tails cut at 64 px, for large images"),
+    }
 }
 
 
 for _name, (_file, _text) in SHIPPED.items():
     if (MODELS / _file).exists():
         CONTROLLERS[_name] = (functools.partial(shipped, _name), _text + " (needs the rl extra)")
+        FAMILIES[_name] = "learned"
 
 
 #: A shipped pose regressor handing over to the direct servo at its tuned setting (the best
@@ -86,6 +93,7 @@ for _name, (_far, _near) in HANDOVERS.items():
             functools.partial(hand_over, _far, _near, name=_name),
             f"{_far} until its own estimate is within 2 cm and 2 deg, then {_near}",
         )
+        FAMILIES[_name] = "learned"
 
 
 #: Name suffixes that set the depth of a direct servo's L: ``smm@tuned/depth-map`` is
@@ -101,6 +109,7 @@ BUILTIN = frozenset(CONTROLLERS)
 _PLUGINS = entry_point_controllers()
 warn_shadowed(set(_PLUGINS), set(BUILTIN))
 CONTROLLERS.update({k: v for k, v in _PLUGINS.items() if k not in BUILTIN})
+FAMILIES.update({k: "plug-in" for k in CONTROLLERS if k not in BUILTIN})
 
 
 def plugin_source(name: str) -> dict[str, str] | None:
@@ -137,29 +146,42 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
 
     ``sb3:PATH`` loads a saved learned model (code execution: load only files you trust);
     ``module:factory`` imports a plug-in (``controllers/plugins.py``); ``C@published`` and
-    ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), named so;
-    ``C/depth-map`` and ``C/depth-plane`` set the depth of its L (``DEPTH_SUFFIXES``)."""
+    ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), ``C@PRESET`` one
+    of its ``PRESETS``; ``C/depth-map`` and ``C/depth-plane`` set the depth of its L
+    (``DEPTH_SUFFIXES``). A name from before 0.4.0 (``names.RENAMED``) builds today's."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
+    if is_import_path(name):
+        factory = resolve(name)
+        check_parameters(factory, overrides, name)
+        return check_policy(factory(**overrides), name)
+    name = current_name(name)
     for suffix, extra in DEPTH_SUFFIXES.items():
         if name.endswith(suffix):
             policy = make_controller(name.removesuffix(suffix), **{**extra, **overrides})
             policy.name = name
             return policy
-    base, setting = (name, None) if is_import_path(name) else split_setting(name)
-    if setting is not None:
+    base, _, setting = name.partition("@")
+    if setting in SETTINGS:
         policy = make_controller(base, **{**setting_parameters(base, setting), **overrides})
         policy.name = name
         return policy
-    if is_import_path(name):
-        factory = resolve(name)
+    if setting:
+        if setting not in PRESETS.get(base, {}):
+            raise ValueError(
+                f"unknown setting or preset {setting!r} in {name!r}: expected "
+                f"{' or '.join(SETTINGS)}{', or a preset of ' + base if base in PRESETS else ''}"
+                f" (`smm-gym list --presets` shows them)"
+            )
+        factory = PRESETS[base][setting][0]
     elif name in CONTROLLERS:
         factory = CONTROLLERS[name][0]
     else:
         raise ValueError(
             f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}, "
-            "sb3:PATH or an import path module:factory"
+            "C@published, C@tuned, a preset C@PRESET (`smm-gym list --presets`), sb3:PATH or "
+            "an import path module:factory"
         )
     check_parameters(factory, overrides, name)
     policy = factory(**overrides)  # a TypeError from inside is a bug: it keeps its traceback
-    return policy if name in BUILTIN else check_policy(policy, name)
+    return policy if name in BUILTIN or setting else check_policy(policy, name)

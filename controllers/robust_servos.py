@@ -17,7 +17,7 @@ plain servo's feature and law.
   (``"track+field"``, ``OffsetTracker``): the moments of a far view with an occluder in it are
   no lighting, and matching them cut its Occluded-variant starts from 5 to 2, while with the
   image as it was (``"field"``) the Lighting variant's drift lost it two of its clean starts.
-- ``smm-robust`` takes L at the mean of the current and desired images (``smm-lm``'s law with
+- ``smm-robust`` takes L at the mean of the current and desired images (``smm@lm``'s law with
   L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
   halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
   what is left of a lighting change after the field, smooth, moves a finer mixture less (the
@@ -69,13 +69,13 @@ photometric_robust = _variant(
     photometric, "photometric-robust", {"gain": 20.0}, erosion=1, normalization="track+field"
 )
 pgm_robust = _variant(pgm, "pgm-robust", {}, robust_on="pixels", normalization="affine+field")
-#: the SMM variant keeps the law it was measured with (``smm-lm``'s): the IRLS weights change
+#: the SMM variant keeps the law it was measured with (``smm@lm``'s): the IRLS weights change
 #: the cost from one iteration to the next, which the adaptive law's gain ratio cannot tell
 #: from a failed step
 smm_robust = _variant(
     smm,
     "smm-robust",
-    {**SMM_PRESETS["smm-lm"][0], "interaction": "mean", "bandwidth": 0.5, "coarse_to_fine": 2.0},
+    {**SMM_PRESETS["lm"][0], "interaction": "mean", "bandwidth": 0.5, "coarse_to_fine": 2.0},
     robust_on="pixels",
     early="l2",
     switch_ratio=0.3,

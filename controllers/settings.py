@@ -35,7 +35,7 @@ PUBLISHED: dict[str, tuple[dict[str, Any], str]] = {
             "interaction": "desired",
             "gain": 10.0,
         },
-        "the seed paper read literally (smm-paper): Gauss-Newton, L at I*",
+        "the seed paper read literally (smm@paper): Gauss-Newton, L at I*",
     ),
     "dct": (
         {"components": 32, "gain": 5.0, "mu_switch_iteration": 50, "law": "lm"},

@@ -255,15 +255,15 @@ def smm(
     ``interaction="current"`` and to ``"desired"`` (Z*) otherwise; ``depth_prior=None`` to off
     with ``interaction="desired"`` (the paper's choice: L at the desired image throughout),
     which computes no L at the current image. Since the commit after 60831de (the preset
-    ``smm-mean-depth-prior`` is the same configuration at ``STUDY_POINT``). From the commit
+    ``smm@mean-depth-prior`` is the same configuration at ``STUDY_POINT``). From the commit
     after b95631c to 60831de the default was L at the current image at the estimated depth, with
-    the prior: the preset ``smm-at-current-depth-prior``, which lost more starts on scenes
+    the prior: the preset ``smm@at-current-depth-prior``, which lost more starts on scenes
     nobody tuned on (docs/smm-study.md, "Held-out scenes"); before it, today's default without
-    the prior: the preset ``smm-without-depth-prior`` (``"mean-then-desired"`` everywhere up to
-    commit 862fd5a, the preset ``smm-mean-then-desired``). Another law needs an interaction that
+    the prior: the preset ``smm@without-depth-prior`` (``"mean-then-desired"`` everywhere up to
+    commit 862fd5a, the preset ``smm@mean-then-desired``). Another law needs an interaction that
     does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a constant mu
     (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
-    the desired image the suite's ``smm`` before the study, now the preset ``smm-lm``); the
+    the desired image the suite's ``smm`` before the study, now the preset ``smm@lm``); the
     paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
     (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
     rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
@@ -367,33 +367,33 @@ _BEFORE_PRIOR = {
 }
 #: Readings measured before the depth prior: name -> (overrides of ``_BEFORE_PRIOR``, summary).
 _MEASURED_BEFORE_PRIOR: dict[str, tuple[dict[str, Any], str]] = {
-    "smm-lm": (
+    "lm": (
         {**_DESIRED, "law": "lm"},
         "smm before the study: constant-mu LM, L at I* (student-smm's teacher, smm-residual's "
         "base)",
     ),
-    "smm-lm-mean": (
+    "lm-mean": (
         {**_V03, "law": "lm", "interaction": "mean"},
         "constant-mu LM, L at the mean image: smm without the adaptive law's memory (its "
         "action a function of the images alone: student-smm's teacher)",
     ),
-    "smm-desired": (_DESIRED, "smm with L at the desired image"),
-    "smm-current": ({**_DESIRED, "interaction": "current"}, "smm-desired, L at the current image"),
-    "smm-gn": ({**_DESIRED, "law": "gn"}, "smm-desired with Gauss-Newton"),
-    "smm-uniform": ({**_DESIRED, "weights": "uniform"}, "smm-desired with uniform weights"),
-    "smm-nu3": ({**_DESIRED, "dof": 3.0}, "smm-desired with every dof at 3 (heavy tails)"),
-    "smm-gauss": (
+    "desired": (_DESIRED, "smm with L at the desired image"),
+    "current": ({**_DESIRED, "interaction": "current"}, "smm@desired, L at the current image"),
+    "gn": ({**_DESIRED, "law": "gn"}, "smm@desired with Gauss-Newton"),
+    "uniform": ({**_DESIRED, "weights": "uniform"}, "smm@desired with uniform weights"),
+    "nu3": ({**_DESIRED, "dof": 3.0}, "smm@desired with every dof at 3 (heavy tails)"),
+    "gauss": (
         {**_DESIRED, "dof": 1e6, "tolerance": 1e-4},  # the bank needs rank > 40 at 1e-7
-        "smm-desired at the Gaussian limit (dof 1e6, bank tolerance 1e-4)",
+        "smm@desired at the Gaussian limit (dof 1e6, bank tolerance 1e-4)",
     ),
-    "smm-h1": ({**_DESIRED, "bandwidth": 1.0}, "smm-desired, bandwidth 1 px"),
-    "smm-h4": ({**_DESIRED, "bandwidth": 4.0}, "smm-desired, bandwidth 4 px"),
-    "smm-h8": ({**_DESIRED, "bandwidth": 8.0}, "smm-desired, bandwidth 8 px"),
-    "smm-mean": (
+    "h1": ({**_DESIRED, "bandwidth": 1.0}, "smm@desired, bandwidth 1 px"),
+    "h4": ({**_DESIRED, "bandwidth": 4.0}, "smm@desired, bandwidth 4 px"),
+    "h8": ({**_DESIRED, "bandwidth": 8.0}, "smm@desired, bandwidth 8 px"),
+    "mean": (
         {**_V03, "law": "adaptive-lm", "interaction": "mean", "final_bandwidth": None},
         "smm with L at the mean image throughout (the default before the switch to L*)",
     ),
-    "smm-handback": (
+    "handback": (
         {
             **_V03,
             "law": "adaptive-lm",
@@ -401,57 +401,57 @@ _MEASURED_BEFORE_PRIOR: dict[str, tuple[dict[str, Any], str]] = {
             "handback": 1.0,
             "final_bandwidth": None,
         },
-        "smm-mean whose adaptive law hands back to constant-mu LM once the damping reaches 1",
+        "smm@mean whose adaptive law hands back to constant-mu LM once the damping reaches 1",
     ),
-    "smm-single-scale": (
+    "single-scale": (
         {**_V03, "final_bandwidth": None},
         "smm without its fine stage: the bandwidth stays at 2 px (the default before it)",
     ),
-    "smm-fine1": (
+    "fine1": (
         {**_V03, "final_bandwidth": 1.0},
         "smm whose fine stage stops at 1 px (2 -> 1 px; the default goes on to 0.5 px)",
     ),
-    "smm-iso": (
+    "iso": (
         {**_V03, "covariance": "constant", "dof": 3.0},
         "smm with one component shape for every pixel (Sigma = h^2 I, dof 3): a rank-1 bank",
     ),
-    "smm-0.3": (_V03, "smm of smm-gym 0.3.0: each image's own Z, no handback at the floor"),
-    "smm-own": (
+    "0.3": (_V03, "smm of smm-gym 0.3.0: each image's own Z, no handback at the floor"),
+    "own": (
         {"normaliser": "own", "interaction": "mean-then-desired"},
         "smm with each image's mixture divided by its own Z(I) (eq:gen_smm's proportions)",
     ),
-    "smm-own-exact": (
+    "own-exact": (
         {"normaliser": "own-exact", "interaction": "mean-then-desired"},
         "smm with each image's own Z(I) and the term -S dZ/Z in L (the density's exact L)",
     ),
-    "smm-at-current": (
+    "at-current": (
         {"interaction": "current"},
         "smm with L at the current image throughout: with Z(I*) its exact Jacobian, the depth "
         "held at the desired one",
     ),
-    "smm-at-current-estimated": (
+    "at-current-estimated": (
         {"interaction": "current", "current_depth": "estimated"},
-        "smm-at-current with the plane's depth estimated online from the servo's motion "
+        "smm@at-current with the plane's depth estimated online from the servo's motion "
         "(PlaneDepth) instead of Z*",
     ),
-    "smm-estimated": (
+    "estimated": (
         {"current_depth": "estimated"},
         "smm whose mean interaction on the 6-DOF env takes the current image's L at the plane's "
         "depth estimated online",
     ),
-    "smm-mean-then-desired": (
+    "mean-then-desired": (
         {"interaction": "mean-then-desired"},
         "smm up to commit 862fd5a: L at the mean image, then at I*, on Planar3DoF too",
     ),
-    "smm-floor-stop": (
+    "floor-stop": (
         {"floor_handback": False, "interaction": "mean-then-desired"},
         "smm whose fine stage stops at its floor instead of handing back to constant-mu LM",
     ),
-    "smm-c2f": (
+    "c2f": (
         {**_DESIRED, "coarse_to_fine": 8.0},
-        "smm-desired, bandwidth 8 px halved on stall down to 2",
+        "smm@desired, bandwidth 8 px halved on stall down to 2",
     ),
-    "smm-without-depth-prior": (
+    "without-depth-prior": (
         {},
         "smm up to commit b95631c: L at the current image on Planar3DoF, else at the mean then "
         "I*, at Z*; no depth prior",
@@ -463,12 +463,12 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
         name: ({**_BEFORE_PRIOR, **overrides}, summary)
         for name, (overrides, summary) in _MEASURED_BEFORE_PRIOR.items()
     },
-    "smm-mean-depth-prior": (
+    "mean-depth-prior": (
         {**_BEFORE_PRIOR, "depth_prior": True},
-        "smm-without-depth-prior with the depth prior: L at the mean then I*, at Z* (the "
+        "smm@without-depth-prior with the depth prior: L at the mean then I*, at Z* (the "
         "default smm's configuration since the commit after 60831de)",
     ),
-    "smm-at-current-depth-prior": (
+    "at-current-depth-prior": (
         {"interaction": "current", "current_depth": "estimated", "depth_prior": True},
         "smm from the commit after b95631c to 60831de: L at the current image at the plane's "
         "depth estimated online, with the depth prior",
@@ -477,11 +477,11 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
 
 
 def smm_preset(preset: str, /, **kwargs: Any) -> DirectServo:
-    """The ``SMM_PRESETS`` reading ``preset`` at the study's ``STUDY_POINT``, with keyword
-    overrides."""
+    """``smm@<preset>``: the ``SMM_PRESETS`` reading ``preset`` at the study's
+    ``STUDY_POINT``, with keyword overrides."""
     if preset not in SMM_PRESETS:
         raise ValueError(f"unknown SMM preset {preset!r}: expected one of {', '.join(SMM_PRESETS)}")
-    return smm(**{**STUDY_POINT, **SMM_PRESETS[preset][0], "name": preset, **kwargs})
+    return smm(**{**STUDY_POINT, **SMM_PRESETS[preset][0], "name": f"smm@{preset}", **kwargs})
 
 
 def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectServo:
@@ -495,7 +495,7 @@ def smm_paper(gain: float = 10.0, bandwidth: float = 2.0, **kwargs) -> DirectSer
         "law": "gn",
         "interaction": "desired",
     }
-    return smm(gain=gain, bandwidth=bandwidth, name="smm-paper", **{**fields, **kwargs})
+    return smm(gain=gain, bandwidth=bandwidth, name="smm@paper", **{**fields, **kwargs})
 
 
 def smm_fast(support_radius: float = 64.0, **kwargs) -> DirectServo:
@@ -508,6 +508,6 @@ def smm_fast(support_radius: float = 64.0, **kwargs) -> DirectServo:
         "tolerance": 1e-4,
         "support_radius": support_radius,
         "final_bandwidth": None,
-        "name": "smm-fast",
+        "name": "smm@fast",
     }
     return smm(**{**options, **kwargs})

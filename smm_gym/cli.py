@@ -27,7 +27,7 @@ from smm_gym.benchmark.tuning import (
     tune,
     tuned_configuration,
 )
-from smm_gym.controllers.registry import CONTROLLERS
+from smm_gym.controllers.registry import CONTROLLERS, FAMILIES, PRESETS
 from smm_gym.controllers.settings import TUNED
 from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 
@@ -48,14 +48,26 @@ def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
+    if args.presets:
+        for base, presets in PRESETS.items():
+            print(f"presets of {base} ({base}@PRESET; {base}@tuned and {base}@published too):")
+            width = max(map(len, presets)) + len(base) + 1
+            for preset, (_, text) in presets.items():
+                print(f"  {base + '@' + preset:<{width}}  {text}")
+        return 0
     width = max(map(len, DESCRIPTIONS))
+    print("environments:")
     for env_id, text in DESCRIPTIONS.items():
-        print(f"{env_id:<{width}}  {text}")
+        print(f"  {env_id:<{width}}  {text}")
     for env_id, origin in PLUGIN_ENV_IDS.items():
-        print(f"{env_id:<{width}}  plug-in env (from {origin})")
-    print("\ncontrollers:")
-    for name, (_, text) in CONTROLLERS.items():
-        print(f"  {name:<12} {text}")
+        print(f"  {env_id:<{width}}  plug-in env (from {origin})")
+    width = max(map(len, CONTROLLERS))
+    print("\ncontrollers (C@tuned and C@published: their tuned and published settings):")
+    for family in dict.fromkeys(FAMILIES.values()):
+        print(f"  {family}:")
+        for name in (n for n, f in FAMILIES.items() if f == family):
+            print(f"    {name:<{width}}  {CONTROLLERS[name][1]}")
+    print("\n`smm-gym list --presets` shows the named readings (smm@PRESET) of the SMM study.")
     return 0
 
 
@@ -270,14 +282,18 @@ def _add_execution(parser: argparse.ArgumentParser, output: str | None, workers:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smm-gym", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="registered env ids and controllers").set_defaults(func=_cmd_list)
+    listing = sub.add_parser("list", help="registered env ids and controllers")
+    listing.add_argument("--presets", action="store_true", help="the methods' named presets")
+    listing.set_defaults(func=_cmd_list)
     sub.add_parser("scenarios", help="named scenario sets").set_defaults(func=_cmd_scenarios)
     run = sub.add_parser("run", help="run a controller on an env over a scenario")
     run.add_argument("--env", required=True, help="env id, e.g. FreeCamera6DoF-v0")
     run.add_argument(
         "--controller",
         required=True,
-        help=f"one of {', '.join(CONTROLLERS)}, or sb3:PATH (a saved model)",
+        help=f"a method ({', '.join(CONTROLLERS)}), at a setting (C@tuned, C@published) or "
+        "preset (C@PRESET: `smm-gym list --presets`); sb3:PATH (a saved model) or "
+        "module:factory",
     )
     run.add_argument(
         "--scenario",

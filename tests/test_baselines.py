@@ -442,10 +442,10 @@ def test_bad_input_gets_clear_errors(tiny_model, tmp_path):
         make_teacher("oracle", {})
     with pytest.raises(ValueError, match="teacher 'pbvs' reads privileged state"):
         make_teacher("pbvs", {"camera": None, "desired_depth": 1.0})
-    for stateful in ("smm", "smm-c2f"):  # the adaptive law, a bandwidth schedule
+    for stateful in ("smm", "smm@c2f"):  # the adaptive law, a bandwidth schedule
         with pytest.raises(ValueError, match=f"teacher '{stateful}' remembers its own steps"):
             make_teacher(stateful, {})
-    assert make_teacher("smm-lm-mean", {}).interaction == "mean"
+    assert make_teacher("smm@lm-mean", {}).interaction == "mean"
     env = gym.make("smm_gym/Planar3DoF-v0", image_size=(36, 36))
     with pytest.raises(ValueError, match="unknown controller 'nope'"):
         ResidualAction(env, "nope", 0.3, ResidualGate(8.0))
@@ -530,16 +530,16 @@ def test_model_card_reports_spread_targets_and_reference():
     reference = {cell: {"episodes": 48, "precise": 0.8, "within_1cm": 0.9, "near_within_1cm": 1.0}}
     text = card(
         "smm-residual",
-        {**meta, "algo": "residual", "base": "smm-lm"},
+        {**meta, "algo": "residual", "base": "smm@lm"},
         per_seed,
         summary,
         0,
         reference,
     )
-    assert "`smm-lm` (reference) | 90 % | 80 % | 100 %" in text
-    # precise 0 % against smm-lm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
-    assert "precise >= `smm-lm` + 10 points (90 %): 0 %, missed by 90 points." in text
-    assert "within_1cm never below `smm-lm` (90 %): 40 %, missed by 50 points." in text
+    assert "`smm@lm` (reference) | 90 % | 80 % | 100 %" in text
+    # precise 0 % against smm@lm's 80 % + 10: missed by 90; within 1 cm 40 % against 90 %
+    assert "precise >= `smm@lm` + 10 points (90 %): 0 %, missed by 90 points." in text
+    assert "within_1cm never below `smm@lm` (90 %): 40 %, missed by 50 points." in text
 
 
 def test_model_card_pools_the_sides_and_states_the_gap():

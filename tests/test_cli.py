@@ -32,6 +32,27 @@ def test_list_shows_every_id(capsys):
 
     for name in CONTROLLERS:
         assert name in out
+    assert "smm@h1" not in out and "direct:" in out and "oracle:" in out
+
+
+def test_list_presets_shows_the_study_readings(capsys):
+    assert main(["list", "--presets"]) == 0
+    out = capsys.readouterr().out
+    from smm_gym.controllers.registry import PRESETS
+
+    for preset in PRESETS["smm"]:
+        assert f"smm@{preset} " in out
+
+
+def test_run_refuses_a_model_of_other_axes_before_the_first_episode(capsys):
+    from smm_gym.controllers.registry import CONTROLLERS
+
+    if "ppo-6dof" not in CONTROLLERS:
+        pytest.skip("needs the rl extra")
+    assert main(["run", "--env", "Planar3DoF-v0", "--controller", "ppo-6dof"]) == 2
+    err = capsys.readouterr()
+    assert "ppo-6dof acts on 6 twist components, the env on 3" in err.err
+    assert "initial:" not in err.out  # no episode ran
 
 
 def test_scenarios(capsys):

@@ -299,5 +299,5 @@ def test_a_type_error_inside_a_factory_is_a_bug_with_its_traceback(monkeypatch):
 def test_registry_overrides():
     assert math.isfinite(make_controller("photometric", gain=10.0).law.gain)
     # a variant may be renamed: the controller's own ``name`` is an override like any other
-    variant = make_controller("smm", name="smm-nu3", dof=3.0)
-    assert variant.name == "smm-nu3" and np.all(variant.feature.model.bank().dof == 3.0)
+    variant = make_controller("smm", name="smm@nu3", dof=3.0)
+    assert variant.name == "smm@nu3" and np.all(variant.feature.model.bank().dof == 3.0)

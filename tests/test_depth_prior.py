@@ -73,10 +73,10 @@ def test_the_prior_stops_the_retreat_on_coffee():
 def test_the_default_is_precise_where_the_old_default_retreated():
     """The default ``smm`` (L at the mean image then at I*, at Z*, the prior on) is
     precise (1 mm, 0.1 deg) from coffee Table 2 #1 within 60 steps; the old default
-    (``smm-without-depth-prior``) is past 3 m from the plane by then."""
+    (``smm@without-depth-prior``) is past 3 m from the plane by then."""
     spec = get_scenario("paper-table2").episodes()[1]
     ends = []
-    for servo in (smm(), smm_preset("smm-without-depth-prior")):
+    for servo in (smm(), smm_preset("without-depth-prior")):
         env = make_env("FreeCamera6DoF-v0", 61, texture="coffee")
         observation, info = env.reset(
             seed=spec.seed, options=spec.reset_options(env.unwrapped.default_desired_pose)

@@ -94,10 +94,10 @@ def test_auto_gives_the_fine_stage_to_the_adaptive_law_only():
     assert isinstance(smm().schedule, FinerOnNoise)
     assert smm().schedule.final == 0.5 and smm(bandwidth=3.0).schedule.final == 0.5
     assert smm(bandwidth=0.5).schedule is None  # already at the floor
-    assert smm_preset("smm-fine1").schedule.final == 1.0
+    assert smm_preset("fine1").schedule.final == 1.0
     assert smm(law="lm", interaction="desired").schedule is None
     assert type(smm(coarse_to_fine=8.0).schedule).__name__ == "CoarseToFine"
-    assert smm_preset("smm-single-scale").schedule is None
+    assert smm_preset("single-scale").schedule is None
 
 
 def run(controller, texture, env_id, scenario, index):
@@ -111,7 +111,7 @@ def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
     fine stage ends within 0.1 mm. (Shells #36 showed it until the env's arithmetic changed at
     rounding: its single-scale run now ends 0.75 mm off; #12 is the first start that shows it
     now, of the 48 searched in order.)"""
-    single = run(smm_preset("smm-single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 12)
+    single = run(smm_preset("single-scale"), "moon", "FreeCamera6DoF-v0", "shells", 12)
     fine = run(smm(**STUDY_POINT), "moon", "FreeCamera6DoF-v0", "shells", 12)
     assert single.final_translation_error > 1e-3 and not single.success
     assert fine.success and fine.final_translation_error < 0.6e-3
@@ -126,7 +126,7 @@ def test_the_fine_stage_ends_precise_where_one_scale_stops_short():
     ],
 )
 def test_the_fine_stage_keeps_precise_episodes_precise(texture, env_id, scenario, index):
-    single = run(smm_preset("smm-single-scale"), texture, env_id, scenario, index)
+    single = run(smm_preset("single-scale"), texture, env_id, scenario, index)
     fine = run(smm(**STUDY_POINT), texture, env_id, scenario, index)
     assert single.success and fine.success
     assert fine.final_translation_error < 1e-3 and fine.final_rotation_error < 0.1
@@ -170,7 +170,7 @@ def test_the_handback_at_the_floor_steps_through_the_noise_where_the_floor_stops
     stops; handed back to constant-mu LM it goes on to within 0.3 mm (measured 0.09 mm).
     (Shells #19 showed it until the env's arithmetic changed at rounding; #8 is the first
     start that shows it now, of the starts searched in order.)"""
-    stop = run(smm_preset("smm-floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 8)
+    stop = run(smm_preset("floor-stop"), "moon", "FreeCamera6DoF-v0", "shells", 8)
     handback = run(smm(**STUDY_POINT), "moon", "FreeCamera6DoF-v0", "shells", 8)
     assert not stop.success and stop.final_translation_error > 1e-3
     assert handback.success and handback.final_translation_error < 0.3e-3
@@ -194,7 +194,7 @@ def test_the_current_image_interaction_wins_the_start_the_desired_one_loses():
     smm descends to a spurious minimum 0.35 m and 32 deg off; with L at the current image
     (exact on Planar3DoF: the depth stays Z*, smm's default there) it converges (measured
     0.004 mm)."""
-    desired = run(smm_preset("smm-mean-then-desired"), "moon", "Planar3DoF-v0", "paper-table1", 2)
+    desired = run(smm_preset("mean-then-desired"), "moon", "Planar3DoF-v0", "paper-table1", 2)
     current = run(smm(**STUDY_POINT), "moon", "Planar3DoF-v0", "paper-table1", 2)
     assert not desired.success and desired.final_translation_error > 0.1
     assert current.success and current.final_translation_error < 0.1e-3

@@ -82,8 +82,8 @@ def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
     # the first shells start (5 cm): the regressor alone ends within 1 cm, the hand-over precise
     records = evaluate("posereg-6dof+smm", "FreeCamera6DoF-v0", "shells", episodes=1)
     assert records[0]["success"]  # precise: the direct servo finished
-    (planar,) = evaluate("posereg-6dof+smm", "Planar3DoF-v0", "paper-table1", episodes=1)
-    assert "trained on the axes" in planar["failure"]  # named at reset, not deep in a step
+    with pytest.raises(ValueError, match="trained on the axes"):  # before any episode runs
+        evaluate("posereg-6dof+smm", "Planar3DoF-v0", "paper-table1", episodes=1)
 
 
 def test_a_hand_over_naming_what_the_env_cannot_run_fails_with_the_names():

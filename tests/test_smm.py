@@ -158,7 +158,7 @@ def test_single_precision_is_close():
 
 
 def test_presets_are_distinct_controllers():
-    assert smm().name == "smm" and smm_paper().name == "smm-paper"
+    assert smm().name == "smm" and smm_paper().name == "smm@paper"
     assert smm_paper().feature.model.weights == "uniform"
 
 
@@ -174,28 +174,28 @@ def test_study_presets_are_registered_and_distinct():
     assert type(default.law).__name__ == "AdaptiveLevenbergMarquardt"
     assert default.interaction == "current-if-planar" and default.current_depth == "desired"
     assert default.depth_prior
-    same = make_controller("smm-mean-depth-prior")  # the default's configuration, measured
+    same = make_controller("smm@mean-depth-prior")  # the default's configuration, measured
     same.name = "smm"
     assert parameters_digest(same) == parameters_digest(default)
     current = smm(**STUDY_POINT, interaction="current")  # L at the current image: estimated Z
     assert current.current_depth == "estimated" and current.depth_prior
-    current.name = "smm-at-current-depth-prior"  # the default up to 60831de
+    current.name = "smm@at-current-depth-prior"  # the default up to 60831de
     assert parameters_digest(current) == parameters_digest(
-        make_controller("smm-at-current-depth-prior")
+        make_controller("smm@at-current-depth-prior")
     )
     desired = smm(interaction="desired")  # and with interaction="desired" neither applies
     assert desired.current_depth == "desired" and not desired.depth_prior
     digests = {parameters_digest(default), parameters_digest(tuned)}
     for name in SMM_PRESETS:
-        preset = make_controller(name)
-        assert preset.name == name
+        preset = make_controller(f"smm@{name}")
+        assert preset.name == f"smm@{name}"
         digests.add(parameters_digest(preset))
     assert len(digests) == len(SMM_PRESETS) + 2  # every preset is its own controller
-    old = make_controller("smm-lm")  # the reading the shipped baselines were trained with
+    old = make_controller("smm@lm")  # the reading the shipped baselines were trained with
     assert type(old.law).__name__ == "LevenbergMarquardt" and old.interaction == "desired"
     assert old.law.damping(0) == old.law.damping(500) == 0.01
-    with pytest.raises(ValueError, match="unknown SMM preset 'smm-h3'"):
-        smm_preset("smm-h3")
+    with pytest.raises(ValueError, match="unknown SMM preset 'h3'"):
+        smm_preset("h3")
 
 
 def _shifted_views(texture: np.ndarray) -> list[np.ndarray]:

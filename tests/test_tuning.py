@@ -151,7 +151,7 @@ def test_published_and_tuned_settings_are_named_controllers(tmp_path, monkeypatc
 @pytest.mark.parametrize(
     "name, message",
     [
-        ("pgm@best", "unknown setting 'best' in 'pgm@best'"),
+        ("pgm@best", "unknown setting or preset 'best' in 'pgm@best'"),
         ("ibvs@published", "'ibvs' has no published setting"),
         ("ibvs@tuned", "'ibvs' has no tuned configuration"),
     ],

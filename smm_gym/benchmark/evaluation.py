@@ -36,7 +36,7 @@ import threadpoolctl
 
 import smm_gym
 from smm_gym.benchmark.fingerprint import factory_fingerprint, source_digest
-from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, run_episode
+from smm_gym.benchmark.harness import StopRule, full_env_id, make_env, reset_info, run_episode
 from smm_gym.benchmark.policy import Policy
 from smm_gym.benchmark.results import ResultStore, config_digest, record_key
 from smm_gym.benchmark.scenarios import EpisodeSpec, get_scenario
@@ -145,6 +145,27 @@ def run_task(task: Task) -> dict[str, Any]:
     if source is not None:  # a plug-in is named as the user named it, with its origin
         record.update(controller=task.controller, plugin=source)
     return record
+
+
+def check_fits(task: Task) -> None:
+    """The policy's own one-line ValueError if its ``fits(observation, info)`` refuses the
+    task's env at its start (a model trained on other twist axes or image channels), before
+    any episode runs; a policy without ``fits``, or a start the env refuses, is left to the
+    episodes."""
+    policy = _make_policy(task)
+    if not hasattr(policy, "fits"):
+        return
+    env = _cached_env(task.env_id, _freeze(task.env_kwargs), task.max_steps)
+    try:
+        observation, info = env.reset(
+            seed=task.spec.seed, options=task.spec.reset_options(env.unwrapped.default_desired_pose)
+        )
+    except ValueError:
+        return
+    try:
+        policy.fits(observation, reset_info(env, info))
+    except ValueError as exc:
+        raise ValueError(f"{task.controller} cannot run on {task.env_id}: {exc}") from None
 
 
 @contextlib.contextmanager
@@ -450,9 +471,13 @@ def evaluate(
 ) -> list[dict[str, Any]]:
     """Evaluate a controller (registry name, or a picklable factory of a Policy) on an env over
     a scenario set; ``options`` go to ``tasks_for`` (episodes, seed, max_steps, env_kwargs,
-    controller_kwargs, trajectories)."""
+    controller_kwargs, trajectories). A controller that cannot run on the env is refused
+    before the first episode (``check_fits``)."""
+    tasks = tasks_for(controller, env_id, scenario, **options)
+    if tasks:
+        check_fits(tasks[0])
     return run_tasks(
-        tasks_for(controller, env_id, scenario, **options),
+        tasks,
         output=output,
         workers=workers,
         progress=progress,

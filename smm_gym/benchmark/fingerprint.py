@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from smm_gym.controllers.names import earlier_name
+
 #: Modules whose objects are described by their class alone: a learned model's weights are
 #: covered by its file's digest (``smm_gym.baselines.sb3_policy.model_digest``).
 OPAQUE_MODULES = ("torch", "stable_baselines3", "gymnasium")
@@ -58,6 +60,8 @@ def describe(value: Any, depth: int = 0, seen: frozenset[int] = frozenset()) -> 
     attributes = getattr(value, "__dict__", None)
     if attributes is None:
         return f"<{kind.__module__}.{kind.__qualname__}>"
+    if isinstance(attributes.get("name"), str):  # a renamed controller digests as it did
+        attributes = {**attributes, "name": earlier_name(attributes["name"])}
     return f"{kind.__module__}.{kind.__qualname__}({inner(attributes)})"
 
 

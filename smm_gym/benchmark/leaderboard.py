@@ -137,7 +137,7 @@ SUITES: dict[str, tuple[tuple[str, ...], tuple[Cell, ...]]] = {
     ),
     "scenes": ((*DEPTH_ROWS, "homography@tuned", "ibvs", "pbvs"), SCENE_CELLS),
     "paper": (
-        (*CLASSICAL, "smm-paper"),
+        (*CLASSICAL, "smm@paper"),
         (
             Cell("Planar3DoF-v0", "paper-table1"),
             Cell("Planar3DoF-v0", "shells"),

@@ -19,7 +19,7 @@ TABLES = {
     "paper-table2": ("FreeCamera6DoF-v0", PAPER_TABLE2_FINAL, (0, 1, 2, 3, 4, 5)),
     "paper-table3": ("UR5Tabletop-v0", PAPER_TABLE3_FINAL, (0, 1, 2, 3, 4, 5)),
 }
-DEFAULT_CONTROLLERS = ("smm", "smm-paper", "pgm", "photometric", "ibvs", "pbvs")
+DEFAULT_CONTROLLERS = ("smm", "smm@paper", "pgm", "photometric", "ibvs", "pbvs")
 LABELS = ("tx", "ty", "tz", "rx", "ry", "rz")
 
 
