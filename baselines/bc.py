@@ -19,7 +19,7 @@ import numpy as np
 
 from smm_gym.baselines.common import load_recipe, versions, write_json
 from smm_gym.baselines.dagger import Student, held_out_success
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.evaluation.harness import full_env_id
 
 
 def load_demonstrations(name: str, env_id: str, size: tuple[int, int], limit: int):

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.baselines.scenes import randomization
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.evaluation.harness import full_env_id
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: ``smm-gym train --algo`` values.
@@ -114,7 +114,7 @@ def versions() -> dict[str, str]:
     import stable_baselines3
     import torch
 
-    from smm_gym.benchmark.evaluation import metadata
+    from smm_gym.evaluation.runner import metadata
 
     return {
         **metadata(),
@@ -135,7 +135,7 @@ def learning_curve(history: list[dict[str, Any]], path: Path, title: str) -> Pat
     the curriculum's start scale; ``history`` rows hold timesteps, wall_s, success, scale."""
     import matplotlib.pyplot as plt
 
-    from smm_gym.benchmark import figures  # noqa: F401  (selects the Agg backend)
+    from smm_gym.evaluation import figures  # noqa: F401  (selects the Agg backend)
 
     steps = np.array([h["timesteps"] for h in history])
     wall = np.array([h["wall_s"] for h in history]) / 60.0

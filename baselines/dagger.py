@@ -45,7 +45,7 @@ from smm_gym.baselines.scenes import (
     training_seed,
 )
 from smm_gym.baselines.wrappers import make_training_env, scene_env, servo_images
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.evaluation.harness import full_env_id
 
 #: info keys a privileged teacher may read (the oracles of smm_gym.controllers).
 PRIVILEGED_KEYS = ("camera_pose", "desired_camera_pose", "pose_error", "landmarks")

@@ -22,11 +22,11 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import smm_gym
-from smm_gym.benchmark.fingerprint import source_digest
-from smm_gym.benchmark.harness import full_env_id, make_env, run_episode
-from smm_gym.benchmark.scenarios import EpisodeSpec
-from smm_gym.benchmark.splits import get_split
 from smm_gym.controllers.registry import controller_fingerprint, make_controller
+from smm_gym.evaluation.fingerprint import source_digest
+from smm_gym.evaluation.harness import full_env_id, make_env, run_episode
+from smm_gym.evaluation.scenarios import EpisodeSpec
+from smm_gym.evaluation.splits import get_split
 
 #: The info entries every servo env reports at reset and at each step, recorded per step.
 INFO_KEYS = ("pose_error", "translation_error", "rotation_error", "visible_fraction", "is_success")

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from smm_gym.baselines.common import write_json
-from smm_gym.benchmark.evaluation import evaluate
-from smm_gym.benchmark.splits import TEST, TUNE
+from smm_gym.evaluation.runner import evaluate
+from smm_gym.evaluation.splits import TEST, TUNE
 
 #: Starts per scene of the curve's cells (fewer than the card's: one row per checkpoint).
 CURVE_EPISODES = {"tune": 2, "test": 4}
@@ -94,7 +94,7 @@ def plot_held_out_curve(points: list[dict[str, Any]], path: Path, title: str) ->
     """Held-out success on the tune and the test split against training steps."""
     import matplotlib.pyplot as plt
 
-    from smm_gym.benchmark import figures  # noqa: F401  (selects the Agg backend)
+    from smm_gym.evaluation import figures  # noqa: F401  (selects the Agg backend)
 
     steps = [p["steps"] for p in points]
     fig, ax = plt.subplots(figsize=(6.0, 3.6), dpi=110)

@@ -32,7 +32,7 @@ from smm_gym.baselines.held_out_curve import (
     split_cells,
 )
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.evaluation.runner import evaluate
 
 Cell = tuple[str, str, int | None]
 #: Held-out cells of each shipped model on its default scene: (env, scenario, episodes or None

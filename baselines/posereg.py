@@ -26,11 +26,11 @@ import numpy as np
 
 from smm_gym.baselines.common import learning_curve, load_recipe, versions, write_json
 from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, randomization, training_scenes
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.scenarios import EpisodeSpec
-from smm_gym.controllers.feature import to_grey_u8
-from smm_gym.controllers.laws import _check_gain, saturate
+from smm_gym.controllers.features.base import to_grey_u8
+from smm_gym.controllers.laws.control_laws import _check_gain, saturate
 from smm_gym.envs.servo_env import TWIST_AXES
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.scenarios import EpisodeSpec
 from smm_gym.geometry import look_at, make_pose, pose_error, so3_exp, so3_log
 
 #: Floor of the relative loss's denominators (normalised units: 2 % of the box).

@@ -28,7 +28,7 @@ from smm_gym.baselines.common import (
 from smm_gym.baselines.rl import learn_and_save, new_model, normalize_rewards, vec_over_scenes
 from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, scene_metadata, training_scenes
 from smm_gym.baselines.wrappers import ServoImages, scene_env
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.evaluation.harness import full_env_id
 
 
 @dataclass(frozen=True)

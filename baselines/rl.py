@@ -26,7 +26,7 @@ from smm_gym.baselines.common import (
 from smm_gym.baselines.curriculum import StartCurriculum
 from smm_gym.baselines.scenes import EVAL_SEED, eval_scenes, scene_metadata, training_scenes
 from smm_gym.baselines.wrappers import make_training_env
-from smm_gym.benchmark.harness import full_env_id
+from smm_gym.evaluation.harness import full_env_id
 
 
 def normalize_rewards(venv, recipe: dict[str, Any]):

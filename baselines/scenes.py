@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.benchmark.splits import DEAD_LEAVES_SHARE, TEST_SEED_START, TUNE
+from smm_gym.evaluation.splits import DEAD_LEAVES_SHARE, TEST_SEED_START, TUNE
 
 #: Seeds of the learning curves' episodes start here: tune-split start seeds (the test split's
 #: begin at ``splits.TEST_SEED_START``), far from the training seeds.

@@ -25,9 +25,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from smm_gym.benchmark.evaluation import TIMING_FIELDS, stored_records
-from smm_gym.benchmark.leaderboard import SUCCESS_KEYS, suite_tasks
-from smm_gym.benchmark.results import read_records, record_key
+from smm_gym.evaluation.leaderboard import SUCCESS_KEYS, suite_tasks
+from smm_gym.evaluation.results import read_records, record_key
+from smm_gym.evaluation.runner import TIMING_FIELDS, stored_records
 
 IGNORED = (*TIMING_FIELDS, "meta")
 

@@ -17,9 +17,9 @@ import pstats
 
 import _common
 
-from smm_gym.benchmark.harness import make_env, reset_info
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation.harness import make_env, reset_info
+from smm_gym.evaluation.scenarios import get_scenario
 
 DENSE = ("smm", "pgm", "photometric", "dct", "pca", "homography", "photometric-robust",
          "pgm-robust", "smm-robust")  # fmt: skip

@@ -22,9 +22,9 @@ import time
 import _common
 
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED
-from smm_gym.benchmark.harness import make_env, reset_info
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
+from smm_gym.evaluation.harness import make_env, reset_info
+from smm_gym.evaluation.scenarios import get_scenario
 
 SCENES = {"100x100": ("paper-table2", 2), "320x240": ("visp", 0)}
 

@@ -3,7 +3,7 @@
 Usage: python benchmarks/depth_cost.py [--store results/scenes/records.jsonl] [--workers 2]
        [--no-run]
 
-Runs (or resumes, in ``--store``) the ``scenes`` suite (``smm_gym.benchmark.leaderboard``): the
+Runs (or resumes, in ``--store``) the ``scenes`` suite (``smm_gym.evaluation.leaderboard``): the
 dense servos at their tuned settings with L on the constant Z*, on the desired view's depth
 map (``C/depth-map``) and, for the per-pixel features whose L is taken at the current image,
 on the plane estimated online (``C/depth-plane``), in the test split's 3-D scenes (shells in
@@ -24,11 +24,11 @@ from pathlib import Path
 import _common
 import numpy as np
 
-from smm_gym.benchmark.comparisons import mcnemar
-from smm_gym.benchmark.evaluation import run_tasks, stored_records
-from smm_gym.benchmark.leaderboard import DEPTH_ROWS, Progress, suite_tasks
-from smm_gym.benchmark.metrics import wilson_interval
-from smm_gym.benchmark.results import read_records
+from smm_gym.evaluation.comparisons import mcnemar
+from smm_gym.evaluation.leaderboard import DEPTH_ROWS, Progress, suite_tasks
+from smm_gym.evaluation.metrics import wilson_interval
+from smm_gym.evaluation.results import read_records
+from smm_gym.evaluation.runner import run_tasks, stored_records
 
 FEATURES = ("smm", "pgm", "photometric", "dct", "pca")
 DEPTHS = {"constant Z*": "", "depth map": "/depth-map", "estimated plane": "/depth-plane"}

@@ -5,7 +5,7 @@ Usage: python benchmarks/feature_law_grid.py [--budget 40] [--episodes 24] [--te
        [--figure results/tuning/feature_law_grid.png]
 
 Each (feature, law) cell is a study of ``smm-gym tune`` with the law held fixed
-(``smm_gym.benchmark.tuning``; resumable: rerun to continue), then its best configuration runs
+(``smm_gym.evaluation.tuning``; resumable: rerun to continue), then its best configuration runs
 ``--test-episodes`` of the test split's 6-DOF shells on every test scene. The laws: ViSP's LM
 schedule, the adaptive LM, and the adaptive LM with the depth prior (per-pixel features only:
 the DCT and PCA projections have no plane estimate). Prints precise and Inria success with
@@ -28,11 +28,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from smm_gym.benchmark.comparisons import mcnemar
-from smm_gym.benchmark.evaluation import run_tasks, tasks_for
-from smm_gym.benchmark.metrics import wilson_interval
-from smm_gym.benchmark.splits import TEST
-from smm_gym.benchmark.tuning import (
+from smm_gym.controllers.registry import CONTROLLERS
+from smm_gym.evaluation.comparisons import mcnemar
+from smm_gym.evaluation.metrics import wilson_interval
+from smm_gym.evaluation.runner import run_tasks, tasks_for
+from smm_gym.evaluation.splits import TEST
+from smm_gym.evaluation.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
     REFUSED,
@@ -40,7 +41,6 @@ from smm_gym.benchmark.tuning import (
     study_name,
     tune,
 )
-from smm_gym.controllers.registry import CONTROLLERS
 
 FEATURES = ("photometric", "pgm", "smm", "dct", "pca")
 LAWS: dict[str, dict] = {

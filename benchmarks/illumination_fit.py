@@ -22,8 +22,13 @@ import _common
 import gymnasium as gym
 import numpy as np
 
-from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
-from smm_gym.controllers.illumination import IlluminationField
+from smm_gym.controllers.features.base import (
+    dense_interaction,
+    image_gradient,
+    interior_mask,
+    to_grey,
+)
+from smm_gym.controllers.robustness.illumination import IlluminationField
 
 
 def desired_view(texture: str, shape: tuple[int, int]):

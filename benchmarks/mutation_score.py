@@ -31,14 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -p no:randomly"
 #: module -> the tests that are about it
 MODULES = {
-    "metrics": ("smm_gym/benchmark/metrics.py", "tests/test_metrics.py tests/test_harness.py"),
+    "metrics": ("smm_gym/evaluation/metrics.py", "tests/test_metrics.py tests/test_harness.py"),
     "results": (
-        "smm_gym/benchmark/results.py",
+        "smm_gym/evaluation/results.py",
         "tests/test_records.py tests/test_evaluation.py -k 'not two_processes and not ur5 and "
         "not order_or_workers and not killed and not spawned and not every_suite'",
     ),
     "geometry": ("smm_gym/geometry.py", "tests/test_geometry.py"),
-    "laws": ("controllers/laws.py", "tests/test_laws.py tests/test_law_rules.py"),
+    "laws": ("controllers/laws/control_laws.py", "tests/test_laws.py tests/test_law_rules.py"),
 }
 #: seconds a mutant's test run may take before it counts as killed (an infinite loop)
 TIMEOUT = 120

@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/paper_tables.py [--controllers smm,pgm,...] [--max-steps N]
 
-Prints the Markdown tables of ``smm_gym.benchmark.reproduce``, then one JSON line with the
+Prints the Markdown tables of ``smm_gym.evaluation.reproduce``, then one JSON line with the
 final errors.
 """
 
@@ -13,7 +13,7 @@ import json
 
 import _common
 
-from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
+from smm_gym.evaluation.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 
 
 def main() -> None:

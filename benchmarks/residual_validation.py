@@ -22,7 +22,7 @@ import _common
 from smm_gym.baselines.common import env_kwargs, load_recipe
 from smm_gym.baselines.residual import ResidualGate
 from smm_gym.baselines.sb3_policy import ResidualPolicy
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.evaluation.runner import evaluate
 
 ENV = "smm_gym/FreeCamera6DoF-v0"
 SEED = 3_000_000

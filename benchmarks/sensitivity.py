@@ -18,12 +18,12 @@ from pathlib import Path
 
 import _common
 
-from smm_gym.benchmark.evaluation import run_tasks, tasks_for
-from smm_gym.benchmark.figures import rate_curve
-from smm_gym.benchmark.metrics import wilson_interval
-from smm_gym.benchmark.splits import TEST
 from smm_gym.controllers.registry import CONTROLLERS
 from smm_gym.controllers.settings import setting_parameters, split_setting
+from smm_gym.evaluation.figures import rate_curve
+from smm_gym.evaluation.metrics import wilson_interval
+from smm_gym.evaluation.runner import run_tasks, tasks_for
+from smm_gym.evaluation.splits import TEST
 
 
 def base_gain(controller: str) -> float:

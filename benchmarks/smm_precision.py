@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 import skimage.data
 
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.evaluation.runner import evaluate
 from smm_gym.textures import TEXTURE_NAMES
 
 TEXTURES = ("camera", "astronaut", "coffee", "brick", "moon")

@@ -25,12 +25,12 @@ import _common
 import gymnasium as gym
 import numpy as np
 
-from smm_gym.benchmark.harness import make_env
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.controllers.feature import to_grey_u8
+from smm_gym.controllers.features.base import to_grey_u8
+from smm_gym.controllers.features.smm import FINE_FLOOR, SMMModel
+from smm_gym.controllers.features.smm_evaluators import LowRankMixture, direct_mixture
 from smm_gym.controllers.registry import make_controller
-from smm_gym.controllers.smm import FINE_FLOOR, SMMModel
-from smm_gym.controllers.smm_evaluators import LowRankMixture, direct_mixture
+from smm_gym.evaluation.harness import make_env
+from smm_gym.evaluation.scenarios import get_scenario
 
 VISP_MS = 8.4
 

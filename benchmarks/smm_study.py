@@ -3,7 +3,7 @@
 Usage: python benchmarks/smm_study.py [--workers N] [--lookat N] [--out DIR] [--variants A,B]
                                       [--texture NAME_OR_FILE]
 
-Every variant is a named SMM preset of the registry (``smm_gym.controllers.smm.SMM_PRESETS``)
+Every variant is a named SMM preset of the registry (``features.smm.SMM_PRESETS``)
 that changes one choice of the study's base ``smm@desired``, the adaptive Levenberg-Marquardt
 law with L at the desired image (the default ``smm`` runs as ``smm@mean``, L at the mean image):
 the mixing weights, the dof (from sigma, fixed at 3, or the Gaussian limit 1e6), the bandwidth
@@ -30,10 +30,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from smm_gym.benchmark.evaluation import evaluate
-from smm_gym.benchmark.figures import plot_rates
-from smm_gym.benchmark.metrics import wilson_interval
-from smm_gym.controllers.smm import SMM_PRESETS
+from smm_gym.controllers.features.smm import SMM_PRESETS
+from smm_gym.evaluation.figures import plot_rates
+from smm_gym.evaluation.metrics import wilson_interval
+from smm_gym.evaluation.runner import evaluate
 
 #: variant name -> (registry controller, keyword overrides): the default ``smm`` (the mean's
 #: basin, L* near the goal, its fine stage down to 0.5 px), the SMM presets of the registry

@@ -1,12 +1,12 @@
 """Controllers on the test split's shells: success over the test cells, with stratified-bootstrap
 95 % intervals, the probability of improvement of each pair of the best and, per cell, McNemar's
-exact test of the two best (``smm_gym.benchmark.headline``, as on every board).
+exact test of the two best (``smm_gym.evaluation.headline``, as on every board).
 
 Usage: python benchmarks/test_split.py --controllers photometric@tuned,photometric@published
        [--env FreeCamera6DoF-v0] [--episodes 24] [--workers 2] [--output runs/test_split.jsonl]
 
 Each controller runs ``--episodes`` of ``test-shells-S`` (starts 0.05-0.5 m drawn from a test
-seed) on every test scene ``S`` of ``smm_gym.benchmark.splits.TEST``; episodes are stored in
+seed) on every test scene ``S`` of ``smm_gym.evaluation.splits.TEST``; episodes are stored in
 ``--output`` (resumed). No scene or seed of these cells is seen by tuning. A rate is the mean
 over the cells (scenes) of the per-cell rates.
 """
@@ -18,14 +18,14 @@ import json
 
 import _common
 
-from smm_gym.benchmark.evaluation import run_tasks, tasks_for
-from smm_gym.benchmark.headline import (
+from smm_gym.evaluation.headline import (
     comparisons,
     comparisons_markdown,
     headline_markdown,
     headline_rows,
 )
-from smm_gym.benchmark.splits import TEST
+from smm_gym.evaluation.runner import run_tasks, tasks_for
+from smm_gym.evaluation.splits import TEST
 
 
 def main() -> None:

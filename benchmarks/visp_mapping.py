@@ -25,9 +25,9 @@ from pathlib import Path
 import _common
 import numpy as np
 
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.scenarios import get_scenario
 
 KLIMT = Path("/usr/share/visp-images-data/ViSP-images/Klimt/Klimt.ppm")
 #: (label, controller, overrides, ViSP's final error (mm), ViSP's iterations)

@@ -42,9 +42,9 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import invert_pose, make_pose, pose_error
 from smm_gym.pixel_models import PIXEL_MODELS
 from smm_gym.rendering import PlaneRenderer, TexturedPlane

@@ -8,21 +8,21 @@ from typing import Any
 import numpy as np
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.depth_prior import DepthPrior
-from smm_gym.controllers.feature import (
+from smm_gym.controllers.depth.depth_prior import DepthPrior
+from smm_gym.controllers.depth.plane_depth import PlaneDepth
+from smm_gym.controllers.features.base import (
     VisualFeature,
     dense_interaction,
     image_gradient,
     interior_mask,
     to_grey,
 )
-from smm_gym.controllers.illumination import IlluminationField
-from smm_gym.controllers.laws import ControlLaw, saturate
-from smm_gym.controllers.normalization import AffineNormalization, censor
-from smm_gym.controllers.offset_tracker import OffsetTracker
-from smm_gym.controllers.plane_depth import PlaneDepth
-from smm_gym.controllers.robust import RobustWeights
-from smm_gym.controllers.schedules import ScaleSchedule
+from smm_gym.controllers.laws.control_laws import ControlLaw, saturate
+from smm_gym.controllers.laws.schedules import ScaleSchedule
+from smm_gym.controllers.robustness.illumination import IlluminationField
+from smm_gym.controllers.robustness.normalization import AffineNormalization, censor
+from smm_gym.controllers.robustness.offset_tracker import OffsetTracker
+from smm_gym.controllers.robustness.robust_weights import RobustWeights
 from smm_gym.envs.servo_env import TWIST_AXES
 
 INTERACTION_MODES = ("desired", "current", "mean", "mean-then-desired", "current-if-planar")
@@ -80,7 +80,7 @@ class DirectServo:
     optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
     ``L*`` are recomputed when it does.
 
-    ``robust`` (``smm_gym.controllers.robust.RobustWeights``) reweights the least squares:
+    ``robust`` (``robustness.robust_weights.RobustWeights``) reweights the least squares:
     on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights
     recomputed every iteration) or on the pixels before the feature (``"pixels"``: the weights
     of ``I - I*`` over every pixel replace outlying pixels of the current image by the
@@ -98,7 +98,7 @@ class DirectServo:
 
     privileged = False
     #: Set on the instance only when not "desired": the configurations stored before the
-    #: option existed keep their digests (``smm_gym.benchmark.fingerprint``).
+    #: option existed keep their digests (``smm_gym.evaluation.fingerprint``).
     current_depth = "desired"
     depth_prior = False  # likewise
     depth_source = "constant"  # likewise (the ``depth`` argument)

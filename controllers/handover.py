@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from smm_gym.benchmark.policy import Policy
+from smm_gym.evaluation.policy import Policy
 
 
 class HandOver:

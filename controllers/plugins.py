@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from smm_gym.benchmark.policy import Policy
+from smm_gym.evaluation.policy import Policy
 
 #: Entry-point group of installed controllers.
 ENTRY_POINT_GROUP = "smm_gym.controllers"

@@ -7,17 +7,16 @@ from collections.abc import Callable
 from typing import Any
 
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED, load, model_digest, shipped
-from smm_gym.benchmark.fingerprint import parameters_digest
-from smm_gym.benchmark.policy import Policy
-from smm_gym.controllers.dct import dct
+from smm_gym.controllers.features.dct import dct
+from smm_gym.controllers.features.pca import pca
+from smm_gym.controllers.features.pgm import pgm
+from smm_gym.controllers.features.photometric import photometric
+from smm_gym.controllers.features.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
+from smm_gym.controllers.geometric.homography import HomographyServo
+from smm_gym.controllers.geometric.ibvs import IBVS
+from smm_gym.controllers.geometric.pbvs import PBVS
 from smm_gym.controllers.handover import hand_over
-from smm_gym.controllers.homography import HomographyServo
-from smm_gym.controllers.ibvs import IBVS
 from smm_gym.controllers.names import current_name
-from smm_gym.controllers.pbvs import PBVS
-from smm_gym.controllers.pca import pca
-from smm_gym.controllers.pgm import pgm
-from smm_gym.controllers.photometric import photometric
 from smm_gym.controllers.plugins import (
     check_parameters,
     check_policy,
@@ -27,9 +26,10 @@ from smm_gym.controllers.plugins import (
     resolve,
     warn_shadowed,
 )
-from smm_gym.controllers.robust_servos import pgm_robust, photometric_robust, smm_robust
+from smm_gym.controllers.robustness.robust_servos import pgm_robust, photometric_robust, smm_robust
 from smm_gym.controllers.settings import SETTINGS, setting_parameters
-from smm_gym.controllers.smm import SMM_PRESETS, smm, smm_fast, smm_paper, smm_preset
+from smm_gym.evaluation.fingerprint import parameters_digest
+from smm_gym.evaluation.policy import Policy
 
 #: The methods: name -> (factory accepting keyword overrides, one-line description).
 CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {

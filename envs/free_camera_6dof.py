@@ -54,7 +54,7 @@ class FreeCamera6DoFEnv(TexturedPlaneEnv):
     ## Arguments
     As `Planar3DoF-v0`. The ViSP reference scene is
     `intrinsics=(870, 870, 160, 120), image_size=(240, 320), plane_size=(0.6, 0.43)` (the
-    `visp` scenario of `smm_gym.benchmark.scenarios` sets it).
+    `visp` scenario of `smm_gym.evaluation.scenarios` sets it).
 
     Registered variants: `FreeCamera6DoF-Occluded-v0`, `FreeCamera6DoF-Lighting-v0`,
     `FreeCamera6DoF-Noisy-v0` (as for `Planar3DoF-v0`).

@@ -9,7 +9,7 @@ inside |x|, |y| <= ``SCENE_HALF_SIZE``. Names:
   heights: at least one box, cylinder, sphere and convex mesh (a seeded "rock"), and a tall
   post (``POST_HEIGHTS``) off the centre, which hides the scene behind it as the camera moves.
 
-Textures come from the split of the seed (``smm_gym.benchmark.splits``: seeds from
+Textures come from the split of the seed (``smm_gym.evaluation.splits``: seeds from
 ``TEST_SEED_START`` are test scenes, with test-split textures; below, tune scenes with tune-split
 textures). The desired camera looks at the scene's centre from ``DESIRED_DISTANCE`` m, tilted
 ``DESIRED_TILT_DEG`` off the vertical towards a seeded azimuth. Every surface is matte
@@ -29,9 +29,9 @@ import cv2
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from smm_gym.benchmark.splits import SCENE_3D_PATTERN as NAME_PATTERN
-from smm_gym.benchmark.splits import TEST_SEED_START, get_split
 from smm_gym.envs.mujoco_backend import mujoco
+from smm_gym.evaluation.splits import SCENE_3D_PATTERN as NAME_PATTERN
+from smm_gym.evaluation.splits import TEST_SEED_START, get_split
 from smm_gym.geometry import Pose
 from smm_gym.textures import load_texture
 

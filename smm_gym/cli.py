@@ -12,14 +12,17 @@ from typing import Any
 
 from smm_gym import __version__
 from smm_gym.baselines.common import ALGORITHMS
-from smm_gym.benchmark.evaluation import evaluate, stored_records
-from smm_gym.benchmark.figures import episode_animation
-from smm_gym.benchmark.harness import check_env_id, full_env_id
-from smm_gym.benchmark.leaderboard import SUITES, build, run_suite, suite_tasks
-from smm_gym.benchmark.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
-from smm_gym.benchmark.results import read_records
-from smm_gym.benchmark.scenarios import SCENARIOS
-from smm_gym.benchmark.tuning import (
+from smm_gym.controllers.registry import CONTROLLERS, FAMILIES, PRESETS
+from smm_gym.controllers.settings import TUNED
+from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
+from smm_gym.evaluation.figures import episode_animation
+from smm_gym.evaluation.harness import check_env_id, full_env_id
+from smm_gym.evaluation.leaderboard import SUITES, build, run_suite, suite_tasks
+from smm_gym.evaluation.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
+from smm_gym.evaluation.results import read_records
+from smm_gym.evaluation.runner import evaluate, stored_records
+from smm_gym.evaluation.scenarios import SCENARIOS
+from smm_gym.evaluation.tuning import (
     DEFAULT_EPISODES,
     DEFAULT_TRIALS,
     SELECTION_EPISODES,
@@ -27,9 +30,6 @@ from smm_gym.benchmark.tuning import (
     tune,
     tuned_configuration,
 )
-from smm_gym.controllers.registry import CONTROLLERS, FAMILIES, PRESETS
-from smm_gym.controllers.settings import TUNED
-from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 
 
 def _key_values(pairs: Sequence[str], flag: str) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from smm_gym import dead_leaves
 Texture = NDArray[np.uint8]
 
 #: Photographs bundled with scikit-image, by the suite's name for them (the benchmark's tune
-#: and test splits: ``smm_gym.benchmark.splits``).
+#: and test splits: ``smm_gym.evaluation.splits``).
 SKIMAGE_TEXTURES: dict[str, str] = {
     "camera": "camera",
     "astronaut": "astronaut",

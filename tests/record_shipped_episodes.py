@@ -4,7 +4,7 @@ checks: ``python tests/record_shipped_episodes.py`` (after a retrained model shi
 import json
 from pathlib import Path
 
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.evaluation.runner import evaluate
 
 #: (controller, env, scenario): the first episode of each model's first leaderboard cell
 EPISODES = (

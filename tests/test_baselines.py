@@ -26,8 +26,8 @@ from smm_gym.baselines.residual import (
 from smm_gym.baselines.sb3_policy import ResidualPolicy, SB3Policy, load
 from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import make_training_env, servo_images
-from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
-from smm_gym.benchmark.splits import TEST
+from smm_gym.evaluation.runner import TIMING_FIELDS, evaluate
+from smm_gym.evaluation.splits import TEST
 
 TINY = {
     "n_steps": 64,
@@ -208,7 +208,7 @@ def test_actions_scale_to_the_training_limits_never_beyond_the_envs(tiny_model, 
 
 def test_a_replaced_model_is_never_served_its_predecessors_stored_episodes(tiny_model, tmp_path):
     """The results store keys a learned controller's episodes by its model file's digest."""
-    from smm_gym.benchmark.results import read_records
+    from smm_gym.evaluation.results import read_records
 
     (tmp_path / "model.zip").write_bytes(tiny_model.read_bytes())
     meta = json.loads((tiny_model.parent / "model.json").read_text())

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from smm_gym.controllers.ccs_products import kernel_scales, scale_accumulate, turn_by_i
+from smm_gym.controllers.features.ccs_products import kernel_scales, scale_accumulate, turn_by_i
 
 SHAPES = [(200, 200), (45, 75), (44, 75), (45, 76), (1, 8), (8, 1), (2, 2), (3, 3)]
 

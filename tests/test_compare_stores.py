@@ -5,8 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from smm_gym.benchmark.evaluation import evaluate
-from smm_gym.benchmark.leaderboard import build
+from smm_gym.evaluation.leaderboard import build
+from smm_gym.evaluation.runner import evaluate
 
 SCRIPT = Path(__file__).parents[1] / "benchmarks" / "compare_stores.py"
 FAST = {"env_kwargs": {"image_size": (32, 32)}, "max_steps": 60, "episodes": 3}

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from smm_gym.benchmark import comparisons
+from smm_gym.evaluation import comparisons
 
 
 def records(outcomes):

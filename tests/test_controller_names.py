@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from smm_gym.benchmark.results import read_records
 from smm_gym.controllers.names import RENAMED, current_name, earlier_name
 from smm_gym.controllers.registry import (
     CONTROLLERS,
@@ -16,6 +15,7 @@ from smm_gym.controllers.registry import (
     controller_fingerprint,
     make_controller,
 )
+from smm_gym.evaluation.results import read_records
 
 #: the digests of every built-in name, taken at 0.3.1 under its name of then
 PINNED = json.loads((Path(__file__).parent / "data" / "controller_digests.json").read_text())

@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
-from smm_gym.controllers.dct import DCTFeature
-from smm_gym.controllers.feature import DERIVATIVE_KERNEL
-from smm_gym.controllers.pgm import PGMFeature
-from smm_gym.controllers.photometric import PhotometricFeature, photometric
+from smm_gym.controllers.features.base import DERIVATIVE_KERNEL
+from smm_gym.controllers.features.dct import DCTFeature
+from smm_gym.controllers.features.pgm import PGMFeature
+from smm_gym.controllers.features.photometric import PhotometricFeature, photometric
+from smm_gym.controllers.features.smm import SMMFeature
 from smm_gym.controllers.registry import CONTROLLERS, make_controller
-from smm_gym.controllers.smm import SMMFeature
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import make_pose, se3_exp
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 from smm_gym.textures import load_texture

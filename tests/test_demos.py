@@ -12,9 +12,9 @@ import minari
 
 from smm_gym.baselines.demos import INFO_KEYS, record_demos
 from smm_gym.baselines.train import train
-from smm_gym.benchmark import splits
-from smm_gym.benchmark.harness import make_env
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation import splits
+from smm_gym.evaluation.harness import make_env
 
 
 @pytest.fixture(scope="module")

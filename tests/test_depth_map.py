@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import smm_gym
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.leaderboard import row_label
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.feature import dense_interaction, image_gradient
-from smm_gym.controllers.pgm import PGMFeature
+from smm_gym.controllers.features.base import dense_interaction, image_gradient
+from smm_gym.controllers.features.pgm import PGMFeature
 from smm_gym.controllers.registry import make_controller
 from smm_gym.envs.free_camera_scene import FreeCamera6DoFSceneEnv
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.leaderboard import row_label
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import look_at, se3_exp
 
 

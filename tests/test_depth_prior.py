@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 import skimage
 
-from smm_gym.benchmark.fingerprint import parameters_digest
-from smm_gym.benchmark.harness import make_env
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.controllers.depth_prior import DepthPrior
-from smm_gym.controllers.pgm import pgm
-from smm_gym.controllers.photometric import photometric
-from smm_gym.controllers.plane_depth import PlaneDepth
-from smm_gym.controllers.smm import smm, smm_preset
+from smm_gym.controllers.depth.depth_prior import DepthPrior
+from smm_gym.controllers.depth.plane_depth import PlaneDepth
+from smm_gym.controllers.features.pgm import pgm
+from smm_gym.controllers.features.photometric import photometric
+from smm_gym.controllers.features.smm import smm, smm_preset
+from smm_gym.evaluation.fingerprint import parameters_digest
+from smm_gym.evaluation.harness import make_env
+from smm_gym.evaluation.scenarios import get_scenario
 
 
 def test_the_log_depth_rate_is_the_derivative_of_the_carried_plane():

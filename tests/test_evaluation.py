@@ -11,9 +11,9 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from smm_gym.benchmark import evaluation
-from smm_gym.benchmark.evaluation import ONE_THREAD_ENV, TIMING_FIELDS, evaluate
-from smm_gym.benchmark.results import MalformedRecordWarning, ResultStore, read_records
+from smm_gym.evaluation import runner
+from smm_gym.evaluation.results import MalformedRecordWarning, ResultStore, read_records
+from smm_gym.evaluation.runner import ONE_THREAD_ENV, TIMING_FIELDS, evaluate
 
 FAST = {"env_kwargs": {"image_size": (32, 32)}, "max_steps": 60}
 
@@ -65,7 +65,7 @@ def test_a_changed_default_never_reuses_stored_episodes(tmp_path, monkeypatch):
     import functools
 
     from smm_gym.controllers import registry
-    from smm_gym.controllers.robust_servos import smm_robust
+    from smm_gym.controllers.robustness.robust_servos import smm_robust
 
     out = tmp_path / "r.jsonl"
     kwargs = {"episodes": 1, "output": out, **FAST, "max_steps": 3}
@@ -80,7 +80,7 @@ def test_a_changed_default_never_reuses_stored_episodes(tmp_path, monkeypatch):
 
 
 def test_parameters_digest_reads_values_arrays_and_nested_objects():
-    from smm_gym.benchmark.fingerprint import describe, parameters_digest
+    from smm_gym.evaluation.fingerprint import describe, parameters_digest
 
     class Law:
         def __init__(self, gain, kernel):
@@ -171,7 +171,7 @@ def test_resume_after_a_killed_run(tmp_path):
     report (an event, not a deadline), then the run resumes."""
     out = tmp_path / "killed.jsonl"
     code = (
-        "from smm_gym.benchmark.evaluation import evaluate\n"
+        "from smm_gym.evaluation.runner import evaluate\n"
         f"evaluate('photometric', 'FreeCamera6DoF-v0', 'random', episodes=40, output={str(out)!r},"
         " env_kwargs={'image_size': (32, 32)}, max_steps=200,"
         " progress=lambda r: print(r['episode'], flush=True))\n"
@@ -213,7 +213,7 @@ def test_workers_are_spawned_single_threaded(monkeypatch):
     monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
     context = multiprocessing.get_context("spawn")
     with (
-        evaluation._spawned_single_threaded(),
+        runner._spawned_single_threaded(),
         ProcessPoolExecutor(1, mp_context=context) as pool,
     ):
         seen = {name: pool.submit(os.getenv, name).result() for name in ONE_THREAD_ENV}

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.controllers.laws import AdaptiveLevenbergMarquardt
-from smm_gym.controllers.schedules import FinerOnNoise
-from smm_gym.controllers.smm import STUDY_POINT, smm, smm_preset
+from smm_gym.controllers.features.smm import STUDY_POINT, smm, smm_preset
+from smm_gym.controllers.laws.control_laws import AdaptiveLevenbergMarquardt
+from smm_gym.controllers.laws.schedules import FinerOnNoise
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.scenarios import get_scenario
 
 
 class ScaledFeature:

@@ -72,8 +72,8 @@ def test_bad_hand_overs_are_refused():
 
 def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
     pytest.importorskip("torch")
-    from smm_gym.benchmark.evaluation import evaluate
     from smm_gym.controllers.registry import CONTROLLERS, make_controller
+    from smm_gym.evaluation.runner import evaluate
 
     if "posereg-6dof+smm" not in CONTROLLERS:
         pytest.skip("the shipped posereg-6dof model is absent")
@@ -88,9 +88,9 @@ def test_the_registered_hand_over_of_the_shipped_regressor_finishes_with_smm():
 
 def test_a_hand_over_naming_what_the_env_cannot_run_fails_with_the_names():
     pytest.importorskip("torch")
-    from smm_gym.benchmark.harness import make_env
     from smm_gym.controllers.handover import hand_over
     from smm_gym.controllers.registry import CONTROLLERS
+    from smm_gym.evaluation.harness import make_env
 
     with pytest.raises(ValueError, match="unknown controller 'no-such-servo'"):
         hand_over("posereg", "no-such-servo")

@@ -4,8 +4,8 @@ with scripted policies whose every step is known."""
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import StopRule, make_env, run_episode
-from smm_gym.benchmark.scenarios import EpisodeSpec
+from smm_gym.evaluation.harness import StopRule, make_env, run_episode
+from smm_gym.evaluation.scenarios import EpisodeSpec
 
 DT = 0.04  # s, the envs' control period
 AT_GOAL = EpisodeSpec(seed=0, start_offset=np.eye(4))

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from smm_gym.benchmark.headline import (
+from smm_gym.evaluation.headline import (
     comparisons,
     comparisons_markdown,
     headline_markdown,

@@ -1,7 +1,7 @@
 """The held-out curve: every checkpoint on the tune and test shells, resumed from its store."""
 
 from smm_gym.baselines import held_out_curve
-from smm_gym.benchmark.splits import TEST
+from smm_gym.evaluation.splits import TEST
 
 
 def test_each_checkpoint_is_measured_once_on_both_sides(monkeypatch, tmp_path, check_figure):

@@ -4,10 +4,10 @@ import cv2
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
-from smm_gym.controllers.homography import HomographyServo
+from smm_gym.controllers.geometric.homography import HomographyServo
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.textures import load_texture
 
 CAMERA = Camera(fx=100.0, fy=100.0, cx=49.5, cy=49.5, width=100, height=100)

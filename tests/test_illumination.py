@@ -5,14 +5,19 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from smm_gym.controllers.feature import dense_interaction, image_gradient, interior_mask, to_grey
-from smm_gym.controllers.illumination import (
+from smm_gym.controllers.features.base import (
+    dense_interaction,
+    image_gradient,
+    interior_mask,
+    to_grey,
+)
+from smm_gym.controllers.robustness.illumination import (
     IlluminationField,
     SplitDesign,
     solve_bordered_banded,
     tent_basis,
 )
-from smm_gym.controllers.robust import RobustWeights
+from smm_gym.controllers.robustness.robust_weights import RobustWeights
 from smm_gym.textures import load_texture
 
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from smm_gym.controllers.laws import (
+from smm_gym.controllers.laws.control_laws import (
     AdaptiveLevenbergMarquardt,
     GaussNewton,
     LevenbergMarquardt,

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import make_env
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.controllers.laws import (
+from smm_gym.controllers.features.photometric import photometric
+from smm_gym.controllers.laws.control_laws import (
     AdaptiveLevenbergMarquardt,
     GaussNewton,
     LevenbergMarquardt,
     make_law,
 )
-from smm_gym.controllers.photometric import photometric
+from smm_gym.evaluation.harness import make_env
+from smm_gym.evaluation.scenarios import get_scenario
 
 
 def test_laws_on_a_linear_problem():

@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from smm_gym.benchmark import leaderboard
-from smm_gym.benchmark.evaluation import evaluate, run_tasks, stored_records, tasks_for
-from smm_gym.benchmark.leaderboard import (
+from smm_gym.cli import main
+from smm_gym.evaluation import leaderboard
+from smm_gym.evaluation.leaderboard import (
     README_END,
     README_START,
     SUITES,
@@ -15,10 +15,10 @@ from smm_gym.benchmark.leaderboard import (
     suite_tasks,
     summarize,
 )
-from smm_gym.benchmark.reproduce import markdown, reproduce
-from smm_gym.benchmark.results import KEY_FIELDS, read_records
-from smm_gym.benchmark.scenarios import SCENE_CELL_SCENES
-from smm_gym.cli import main
+from smm_gym.evaluation.reproduce import markdown, reproduce
+from smm_gym.evaluation.results import KEY_FIELDS, read_records
+from smm_gym.evaluation.runner import evaluate, run_tasks, stored_records, tasks_for
+from smm_gym.evaluation.scenarios import SCENE_CELL_SCENES
 
 
 def record(controller, success, t_mm, r_deg, iterations, episode=0, privileged=False):
@@ -109,8 +109,8 @@ def test_sweep_records_get_a_success_versus_severity_figure(tmp_path, check_figu
 
 
 def test_the_test_suites_run_only_test_cells_with_tuned_and_published_rows():
-    from smm_gym.benchmark.splits import TEST, split_of_scene
     from smm_gym.controllers.settings import PUBLISHED, TUNED
+    from smm_gym.evaluation.splits import TEST, split_of_scene
 
     for suite in ("quick", "full"):
         tasks = suite_tasks(suite)
@@ -222,7 +222,7 @@ def test_cli_rebuilds_one_suite_from_a_shared_store(tmp_path, monkeypatch, capsy
 
 
 def test_a_learned_row_names_few_training_scenes_and_counts_many(monkeypatch):
-    from smm_gym.benchmark import leaderboard
+    from smm_gym.evaluation import leaderboard
 
     row = {"controller": "posereg", "privileged": False}
     monkeypatch.setattr(leaderboard, "trained_scenes", lambda name: ("camera",))

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import scipy.fft
 
-from smm_gym.benchmark.harness import make_env, reset_info, run_episode
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.camera import Camera
-from smm_gym.controllers import pca as pca_module
-from smm_gym.controllers.dct import DCTFeature, dct, dct_basis, zigzag_indices
-from smm_gym.controllers.pca import PCAFeature, check_spanned, learn_pca, pca, view_offsets
+from smm_gym.controllers.features import pca as pca_module
+from smm_gym.controllers.features.dct import DCTFeature, dct, dct_basis, zigzag_indices
+from smm_gym.controllers.features.pca import PCAFeature, check_spanned, learn_pca, pca, view_offsets
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation.harness import make_env, reset_info, run_episode
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import make_pose, se3_exp, se3_log
 from smm_gym.rendering import PlaneRenderer, TexturedPlane
 

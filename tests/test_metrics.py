@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.metrics import (
+from smm_gym.evaluation.metrics import (
     mean_ci,
     path_length,
     success_1cm,

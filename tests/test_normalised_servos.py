@@ -5,10 +5,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import reset_info
-from smm_gym.controllers.illumination import IlluminationField, tent_basis
-from smm_gym.controllers.normalization import censor, unclipped
 from smm_gym.controllers.registry import make_controller
+from smm_gym.controllers.robustness.illumination import IlluminationField, tent_basis
+from smm_gym.controllers.robustness.normalization import censor, unclipped
+from smm_gym.evaluation.harness import reset_info
 
 
 def relit(image: np.ndarray, gain: float, bias: float) -> np.ndarray:

@@ -5,10 +5,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from smm_gym.controllers.feature import interior_mask, to_grey
-from smm_gym.controllers.illumination import IlluminationField
-from smm_gym.controllers.offset_tracker import OffsetTracker
-from smm_gym.controllers.robust import RobustWeights, make_normalization
+from smm_gym.controllers.features.base import interior_mask, to_grey
+from smm_gym.controllers.robustness.illumination import IlluminationField
+from smm_gym.controllers.robustness.offset_tracker import OffsetTracker
+from smm_gym.controllers.robustness.robust_weights import RobustWeights, make_normalization
 
 
 def frames(texture, twist: list[float], steps: int) -> tuple[list[np.ndarray], np.ndarray]:
@@ -104,9 +104,9 @@ def test_photometric_robust_follows_the_lighting_drift_until_its_field_engages()
     (0.75 m away): the offset the servo's tracker reports follows the env's bias drift since
     the first frame, to 1.5 grey levels (0.78 measured, of a 35 grey-level drift), over the
     steps before the field engages."""
-    from smm_gym.benchmark.harness import make_env, reset_info
-    from smm_gym.benchmark.scenarios import get_scenario
     from smm_gym.controllers.registry import make_controller
+    from smm_gym.evaluation.harness import make_env, reset_info
+    from smm_gym.evaluation.scenarios import get_scenario
 
     env = make_env("FreeCamera6DoF-Lighting-v0", 60, lighting_gain=0.0, lighting_spot_amplitude=0.0)
     spec = get_scenario("paper-table2").episodes()[3]

@@ -8,15 +8,15 @@ import pytest
 import skimage
 from scipy.spatial.transform import Rotation
 
-from smm_gym.benchmark.harness import make_env
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.controllers.dct import DCTFeature
+from smm_gym.controllers.depth.plane_depth import PlaneDepth
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.laws import make_law
-from smm_gym.controllers.pgm import pgm
-from smm_gym.controllers.photometric import photometric
-from smm_gym.controllers.plane_depth import PlaneDepth
-from smm_gym.controllers.smm import smm
+from smm_gym.controllers.features.dct import DCTFeature
+from smm_gym.controllers.features.pgm import pgm
+from smm_gym.controllers.features.photometric import photometric
+from smm_gym.controllers.features.smm import smm
+from smm_gym.controllers.laws.control_laws import make_law
+from smm_gym.evaluation.harness import make_env
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import se3_exp
 
 

@@ -9,9 +9,9 @@ import textwrap
 
 import pytest
 
-from smm_gym.benchmark import evaluation, leaderboard
-from smm_gym.benchmark.leaderboard import Cell
 from smm_gym.cli import main
+from smm_gym.evaluation import leaderboard, runner
+from smm_gym.evaluation.leaderboard import Cell
 
 if importlib.util.find_spec("smm_gym_example_plugin") is None:
     pytest.fail(
@@ -24,8 +24,8 @@ import smm_gym_example_plugin
 
 LOCAL_CONTROLLER = """
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.laws import make_law
-from smm_gym.controllers.photometric import PhotometricFeature
+from smm_gym.controllers.laws.control_laws import make_law
+from smm_gym.controllers.features.photometric import PhotometricFeature
 
 
 def my_servo(gain=20.0):
@@ -168,7 +168,7 @@ def test_bad_plugins_fail_clearly_and_write_nothing(
     (workdir / "wide.json").write_text(json.dumps({"episodes": [episode]}))
     find_spec = importlib.util.find_spec
     monkeypatch.setattr(  # as without the ray extra
-        evaluation.importlib.util,
+        runner.importlib.util,
         "find_spec",
         lambda name, *a: None if name == "ray" else find_spec(name, *a),
     )

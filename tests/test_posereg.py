@@ -17,10 +17,10 @@ from smm_gym.baselines.posereg import (
     sample_offsets,
 )
 from smm_gym.baselines.train import train
-from smm_gym.benchmark import splits
-from smm_gym.benchmark.evaluation import evaluate
-from smm_gym.benchmark.harness import make_env
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation import splits
+from smm_gym.evaluation.harness import make_env
+from smm_gym.evaluation.runner import evaluate
 from smm_gym.geometry import make_pose
 
 

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from smm_gym.benchmark import evaluation
-from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate
+from smm_gym.evaluation import runner
+from smm_gym.evaluation.runner import TIMING_FIELDS, evaluate
 
 ray = pytest.importorskip("ray")
 
@@ -31,7 +31,7 @@ def test_ray_matches_serial(local_ray, tmp_path, monkeypatch):
     def no_local_run(*args):
         raise AssertionError("the Ray run must not execute episodes in this process")
 
-    monkeypatch.setattr(evaluation, "_execute", no_local_run)
+    monkeypatch.setattr(runner, "_execute", no_local_run)
     remote = evaluate(
         "photometric",
         "FreeCamera6DoF-Noisy-v0",

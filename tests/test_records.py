@@ -11,16 +11,16 @@ import warnings
 import numpy as np
 import pytest
 
-from smm_gym.benchmark import evaluation
-from smm_gym.benchmark.evaluation import TIMING_FIELDS, evaluate, tasks_for
-from smm_gym.benchmark.fingerprint import source_digest
-from smm_gym.benchmark.results import (
+from smm_gym.evaluation import runner
+from smm_gym.evaluation.fingerprint import source_digest
+from smm_gym.evaluation.results import (
     MalformedRecordWarning,
     ResultStore,
     canonical,
     config_digest,
     read_records,
 )
+from smm_gym.evaluation.runner import TIMING_FIELDS, evaluate, tasks_for
 
 FAST = {"env_kwargs": {"image_size": (32, 32)}, "max_steps": 60}
 
@@ -85,21 +85,21 @@ def legacy_digest(**arguments):
 def test_every_suite_configuration_keeps_its_digest(suite):
     """Plain-JSON configurations (every task of every suite) keep 0.3.1's digest, so stored
     records of today's boards still match their tasks."""
-    from smm_gym.benchmark.leaderboard import suite_tasks
+    from smm_gym.evaluation.leaderboard import suite_tasks
 
     seen = set()
     for task in suite_tasks(suite):
         if task.config in seen:
             continue
         seen.add(task.config)
-        spec = evaluation.get_scenario(task.scenario)
-        controller = evaluation.controller_fingerprint(task.controller, **task.controller_kwargs)
+        spec = runner.get_scenario(task.scenario)
+        controller = runner.controller_fingerprint(task.controller, **task.controller_kwargs)
         arguments = {
             "env_kwargs": task.env_kwargs,
             "controller_kwargs": task.controller_kwargs,
             "max_steps": task.max_steps,
             "scenario_version": spec.version,
-            "suite": evaluation.smm_gym.__version__,
+            "suite": runner.smm_gym.__version__,
             "controller": controller,
         }
         assert task.config == legacy_digest(**arguments), (task.controller, task.scenario)
@@ -109,7 +109,7 @@ def test_every_suite_configuration_keeps_its_digest(suite):
 def test_stored_records_of_an_earlier_commit_still_load(tmp_path):
     """A store written by 0.3.1 (records without the source digest) builds its board; its
     episodes are run again rather than reused."""
-    from smm_gym.benchmark.leaderboard import build
+    from smm_gym.evaluation.leaderboard import build
 
     out = tmp_path / "old.jsonl"
     records = evaluate("pbvs", "Planar3DoF-v0", "paper-table1", episodes=2, output=out, **FAST)
@@ -156,7 +156,7 @@ def test_a_callable_controller_is_keyed_by_its_parameters():
 
 
 def test_source_digest_ignores_documentation_and_sees_code():
-    from smm_gym.benchmark import fingerprint
+    from smm_gym.evaluation import fingerprint
 
     tree = fingerprint.ast.parse('"""doc"""\ndef f(x):\n    """doc"""\n    return x + 1\n')
     edited = fingerprint.ast.parse('"""other"""\ndef f(x):  # note\n    return x + 1\n')
@@ -173,7 +173,7 @@ def test_source_digest_ignores_documentation_and_sees_code():
 def run_cell(tasks, workers=1, output=None, pool=None):
     return {
         (r["controller"], r["episode"]): comparable(r)
-        for r in evaluation.run_tasks(tasks, workers=workers, output=output, pool=pool)
+        for r in runner.run_tasks(tasks, workers=workers, output=output, pool=pool)
     }
 
 
@@ -207,7 +207,7 @@ def test_an_episode_does_not_depend_on_order_or_workers():
     assert forward == backward
     assert forward == parallel
     assert len(forward) == 9
-    with evaluation.worker_pool(2) as pool:  # workers kept across calls, caches warm
+    with runner.worker_pool(2) as pool:  # workers kept across calls, caches warm
         kept = [run_cell(tasks[::-1], workers=2, pool=pool) for _ in range(2)]
     assert kept == [forward, forward]
 
@@ -234,7 +234,7 @@ def test_ur5_views_around_the_goal_do_not_depend_on_the_occluder():
 
 WRITER = """
 import sys
-from smm_gym.benchmark.evaluation import evaluate
+from smm_gym.evaluation.runner import evaluate
 records = evaluate('photometric', 'FreeCamera6DoF-v0', 'random', episodes=12, output=sys.argv[1],
                    env_kwargs={'image_size': (32, 32)}, max_steps=60, trajectories=False)
 print(len(records), sorted({r['episode'] for r in records}) == list(range(12)))
@@ -271,14 +271,14 @@ def test_a_dead_writers_claim_is_taken_over(tmp_path):
     store = ResultStore(out)
     path = store._claim_path(key)
     path.parent.mkdir()
-    from smm_gym.benchmark import results
+    from smm_gym.evaluation import results
 
     path.write_text(json.dumps({"host": results._OWNER["host"], "pid": int(dead.stdout)}))
     assert store.claim(key)  # its process has ended
     path.write_text(json.dumps({"host": "elsewhere", "pid": 1}))
     assert not store.claim(key)  # another host's claim is taken to be alive
     path.unlink()
-    (record,) = evaluation.run_tasks([task], output=out)
+    (record,) = runner.run_tasks([task], output=out)
     assert read_records(out) == [json.loads(json.dumps(record))] and not path.exists()
 
 
@@ -355,7 +355,7 @@ def test_a_store_sees_what_another_writer_appended(tmp_path):
 
 
 def test_a_claim_is_refused_only_while_its_process_lives(tmp_path, monkeypatch):
-    from smm_gym.benchmark import results
+    from smm_gym.evaluation import results
 
     store = ResultStore(tmp_path / "r.jsonl")
     key = ("e", "c", "s", 0, 0, "x")
@@ -400,7 +400,7 @@ def test_the_store_keeps_numpy_values_nan_and_reads_past_blank_lines(tmp_path):
 
 
 def test_a_live_writers_claim_is_kept_and_its_process_left_alone(tmp_path):
-    from smm_gym.benchmark import results
+    from smm_gym.evaluation import results
 
     store = ResultStore(tmp_path / "r.jsonl")
     key = ("e", "c", "s", 0, 0, "x")

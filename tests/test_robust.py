@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smm_gym.controllers.registry import make_controller
-from smm_gym.controllers.robust import (
+from smm_gym.controllers.robustness.robust_weights import (
     CAUCHY,
     HUBER,
     TUKEY,
@@ -101,7 +101,7 @@ def test_bad_normalisation_and_targets():
 
 
 def test_eroded_weights_distrust_the_neighbours_of_a_rejected_pixel():
-    from smm_gym.controllers.robust import erode_weights
+    from smm_gym.controllers.robustness.robust_weights import erode_weights
 
     mask = np.zeros((8, 9), bool)
     mask[1:7, 1:8] = True

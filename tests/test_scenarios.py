@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.scenarios import PAPER_TABLE1, PAPER_TABLE2, SCENARIOS, get_scenario
+from smm_gym.evaluation.scenarios import PAPER_TABLE1, PAPER_TABLE2, SCENARIOS, get_scenario
 
 
 @pytest.mark.parametrize(

@@ -5,15 +5,15 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from smm_gym.benchmark.harness import make_env, run_episode
-from smm_gym.benchmark.parallax_starts import load as load_parallax_starts
-from smm_gym.benchmark.parallax_starts import search
-from smm_gym.benchmark.scenarios import get_scenario
-from smm_gym.benchmark.splits import split_of_scene
 from smm_gym.controllers.registry import make_controller
 from smm_gym.envs.free_camera_scene import FreeCamera6DoFSceneEnv
 from smm_gym.envs.mujoco_backend import mujoco
 from smm_gym.envs.scene_builder import _textures, build_scene, look_at_from
+from smm_gym.evaluation.harness import make_env, run_episode
+from smm_gym.evaluation.parallax_starts import load as load_parallax_starts
+from smm_gym.evaluation.parallax_starts import search
+from smm_gym.evaluation.scenarios import get_scenario
+from smm_gym.evaluation.splits import split_of_scene
 from smm_gym.geometry import invert_pose, make_pose_euler
 
 #: A user's scene: a grey table top at z = 0, a box whose top face is at z = 0.3 m, red

@@ -12,9 +12,9 @@ pytest.importorskip("stable_baselines3")
 from record_shipped_episodes import EPISODES, FIELDS, OUT, outcome
 
 from smm_gym.baselines.sb3_policy import MODELS, SHIPPED
-from smm_gym.benchmark.harness import make_env, reset_info
 from smm_gym.cli import main
 from smm_gym.controllers.registry import make_controller
+from smm_gym.evaluation.harness import make_env, reset_info
 
 RECORDED = json.loads(OUT.read_text())
 

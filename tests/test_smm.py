@@ -4,8 +4,12 @@ import cv2
 import numpy as np
 import pytest
 
-from smm_gym.controllers.smm import SMMFeature, SMMModel, smm, smm_paper, smm_preset
-from smm_gym.controllers.smm_evaluators import ComponentBank, LowRankMixture, direct_mixture
+from smm_gym.controllers.features.smm import SMMFeature, SMMModel, smm, smm_paper, smm_preset
+from smm_gym.controllers.features.smm_evaluators import (
+    ComponentBank,
+    LowRankMixture,
+    direct_mixture,
+)
 from smm_gym.textures import load_texture
 
 
@@ -163,9 +167,9 @@ def test_presets_are_distinct_controllers():
 
 
 def test_study_presets_are_registered_and_distinct():
-    from smm_gym.benchmark.fingerprint import parameters_digest
+    from smm_gym.controllers.features.smm import SMM_PRESETS, STUDY_POINT, TUNED
     from smm_gym.controllers.registry import make_controller
-    from smm_gym.controllers.smm import SMM_PRESETS, STUDY_POINT, TUNED
+    from smm_gym.evaluation.fingerprint import parameters_digest
 
     tuned = make_controller("smm")  # the tuned configuration
     assert (tuned.law.gain, tuned.law.mu) == (TUNED["gain"], TUNED["mu"])
@@ -275,7 +279,7 @@ def test_float32_terms_change_nothing_measurable(texture, bandwidth, monkeypatch
     """The terms transformed in float32 (ROUNDING_SHARE, chosen on camera, astronaut and coffee)
     stay within their rounding estimate of all-float64 terms and within the error bound of the
     direct sum, on photographs the share was not chosen on."""
-    from smm_gym.controllers import smm_evaluators
+    from smm_gym.controllers.features import smm_evaluators
 
     image = real_image(texture, (48, 56))
     bank = SMMModel(bandwidth=bandwidth).bank()

@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from smm_gym import dead_leaves
-from smm_gym.benchmark import splits
+from smm_gym.evaluation import splits
 from smm_gym.textures import load_texture
 
 
@@ -79,8 +79,8 @@ def test_dead_leaves_have_a_photograph_power_spectrum():
 
 
 def test_test_cells_hold_test_scenes_and_seeds_only():
-    from smm_gym.benchmark.parallax_starts import load
-    from smm_gym.benchmark.scenarios import SCENARIOS, SCENE_CELL_SCENES
+    from smm_gym.evaluation.parallax_starts import load
+    from smm_gym.evaluation.scenarios import SCENARIOS, SCENE_CELL_SCENES
 
     cells = [s for name, s in SCENARIOS.items() if name.startswith("test-")]
     scene_cells = len(SCENE_CELL_SCENES["test"]) + len(load()["test"])

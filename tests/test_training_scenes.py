@@ -12,7 +12,7 @@ pytest.importorskip("torch")
 
 from smm_gym.baselines.train import train
 from smm_gym.baselines.wrappers import SceneSampler
-from smm_gym.benchmark import splits
+from smm_gym.evaluation import splits
 
 SMALL = {"image_size": [36, 36], "max_episode_steps": 10, "eval_episodes": 2}
 SCENES = {"scenes": "tune", "scene_count": 3}

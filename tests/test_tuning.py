@@ -8,9 +8,9 @@ import optuna
 import pytest
 
 import smm_gym
-from smm_gym.benchmark import search_spaces, tuning
-from smm_gym.benchmark.splits import TUNE, split_of_scene
 from smm_gym.cli import main
+from smm_gym.evaluation import search_spaces, tuning
+from smm_gym.evaluation.splits import TUNE, split_of_scene
 
 BUDGET, EPISODES = 3, 1
 

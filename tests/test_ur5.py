@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import smm_gym
-from smm_gym.benchmark.scenarios import get_scenario
 from smm_gym.envs.ur5_model import dh_forward
+from smm_gym.evaluation.scenarios import get_scenario
 from smm_gym.geometry import invert_pose, make_pose, se3_exp, se3_log
 
 UR5_IDS = [i for i in smm_gym.ENV_IDS if "/UR5" in i]
@@ -225,8 +225,8 @@ def test_missing_rendering_backend_is_explained():
 def test_harness_goes_on_after_a_first_start_the_arm_cannot_reach():
     """An invalid first start (the env's first reset raises) is recorded, and the next episode
     on the same env runs (Gymnasium 1.4's passive checker would fail its first step)."""
-    from smm_gym.benchmark.harness import make_env, run_episode
     from smm_gym.controllers.registry import make_controller
+    from smm_gym.evaluation.harness import make_env, run_episode
 
     env = make_env("UR5Tabletop-v0", 5, image_size=(40, 48))
     specs = get_scenario("paper-table3").episodes()

@@ -1,8 +1,8 @@
 """The plug-in's controller: photometric servoing with a plain Gauss-Newton law."""
 
 from smm_gym.controllers.direct_servo import DirectServo
-from smm_gym.controllers.laws import make_law
-from smm_gym.controllers.photometric import PhotometricFeature
+from smm_gym.controllers.features.photometric import PhotometricFeature
+from smm_gym.controllers.laws.control_laws import make_law
 
 
 def example_servo(gain: float = 10.0) -> DirectServo:

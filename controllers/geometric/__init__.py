@@ -1,0 +1,1 @@
+"""Geometric and oracle controllers: the homography servo, point IBVS and PBVS."""
