@@ -18,8 +18,10 @@ from smm_gym.envs.registration import DESCRIPTIONS, PLUGIN_ENV_IDS
 from smm_gym.evaluation.figures import episode_animation
 from smm_gym.evaluation.harness import check_env_id, full_env_id
 from smm_gym.evaluation.leaderboard import SUITES, build, run_suite, suite_tasks
+from smm_gym.evaluation.paper_claims import markdown as claims_markdown
+from smm_gym.evaluation.report import load_records, write_report
 from smm_gym.evaluation.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
-from smm_gym.evaluation.results import read_records
+from smm_gym.evaluation.results import atomic_text, read_records
 from smm_gym.evaluation.runner import evaluate, stored_records
 from smm_gym.evaluation.scenarios import SCENARIOS
 from smm_gym.evaluation.tuning import (
@@ -151,8 +153,51 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         "results" if args.suite in (None, "quick") else f"results/{args.suite}"
     )
     written = build(records, directory, readme=args.readme)
+    if not args.no_report:
+        studies = sorted(Path(directory, "tuning").glob("*.db")) or sorted(
+            Path("results/tuning").glob("*.db")
+        )
+        written["report"] = write_report(
+            records,
+            Path(directory, "report"),
+            title=f"smm-gym: the {args.suite or 'quick'} suite",
+            studies=studies,
+        )
     for kind, path in written.items():
         print(f"{kind:<13} {path}")
+    return 0
+
+
+def _cmd_claims(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    prefix = os.path.relpath(Path(args.results), out.parent).replace(os.sep, "/") + "/"
+    with atomic_text(out) as handle:
+        handle.write(claims_markdown(Path(args.results), prefix))
+    print(f"claims        {out}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    directory = Path(args.results_dir)
+    paths = [Path(p) for p in args.records] if args.records else sorted(directory.glob("*.jsonl"))
+    records, problems = load_records(paths)
+    if args.suite is not None:
+        records, missing = stored_records(suite_tasks(args.suite), records)
+        if missing:
+            problems.append(f"{missing} episodes of the {args.suite!r} suite are not stored")
+    for problem in problems:
+        print(f"smm-gym report: {problem}", file=sys.stderr)
+    if not paths:
+        print(f"smm-gym report: no record store (*.jsonl) in {directory}", file=sys.stderr)
+    page = write_report(
+        records,
+        Path(args.out) if args.out else directory / "report",
+        title=f"smm-gym results: {directory}",
+        studies=sorted(directory.glob("tuning/*.db")),
+        problems=problems,
+        episodes=not args.no_episodes,
+    )
+    print(f"report        {page} ({len(records)} episodes)")
     return 0
 
 
@@ -346,7 +391,23 @@ def build_parser() -> argparse.ArgumentParser:
     board.add_argument(
         "--readme", metavar="PATH", help="also replace the leaderboard section of this README"
     )
+    board.add_argument("--no-report", action="store_true", help="skip the results page")
     board.set_defaults(func=_cmd_leaderboard)
+    claims = sub.add_parser("claims", help="the seed paper's claims judged on the boards")
+    claims.add_argument("--results", default="results", help="the boards' directory")
+    claims.add_argument("--out", default="docs/paper-claims.md")
+    claims.set_defaults(func=_cmd_claims)
+    report = sub.add_parser("report", help="write the results page (static HTML) from records")
+    report.add_argument(
+        "results_dir", nargs="?", default="results", help="its *.jsonl stores and tuning/*.db"
+    )
+    report.add_argument("--records", nargs="+", metavar="JSONL", help="these stores instead")
+    report.add_argument("--suite", choices=sorted(SUITES), help="only this suite's episodes")
+    report.add_argument("--out", help="the page's directory (default RESULTS_DIR/report)")
+    report.add_argument(
+        "--no-episodes", action="store_true", help="no episode GIFs and error curves"
+    )
+    report.set_defaults(func=_cmd_report)
     tr = sub.add_parser("train", help="train a learned baseline (rl extra)")
     tr.add_argument(
         "--algo",

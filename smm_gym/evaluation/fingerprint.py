@@ -97,6 +97,8 @@ PRESENTATION = frozenset(
         "smm_gym/evaluation/comparisons.py",
         "smm_gym/evaluation/search_spaces.py",
         "smm_gym/evaluation/tuning.py",
+        "smm_gym/evaluation/report.py",
+        "smm_gym/evaluation/paper_claims.py",
         "smm_gym/baselines/model_card.py",
     }
 )
