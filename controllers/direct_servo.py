@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -55,45 +56,80 @@ def read_reset_info(name: str, info: dict[str, Any]) -> tuple[Camera, float, lis
     return info["camera"], depth, columns, limits
 
 
-class DirectServo:
-    """Drives ``e = s(I) - s(I*)`` to zero with ``law`` and ``L`` at the desired image
-    (``"desired"``, computed once per episode), the current one (``"current"``) or their mean
-    (``"mean"``, ESM-like), or the mean until the adaptive law's rule is released (the cost at
-    ``release_ratio`` of its first value) and the desired one from then on
-    (``"mean-then-desired"``: the mean's wider basin far away, and near the goal the noise-free
-    ``L*``, whose predicted decrease the law's gain ratio can trust), or ``"current-if-planar"``:
-    the current image's when the env's axes keep the plane's depth (``DEPTH_KEEPING_AXES``,
-    Planar3DoF: the depth Z* then holds at every image, so that the current ``L`` is exact) and
-    ``"mean-then-desired"`` otherwise (the depth at the current image is unknown; at the
-    desired one it is Z*). ``current_depth``: the depth of L at the current image (also in
-    the mean), the desired depth Z* (``"desired"``) or the plane's inverse depth estimated
-    online from the twists applied and the feature's change (``"estimated"``, ``PlaneDepth``;
-    per-pixel features only; where the env's axes keep the depth, Z* is exact and is kept; the
-    twist executed is the step info's ``executed_twist`` when the env reports it, as a robot's
-    odometry does, else the twist commanded). ``depth_prior``: far from the goal, the plane's
-    estimated depth on the optical axis joins the image as one more feature, ``log(Z / Z*)``
-    (2 1/2 D visual servoing), against the camera retreat of image-based servoing
-    (``DepthPrior``; per-pixel features and envs that move the depth only). Uses only the
-    images, the intrinsics, the desired depth and the camera's own motion; with
-    ``depth="map"`` also the desired view's depth map, which sets each pixel's depth in L (at
-    the desired image exactly, at the current one as Z* does: the desired depths). An
-    optional ``schedule`` changes the feature's scale on the way (coarse to fine); ``s*`` and
-    ``L*`` are recomputed when it does.
+@dataclass(frozen=True)
+class Interaction:
+    """Which interaction matrix L a direct servo uses.
 
-    ``robust`` (``robustness.robust_weights.RobustWeights``) reweights the least squares:
-    on the feature residual (``robust_on="feature"``: ``L^T W L``, ``L^T W e``, the weights
-    recomputed every iteration) or on the pixels before the feature (``"pixels"``: the weights
-    of ``I - I*`` over every pixel replace outlying pixels of the current image by the
-    desired image's, ``I' = w I + (1 - w) I*``, before the feature sees it). ``normalization``
-    maps the current image to the desired image's lighting before the feature:
-    ``AffineNormalization`` (a global gain and bias, over the pixels the robust weights keep),
-    ``OffsetTracker`` (the global offset since the first frame, tracked from frame to frame)
-    or ``IlluminationField`` (a smooth gain and bias estimated jointly with the motion),
-    estimated on the interior pixels and applied to every pixel (a mixture's components sit on
-    the border ring too), clipped pixels taken as censored (``normalization.censor``).
-    The law reviews each iteration's cost ``e^T e``; when it rejects the last step (the
-    adaptive Levenberg-Marquardt law) the servo commands that step's twist reversed, which
-    returns the camera to where the step started.
+    ``mode`` (``INTERACTION_MODES``): L at the desired image, the current one, their mean,
+    the mean until the adaptive law is released and then the desired one, or the current one
+    where the env's axes keep the plane's depth (``DEPTH_KEEPING_AXES``) and
+    ``"mean-then-desired"`` elsewhere. ``current_depth`` (``CURRENT_DEPTHS``): the depth of L
+    at the current image, Z* or the plane estimated online (``depth.plane_depth``). ``depth``
+    (``DEPTH_SOURCES``): each pixel's depth, the constant Z* or the desired view's depth map.
+    ``depth_prior``: far from the goal, ``log(Z / Z*)`` joins the feature (``depth.depth_prior``).
+    docs/controllers.md says when each one helps."""
+
+    mode: str = "desired"
+    current_depth: str = "desired"
+    depth: str = "constant"
+    depth_prior: bool = False
+
+    def __post_init__(self) -> None:
+        for name, value, allowed in (
+            ("interaction", self.mode, INTERACTION_MODES),
+            ("current_depth", self.current_depth, CURRENT_DEPTHS),
+            ("depth", self.depth, DEPTH_SOURCES),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if not isinstance(self.depth_prior, bool):
+            raise ValueError(f"depth_prior must be True or False, got {self.depth_prior!r}")
+        if self.depth == "map" and self.current_depth == "estimated":
+            raise ValueError(
+                "depth='map' gives L the desired view's per-pixel depths; "
+                "current_depth='estimated' replaces them by one plane's: choose one"
+            )
+        if self.current_depth == "estimated" and self.mode == "desired":
+            raise ValueError(
+                "current_depth='estimated' sets the depth of L at the current image, which "
+                "interaction='desired' never uses"
+            )
+        if self.depth_prior and self.mode == "desired":
+            raise ValueError(
+                "depth_prior estimates the plane from L at the current image, which "
+                "interaction='desired' never computes"
+            )
+
+
+@dataclass(frozen=True)
+class Robustness:
+    """Robust least squares and photometric correction of a direct servo.
+
+    ``weights`` (``robustness.robust_weights.RobustWeights``) reweight the residual ``on``
+    the feature (IRLS: ``L^T W L``, ``L^T W e``) or on the pixels before the feature (outlying
+    pixels of I replaced by I*'s: ``I' = w I + (1 - w) I*``). ``normalization`` maps the
+    current image to the desired image's lighting before the feature: a global gain and bias
+    (``AffineNormalization``), a tracked offset (``OffsetTracker``) or a smooth field
+    (``IlluminationField``)."""
+
+    weights: RobustWeights | None = None
+    on: str = "feature"
+    normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None
+
+    def __post_init__(self) -> None:
+        if self.on not in ROBUST_TARGETS:
+            raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {self.on!r}")
+
+
+class DirectServo:
+    """Drives ``e = s(I) - s(I*)`` to zero: a visual ``feature`` (``features/``), a control
+    ``law`` (``laws/``) on the ``interaction`` matrix L it chooses, an optional scale
+    ``schedule`` (s* and L* recomputed when the scale changes) and ``robustness``.
+
+    It reads the images, the intrinsics, Z* and the camera's own motion (the step info's
+    ``executed_twist``, else the twist commanded); with ``Interaction(depth="map")`` also
+    the desired view's depth map. When the law rejects a step (adaptive LM), the servo
+    commands that step's twist reversed.
     """
 
     privileged = False
@@ -101,68 +137,42 @@ class DirectServo:
     #: option existed keep their digests (``smm_gym.evaluation.fingerprint``).
     current_depth = "desired"
     depth_prior = False  # likewise
-    depth_source = "constant"  # likewise (the ``depth`` argument)
+    depth_source = "constant"  # likewise (the ``depth`` option)
 
     def __init__(
         self,
         name: str,
         feature: VisualFeature,
         law: ControlLaw,
-        interaction: str = "desired",
+        interaction: Interaction = Interaction(),
         schedule: ScaleSchedule | None = None,
-        robust: RobustWeights | None = None,
-        robust_on: str = "feature",
-        normalization: AffineNormalization | OffsetTracker | IlluminationField | None = None,
-        current_depth: str = "desired",
-        depth_prior: bool = False,
-        depth: str = "constant",
+        robustness: Robustness = Robustness(),
     ) -> None:
-        if depth not in DEPTH_SOURCES:
-            raise ValueError(f"depth must be one of {DEPTH_SOURCES}, got {depth!r}")
-        if depth == "map" and current_depth == "estimated":
-            raise ValueError(
-                "depth='map' gives L the desired view's per-pixel depths; "
-                "current_depth='estimated' replaces them by one plane's: choose one"
-            )
-        if interaction not in INTERACTION_MODES:
-            raise ValueError(f"interaction must be one of {INTERACTION_MODES}, got {interaction!r}")
-        if current_depth not in CURRENT_DEPTHS:
-            raise ValueError(
-                f"current_depth must be one of {CURRENT_DEPTHS}, got {current_depth!r}"
-            )
-        if current_depth == "estimated" and interaction == "desired":
-            raise ValueError(
-                "current_depth='estimated' sets the depth of L at the current image, which "
-                "interaction='desired' never uses"
-            )
-        if not isinstance(depth_prior, bool):
-            raise ValueError(f"depth_prior must be True or False, got {depth_prior!r}")
-        if depth_prior and interaction == "desired":
-            raise ValueError(
-                "depth_prior estimates the plane from L at the current image, which "
-                "interaction='desired' never computes"
-            )
-        if interaction in ("mean-then-desired", "current-if-planar") and not hasattr(
+        if interaction.mode in ("mean-then-desired", "current-if-planar") and not hasattr(
             law, "released"
         ):
             raise ValueError(
-                f"interaction={interaction!r} switches when the adaptive law is released: it "
-                f"needs law='adaptive-lm', got {type(law).__name__}"
+                f"interaction={interaction.mode!r} switches when the adaptive law is released: "
+                f"it needs law='adaptive-lm', got {type(law).__name__}"
             )
-        if robust_on not in ROBUST_TARGETS:
-            raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {robust_on!r}")
-        self.name, self.feature, self.law, self.interaction = name, feature, law, interaction
+        # flat attributes: the digests of stored configurations stay as they were
+        self.name, self.feature, self.law, self.interaction = name, feature, law, interaction.mode
         self.schedule = schedule
-        self.robust, self.robust_on, self.normalization = robust, robust_on, normalization
-        if current_depth != DirectServo.current_depth:
-            self.current_depth = current_depth
-        if depth_prior:
+        self.set_robustness(robustness)
+        if interaction.current_depth != DirectServo.current_depth:
+            self.current_depth = interaction.current_depth
+        if interaction.depth_prior:
             self.depth_prior = True
             self._prior = DepthPrior()
-        if depth != DirectServo.depth_source:
-            self.depth_source = depth
+        if interaction.depth != DirectServo.depth_source:
+            self.depth_source = interaction.depth
         self.diagnostics: dict[str, Any] = {}
         self._desired: np.ndarray | None = None
+
+    def set_robustness(self, robustness: Robustness) -> None:
+        """Reweighting and photometric correction from now on (before ``reset``)."""
+        self.robust, self.robust_on = robustness.weights, robustness.on
+        self.normalization = robustness.normalization
 
     @property
     def memoryless(self) -> bool:

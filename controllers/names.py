@@ -1,6 +1,6 @@
-"""Earlier controller names and module paths, and today's (CHANGELOG 0.4.0): the SMM study's
-readings are presets addressed as ``smm@<preset>``, ``gmm`` is ``pgm``, the controllers live
-in sub-packages by kind, and ``smm_gym.benchmark`` is ``smm_gym.evaluation``.
+"""Controller names and module paths of 0.3.1, and today's (CHANGELOG.md, Unreleased): the
+SMM study's readings are presets addressed as ``smm@<preset>``, ``gmm`` is ``pgm``, the
+controllers live in sub-packages by kind, and ``smm_gym.benchmark`` is ``smm_gym.evaluation``.
 
 A record written under an earlier name loads under today's, and a renamed controller or a
 moved class is digested under its earlier name (``evaluation.fingerprint``), so its stored
@@ -9,7 +9,7 @@ episodes still match.
 
 from __future__ import annotations
 
-#: The SMM study's readings, renamed ``smm-<preset>`` -> ``smm@<preset>`` in 0.4.0.
+#: The SMM study's readings, renamed ``smm-<preset>`` -> ``smm@<preset>`` after 0.3.1.
 SMM_PRESET_NAMES = (
     "lm",
     "lm-mean",
@@ -59,13 +59,13 @@ def current_name(name: str) -> str:
 
 
 def earlier_name(name: str) -> str:
-    """The name a renamed controller had before 0.4.0, under which its digest is taken; any
+    """The name a renamed controller had in 0.3.1, under which its digest is taken; any
     other name unchanged."""
     base, sep, suffix = name.partition("/")
     return _EARLIER.get(base, base) + sep + suffix
 
 
-#: today's module -> the module it was before 0.4.0
+#: today's module -> the module it was in 0.3.1
 MOVED_MODULES: dict[str, str] = {
     "smm_gym.controllers.depth.depth_prior": "smm_gym.controllers.depth_prior",
     "smm_gym.controllers.depth.plane_depth": "smm_gym.controllers.plane_depth",
@@ -109,5 +109,5 @@ MOVED_MODULES: dict[str, str] = {
 
 
 def earlier_module(module: str) -> str:
-    """The module path a class or function had before 0.4.0 (digests use it)."""
+    """The module path a class or function had in 0.3.1 (digests use it)."""
     return MOVED_MODULES.get(module, module)

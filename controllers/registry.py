@@ -62,7 +62,7 @@ FAMILIES: dict[str, str] = {
 
 #: Named readings of a method, addressed as ``BASE@PRESET`` (``smm-gym list --presets``):
 #: base -> preset -> (factory, one-line description). The SMM study's readings
-#: (docs/smm-study.md) were named ``smm-PRESET`` before 0.4.0 (``controllers/names.py``).
+#: (docs/smm-study.md) were named ``smm-PRESET`` in 0.3.1 (``controllers/names.py``).
 PRESETS: dict[str, dict[str, tuple[Callable[..., Policy], str]]] = {
     "smm": {
         **{
@@ -148,7 +148,7 @@ def make_controller(name: str, /, **overrides: Any) -> Policy:
     ``module:factory`` imports a plug-in (``controllers/plugins.py``); ``C@published`` and
     ``C@tuned`` are ``C`` at a named setting (``controllers/settings.py``), ``C@PRESET`` one
     of its ``PRESETS``; ``C/depth-map`` and ``C/depth-plane`` set the depth of its L
-    (``DEPTH_SUFFIXES``). A name from before 0.4.0 (``names.RENAMED``) builds today's."""
+    (``DEPTH_SUFFIXES``). A name of 0.3.1 (``names.RENAMED``) builds today's."""
     if name.startswith("sb3:"):
         return load(name[4:], **overrides)
     if is_import_path(name):

@@ -1,4 +1,4 @@
-"""Controller names: the methods, the presets, and the names from before 0.4.0, whose records
+"""Controller names: the methods, the presets, and the names of 0.3.1, whose records
 and digests stay valid."""
 
 import json

@@ -85,7 +85,8 @@ def test_build_writes_every_file_and_updates_the_readme(tmp_path, check_figure):
     assert written["panel"].exists() and written["readme"].exists()
     text = readme.read_text()
     assert "old" not in text and text.endswith("after\n")
-    assert "| pbvs (oracle) | 1 | 2 | 100 [100, 100] |" in text  # the headline: 1 cell
+    assert "| pbvs (oracle) | 100 [100, 100] | 100 [100, 100] |" in text  # the compact headline
+    assert "Test split, 1 cells, 4 episodes" in text
     assert "nothing to compare" in (tmp_path / "out" / "comparisons.md").read_text()  # oracles
     rows = list(csv.DictReader(written["csv"].open()))
     assert {r["controller"] for r in rows} == {"pbvs", "ibvs"}
@@ -229,3 +230,17 @@ def test_a_learned_row_names_few_training_scenes_and_counts_many(monkeypatch):
     assert leaderboard.row_label(row) == "posereg (trained on camera)"
     monkeypatch.setattr(leaderboard, "trained_scenes", lambda name: tuple(map(str, range(512))))
     assert leaderboard.row_label(row) == "posereg (trained on 512 scenes)"
+
+
+def test_the_compact_headline_keeps_one_row_per_method_at_its_tuned_setting():
+    from smm_gym.evaluation.leaderboard import compact_headline
+
+    base = {"env": "e", "scenario": "s", "iterations": 10, "ms_per_step": 1.0}
+    records = [
+        {**base, "controller": name, "episode": i, "success": ok, "success_1cm": ok}
+        | {"success_inria": ok, "final_translation_error": 0.0, "final_rotation_error": 0.0}
+        for name, outcomes in (("pgm@tuned", (1, 1)), ("pgm@published", (1, 0)), ("pbvs", (1, 1)))
+        for i, ok in enumerate(map(bool, outcomes))
+    ]
+    rows = [line for line in compact_headline(records).splitlines() if line.startswith("| ")]
+    assert [row.split("|")[1].strip() for row in rows[1:]] == ["pbvs", "pgm"]

@@ -9,7 +9,7 @@ import skimage
 from scipy.spatial.transform import Rotation
 
 from smm_gym.controllers.depth.plane_depth import PlaneDepth
-from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.direct_servo import DirectServo, Interaction
 from smm_gym.controllers.features.dct import DCTFeature
 from smm_gym.controllers.features.pgm import pgm
 from smm_gym.controllers.features.photometric import photometric
@@ -207,7 +207,9 @@ def test_estimated_depth_bad_input():
     with pytest.raises(ValueError, match="dt must be a positive step"):
         PlaneDepth().reset(np.zeros(1), np.zeros(1), 2.0, 0.0)
     law = make_law("adaptive-lm", 5.0)
-    servo = DirectServo("dct", DCTFeature(32, None), law, "current", current_depth="estimated")
+    servo = DirectServo(
+        "dct", DCTFeature(32, None), law, Interaction("current", current_depth="estimated")
+    )
     env = make_env("FreeCamera6DoF-v0", 5)
     observation, info = env.reset(seed=0)
     with pytest.raises(ValueError, match="needs a feature with one row per pixel"):

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.fft
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.direct_servo import DirectServo, Interaction
 from smm_gym.controllers.features.luminance_mapping import ProjectedLuminance
 from smm_gym.controllers.laws.control_laws import make_law
 
@@ -78,6 +78,5 @@ def dct(
         name=name,
         feature=DCTFeature(components, border),
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
-        interaction=interaction,
-        depth=depth,
+        interaction=Interaction(interaction, depth=depth),
     )

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.direct_servo import DirectServo, read_reset_info
+from smm_gym.controllers.direct_servo import DirectServo, Interaction, read_reset_info
 from smm_gym.controllers.features.luminance_mapping import ProjectedLuminance
 from smm_gym.controllers.laws.control_laws import make_law
 from smm_gym.envs.servo_env import TWIST_AXES
@@ -232,6 +232,5 @@ def pca(
         border,
         name=name,
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
-        interaction=interaction,
-        depth=depth,
+        interaction=Interaction(interaction, depth=depth),
     )

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.direct_servo import DirectServo, Interaction
 from smm_gym.controllers.features.base import dense_interaction, interior_mask, to_grey
 from smm_gym.controllers.laws.control_laws import make_law
 from smm_gym.controllers.laws.schedules import CoarseToFine
@@ -115,9 +115,6 @@ def pgm(
         name=name,
         feature=PGMFeature(lambda_final, border, border_lambdas=border_lambdas),
         law=control,
-        interaction=interaction,
-        current_depth=current_depth,
-        depth_prior=depth_prior,
+        interaction=Interaction(interaction, current_depth, depth, depth_prior),
         schedule=schedule,
-        depth=depth,
     )

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.direct_servo import DirectServo, Interaction
 from smm_gym.controllers.features.base import (
     dense_interaction,
     image_gradient,
@@ -70,8 +70,5 @@ def photometric(
         name=name,
         feature=PhotometricFeature(border),
         law=make_law(law, gain, mu, mu_final, mu_switch_iteration),
-        interaction=interaction,
-        current_depth=current_depth,
-        depth_prior=depth_prior,
-        depth=depth,
+        interaction=Interaction(interaction, current_depth, depth, depth_prior),
     )

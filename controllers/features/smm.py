@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from smm_gym.camera import Camera
-from smm_gym.controllers.direct_servo import DirectServo
+from smm_gym.controllers.direct_servo import DirectServo, Interaction
 from smm_gym.controllers.features.base import (
     dense_interaction,
     image_gradient,
@@ -241,42 +241,23 @@ def smm(
     depth: str = "constant",
     name: str = "smm",
 ) -> DirectServo:
-    """SMM visual servoing, the study's best reading (docs/smm-study.md) at its tuned configuration
-    (``TUNED``: gain, mu, bandwidth, law, interaction; docs/tuning.md): the adaptive
-    Levenberg-Marquardt law (gain 26.8/s, Nielsen's rule from mu 0.013; the study's 30/s and
-    0.01 before the tuner, bandwidth 2.2 px against 2, ``AdaptiveLevenbergMarquardt``) with L at
-    the current image on Planar3DoF (whose axes keep the depth, so Z* is exact) and elsewhere at
-    the mean of the desired and current images (ESM-like) until the law's rule is released, then
-    at the desired image (``interaction="current-if-planar"``), at Z*; and far from the goal the
-    depth ``log(Z / Z*)`` of the plane estimated online from the servo's own motion
-    (``PlaneDepth``) as one more feature, against image-based servoing's camera retreat
-    (``depth_prior=None``: on; ``DepthPrior``). ``current_depth=None`` resolves to
-    ``"estimated"`` (L at the current image at that plane's depth) with
-    ``interaction="current"`` and to ``"desired"`` (Z*) otherwise; ``depth_prior=None`` to off
-    with ``interaction="desired"`` (the paper's choice: L at the desired image throughout),
-    which computes no L at the current image. Since the commit after 60831de (the preset
-    ``smm@mean-depth-prior`` is the same configuration at ``STUDY_POINT``). From the commit
-    after b95631c to 60831de the default was L at the current image at the estimated depth, with
-    the prior: the preset ``smm@at-current-depth-prior``, which lost more starts on scenes
-    nobody tuned on (docs/smm-study.md, "Held-out scenes"); before it, today's default without
-    the prior: the preset ``smm@without-depth-prior`` (``"mean-then-desired"`` everywhere up to
-    commit 862fd5a, the preset ``smm@mean-then-desired``). Another law needs an interaction that
-    does not wait for the adaptive rule. ``law="lm"`` is Levenberg-Marquardt at a constant mu
-    (``mu`` before ``mu_switch_iteration``, ``mu_final`` after: 0.01 both by default; with L at
-    the desired image the suite's ``smm`` before the study, now the preset ``smm@lm``); the
-    paper's plain Gauss-Newton (``law="gn"``) diverges on the 6-DOF starts of its Table 2
-    (docs/controllers.md). ``handback`` (adaptive law only) returns to constant-mu LM once a
-    rejected step leaves the damping at or above it. ``coarse_to_fine=h0`` starts at bandwidth
-    ``h0`` and halves it on stall down to ``bandwidth``. ``final_bandwidth`` (px, below
-    ``bandwidth``) is the fine stage: each time the released adaptive law has raised its damping
-    to ``stall_damping`` (the cost's 8-bit noise drowns the predicted decrease) the bandwidth
-    halves, down to it (``FinerOnNoise``); ``"auto"``: down to ``FINE_FLOOR`` (0.5 px) with the
-    adaptive law and no coarse-to-fine schedule, no fine stage otherwise; ``None``: none.
-    ``floor_handback``: at the fine stage's floor the same stall hands back to constant-mu LM
-    (``FinerOnNoise``), which steps on through the noise instead of stopping. ``normaliser``:
-    ``"desired"`` divides both mixtures by ``Z(I*)`` (gap 6 above), ``"own"`` each by its own
-    ``Z``. ``depth``: ``"constant"`` (Z*) or ``"map"`` (the desired view's depth map), as
-    ``DirectServo``'s."""
+    """SMM visual servoing (seed paper, eq:gen_smm) at its tuned configuration ``TUNED``
+    (docs/tuning.md); docs/smm-study.md gives the reasons and history of each default.
+
+    - Feature: the image's Student's t mixture on the pixel grid (``SMMModel``: ``bandwidth``
+      px, ``weights``, ``variance``, ``covariance``, ``dof``), both mixtures divided by
+      ``Z(I*)`` (``normaliser="desired"``; ``"own"``: each by its own Z).
+    - Law (``laws.make_law``): ``"adaptive-lm"`` (Nielsen's rule from ``mu``), ``"lm"``
+      (``mu``, then ``mu_final`` after ``mu_switch_iteration``) or ``"gn"``; ``gain`` 1/s;
+      ``handback``: back to constant-mu LM once the adaptive damping reaches it.
+    - L (``Interaction``): ``interaction`` its mode; ``current_depth=None`` is
+      ``"estimated"`` with ``"current"``, else ``"desired"``; ``depth_prior=None`` is on
+      unless ``"desired"``; ``depth``: ``"constant"`` (Z*) or ``"map"``.
+    - Scale: ``coarse_to_fine=h0`` (px) halves the bandwidth on stall down to ``bandwidth``;
+      ``final_bandwidth`` (px; ``"auto"``: 0.5 px with the adaptive law) halves it each time
+      the released law's damping reaches ``stall_damping``, handing back to constant-mu LM at
+      that floor if ``floor_handback`` (``FinerOnNoise``).
+    """
     model = SMMModel(
         bandwidth=bandwidth,
         weights=weights,
@@ -299,15 +280,17 @@ def smm(
         name=name,
         feature=SMMFeature(model, border, tolerance, single, support_radius, normaliser),
         law=control,
-        interaction=interaction,
-        schedule=schedule,
-        current_depth=(
-            ("estimated" if interaction == "current" and depth == "constant" else "desired")
-            if current_depth is None
-            else current_depth
+        interaction=Interaction(
+            interaction,
+            current_depth=(
+                ("estimated" if interaction == "current" and depth == "constant" else "desired")
+                if current_depth is None
+                else current_depth
+            ),
+            depth=depth,
+            depth_prior=interaction != "desired" if depth_prior is None else depth_prior,
         ),
-        depth_prior=interaction != "desired" if depth_prior is None else depth_prior,
-        depth=depth,
+        schedule=schedule,
     )
 
 

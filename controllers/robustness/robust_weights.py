@@ -209,12 +209,9 @@ def make_robust(
 ):
     """``servo`` (a DirectServo) with robust weights and photometric normalisation attached,
     renamed ``name``."""
-    from smm_gym.controllers.direct_servo import ROBUST_TARGETS
+    from smm_gym.controllers.direct_servo import Robustness
 
-    if robust_on not in ROBUST_TARGETS:
-        raise ValueError(f"robust_on must be one of {ROBUST_TARGETS}, got {robust_on!r}")
+    weights = RobustWeights(estimator, early, switch_ratio, scale_floor, erosion)
+    servo.set_robustness(Robustness(weights, robust_on, make_normalization(normalization)))
     servo.name = name
-    servo.robust = RobustWeights(estimator, early, switch_ratio, scale_floor, erosion)
-    servo.robust_on = robust_on
-    servo.normalization = make_normalization(normalization)
     return servo

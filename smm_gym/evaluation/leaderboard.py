@@ -480,8 +480,42 @@ def headline(records: list[dict[str, Any]]) -> tuple[str, str]:
     return table, comparisons_markdown(comparisons(records, rows))
 
 
+def compact_headline(records: list[dict[str, Any]]) -> str:
+    """One row per method, at its tuned setting where it has one (``C@tuned``, the suite's
+    default setting, named ``C``; every other setting is in headline.md): precise and 1 cm
+    rates with their 95 % intervals, median iterations, ms per step."""
+    rows = [
+        r
+        for r in headline_rows(records)
+        if "@" not in r["controller"] or r["controller"].endswith("@tuned")
+    ]
+    cells = len({(r["env"], r["scenario"]) for r in records})
+    out = [
+        f"Test split, {cells} cells, {len(records)} episodes; each method at its tuned setting "
+        "(`C@tuned`). precise: within 1 mm and 0.1 deg; 1 cm: within 1 cm and 1 deg; a rate is "
+        "the mean over cells [95 % interval].",
+        "",
+        "| controller | precise % | 1 cm % | median iterations | ms/step |",
+        "|---|---|---|---|---|",
+    ]
+    for row in rows:
+        label = row_label({**row, "controller": row["controller"].removesuffix("@tuned")})
+        rates = [
+            f"{100 * row[k]['rate']:.0f} [{100 * row[k]['ci95'][0]:.0f}, "
+            f"{100 * row[k]['ci95'][1]:.0f}]"
+            for k in ("success", "success_1cm")
+        ]
+        iterations = row["median_iterations"]
+        out.append(
+            f"| {label} | {rates[0]} | {rates[1]} | "
+            f"{'-' if math.isnan(iterations) else f'{iterations:g}'} | {row['ms_per_step']:.1f} |"
+        )
+    return "\n".join(out)
+
+
 def update_readme(readme: str | Path, records: list[dict[str, Any]]) -> Path:
-    """Replace the text between the README's leaderboard markers with the headline table."""
+    """Replace the text between the README's leaderboard markers with the compact headline
+    (``compact_headline``)."""
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
     if README_START not in text or README_END not in text:
@@ -489,7 +523,7 @@ def update_readme(readme: str | Path, records: list[dict[str, Any]]) -> Path:
     head, rest = text.split(README_START, 1)
     _, tail = rest.split(README_END, 1)
     with atomic_text(path) as handle:
-        handle.write(f"{head}{README_START}\n{headline(records)[0]}\n{README_END}{tail}")
+        handle.write(f"{head}{README_START}\n{compact_headline(records)}\n{README_END}{tail}")
     return path
 
 

@@ -108,7 +108,7 @@ def _read_from(path: Path, offset: int, line: int) -> tuple[list[dict[str, Any]]
             if not isinstance(record, dict):
                 raise ValueError(f"a JSON {type(record).__name__}, not an object")
             record_key(record)
-            record["controller"] = current_name(record["controller"])  # names before 0.4.0
+            record["controller"] = current_name(record["controller"])  # names of 0.3.1
         except (ValueError, KeyError) as exc:
             warnings.warn(
                 f"{path}:{number}: skipped a malformed record ({type(exc).__name__}: {exc})",
