@@ -336,13 +336,13 @@ def _bandwidth_schedule(
     )
 
 
-#: The mixture and the fine stage the presets were measured with (smm-gym 0.3.0-0.3.1, before
-#: commit 3e80d90): each image's own Z, no handback at the fine stage's floor, L at the mean
-#: image then at I* on every env.
+#: The mixture and the fine stage the presets were measured with (smm-gym 0.3.0-0.3.1): each
+#: image's own Z, no handback at the fine stage's floor, L at the mean image then at I* on
+#: every env.
 _V03 = {"normaliser": "own", "floor_handback": False, "interaction": "mean-then-desired"}
 #: L at the desired image with the adaptive law: the study's base (docs/smm-study.md)
 _DESIRED = {**_V03, "law": "adaptive-lm", "interaction": "desired", "final_bandwidth": None}
-#: The default ``smm`` up to commit b95631c, under every reading measured before the depth prior
+#: The default ``smm`` before the depth prior, under every reading measured before it
 _BEFORE_PRIOR = {
     "interaction": "current-if-planar",
     "current_depth": "desired",
@@ -424,7 +424,7 @@ _MEASURED_BEFORE_PRIOR: dict[str, tuple[dict[str, Any], str]] = {
     ),
     "mean-then-desired": (
         {"interaction": "mean-then-desired"},
-        "smm up to commit 862fd5a: L at the mean image, then at I*, on Planar3DoF too",
+        "an earlier default smm: L at the mean image, then at I*, on Planar3DoF too",
     ),
     "floor-stop": (
         {"floor_handback": False, "interaction": "mean-then-desired"},
@@ -436,8 +436,8 @@ _MEASURED_BEFORE_PRIOR: dict[str, tuple[dict[str, Any], str]] = {
     ),
     "without-depth-prior": (
         {},
-        "smm up to commit b95631c: L at the current image on Planar3DoF, else at the mean then "
-        "I*, at Z*; no depth prior",
+        "the default smm before the depth prior: L at the current image on Planar3DoF, else "
+        "at the mean then I*, at Z*",
     ),
 }
 #: Named readings of ``smm`` (docs/smm-study.md measures each): name -> (overrides, summary).
@@ -449,12 +449,12 @@ SMM_PRESETS: dict[str, tuple[dict[str, Any], str]] = {
     "mean-depth-prior": (
         {**_BEFORE_PRIOR, "depth_prior": True},
         "smm@without-depth-prior with the depth prior: L at the mean then I*, at Z* (the "
-        "default smm's configuration since the commit after 60831de)",
+        "default smm's configuration, at the study's point)",
     ),
     "at-current-depth-prior": (
         {"interaction": "current", "current_depth": "estimated", "depth_prior": True},
-        "smm from the commit after b95631c to 60831de: L at the current image at the plane's "
-        "depth estimated online, with the depth prior",
+        "an earlier default smm: L at the current image at the plane's depth estimated "
+        "online, with the depth prior",
     ),
 }
 
