@@ -1,32 +1,23 @@
-"""The robust variants of the direct controllers (``robust_weights``): IRLS
-weights against occluders and an ``IlluminationField`` against lighting, composed with the
-plain servo's feature and law.
+"""The robust variants of the direct controllers: IRLS weights against occluders
+(``robust_weights``) and an ``IlluminationField`` against lighting, composed with the plain
+servo's feature and law. docs/controllers.md, "Robust variants", gives the measurements
+behind each choice.
 
-- Weights: the photometric feature's residual is per pixel, so its weights act there; the
-  mixtures' components each mix many pixels, so theirs act on the pixels before the mixture
-  (``robust_on="pixels"``; docs/controllers.md compares the two). ``photometric-robust`` and
-  ``pgm-robust`` start with Huber and switch to Tukey once the cost has fallen to a tenth;
-  ``smm-robust`` keeps the weights at 1 until it has fallen to 0.3 (Huber's early reweighting,
-  which pgm tolerates, cost SMM 3 of its 7 clean Table 2 starts). ``photometric-robust`` erodes
-  its per-pixel weights over 3x3 pixels (``erosion=1``): the occluder's blurred edge is
-  distrusted too.
-- Lighting: the field (a smooth gain and bias estimated jointly with the motion on 7 x 7 bias
-  nodes once the images are aligned, 19 x 19 within a few millimetres). The mixtures normalise
-  a global gain and bias until it engages (``"affine+field"``); the photometric servo tracks
-  the lighting's offset from its first frame from frame to frame until then
-  (``"track+field"``, ``OffsetTracker``): the moments of a far view with an occluder in it are
-  no lighting, and matching them cut its Occluded-variant starts from 5 to 2, while with the
-  image as it was (``"field"``) the Lighting variant's drift lost it two of its clean starts.
-- ``smm-robust`` takes L at the mean of the current and desired images (``smm@lm``'s law with
-  L at I* converges from 38 of the 48 clean shells, with the mean from ``smm``'s 43) and
-  halves its bandwidth from 2 px down to 0.5 px at each stall of the cost (``CoarseToFine``):
-  what is left of a lighting change after the field, smooth, moves a finer mixture less (the
-  fine stage of ``smm`` needs the adaptive law, which the IRLS weights rule out).
+- Weights: on the feature residual for the photometric servo (one row per pixel), on the
+  pixels before the feature for the mixtures (``robust_on="pixels"``). ``photometric-robust``
+  and ``pgm-robust`` start with Huber and switch to Tukey once the cost has fallen to a tenth;
+  ``smm-robust`` keeps unit weights until it has fallen to 0.3. ``photometric-robust`` erodes
+  its per-pixel weights over 3 x 3 pixels (``erosion=1``).
+- Lighting: the field, a smooth gain and bias on 7 x 7 bias nodes once the images are aligned
+  and 19 x 19 near the goal. Until it engages the mixtures normalise a global gain and bias
+  (``"affine+field"``), and the photometric servo tracks the lighting's offset from frame to
+  frame (``"track+field"``, ``OffsetTracker``).
+- ``smm-robust``: L at the mean of the current and desired images, ``smm@lm``'s law, and a
+  bandwidth halved from 2 to 0.5 px at each stall of the cost (``CoarseToFine``).
+- ``photometric-robust`` runs at a gain of 20/s (1/s). ViSP's 30 is past the discrete loop's
+  stability limit on this suite's area-filtered images (docs/benchmark.md).
 
-``normalization="none"`` gives the weights alone (the ``-robust`` servos of smm-gym 0.2, whose
-``-illum`` servos were the weights and the field). The photometric variant runs at gain 20/s
-rather than ViSP's 30: on this suite's area-filtered images 30 is past the stability limit of
-the discrete loop (docs/benchmark.md).
+``normalization="none"`` gives the weights alone.
 """
 
 from __future__ import annotations
