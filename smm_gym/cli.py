@@ -1,4 +1,5 @@
-"""The ``smm-gym`` command: list envs and scenarios, run controllers, build the leaderboard."""
+"""The ``smm-gym`` command: list envs, controllers and scenarios, run controllers, build the
+leaderboard and the results page, train and tune."""
 
 from __future__ import annotations
 
@@ -393,10 +394,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     board.add_argument("--no-report", action="store_true", help="skip the results page")
     board.set_defaults(func=_cmd_leaderboard)
-    claims = sub.add_parser("claims", help="the seed paper's claims judged on the boards")
-    claims.add_argument("--results", default="results", help="the boards' directory")
-    claims.add_argument("--out", default="docs/paper-claims.md")
-    claims.set_defaults(func=_cmd_claims)
     report = sub.add_parser("report", help="write the results page (static HTML) from records")
     report.add_argument(
         "results_dir", nargs="?", default="results", help="its *.jsonl stores and tuning/*.db"
@@ -408,6 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-episodes", action="store_true", help="no episode GIFs and error curves"
     )
     report.set_defaults(func=_cmd_report)
+    claims = sub.add_parser("claims", help="the seed paper's claims judged on the boards")
+    claims.add_argument("--results", default="results", help="the boards' directory")
+    claims.add_argument("--out", default="docs/paper-claims.md")
+    claims.set_defaults(func=_cmd_claims)
     tr = sub.add_parser("train", help="train a learned baseline (rl extra)")
     tr.add_argument(
         "--algo",
