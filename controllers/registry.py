@@ -52,9 +52,18 @@ CONTROLLERS: dict[str, tuple[Callable[..., Policy], str]] = {
 #: Each method's family, as ``smm-gym list`` groups them.
 FAMILIES: dict[str, str] = {
     **dict.fromkeys(
-        ("smm", "pgm", "photometric", "dct", "pca", "smm-robust", "pgm-robust"), "direct"
+        (
+            "smm",
+            "pgm",
+            "photometric",
+            "dct",
+            "pca",
+            "smm-robust",
+            "pgm-robust",
+            "photometric-robust",
+        ),
+        "direct",
     ),
-    "photometric-robust": "direct",
     "homography": "geometric",
     "ibvs": "oracle",
     "pbvs": "oracle",

@@ -20,7 +20,7 @@ from smm_gym.evaluation.figures import episode_animation
 from smm_gym.evaluation.harness import check_env_id, full_env_id
 from smm_gym.evaluation.leaderboard import SUITES, build, run_suite, suite_tasks
 from smm_gym.evaluation.paper_claims import markdown as claims_markdown
-from smm_gym.evaluation.report import load_records, write_report
+from smm_gym.evaluation.report import load_records, tuning_studies, write_report
 from smm_gym.evaluation.reproduce import DEFAULT_CONTROLLERS, TABLES, markdown, reproduce
 from smm_gym.evaluation.results import atomic_text, read_records
 from smm_gym.evaluation.runner import evaluate, stored_records
@@ -155,14 +155,11 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     )
     written = build(records, directory, readme=args.readme)
     if not args.no_report:
-        studies = sorted(Path(directory, "tuning").glob("*.db")) or sorted(
-            Path("results/tuning").glob("*.db")
-        )
         written["report"] = write_report(
             records,
             Path(directory, "report"),
             title=f"smm-gym: the {args.suite or 'quick'} suite",
-            studies=studies,
+            studies=tuning_studies(Path(directory)) or tuning_studies(Path("results")),
         )
     for kind, path in written.items():
         print(f"{kind:<13} {path}")
@@ -194,7 +191,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         records,
         Path(args.out) if args.out else directory / "report",
         title=f"smm-gym results: {directory}",
-        studies=sorted(directory.glob("tuning/*.db")),
+        studies=tuning_studies(directory),
         problems=problems,
         episodes=not args.no_episodes,
     )

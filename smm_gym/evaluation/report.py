@@ -16,6 +16,7 @@ import os
 import re
 import warnings
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +72,11 @@ for (const table of document.querySelectorAll("table.sortable")) {
 """
 
 
+def tuning_studies(directory: Path) -> list[Path]:
+    """The Optuna studies of a results directory (``tuning/*.db``)."""
+    return sorted(directory.glob("tuning/*.db"))
+
+
 def load_records(paths: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
     """The well-formed records of the JSONL ``paths`` (the last of each key kept) and one line
     per malformed line or unreadable file."""
@@ -95,8 +101,8 @@ def write_report(
     directory: str | Path,
     *,
     title: str = "smm-gym results",
-    studies: list[Path] = (),
-    problems: list[str] = (),
+    studies: Sequence[Path] = (),
+    problems: Sequence[str] = (),
     episodes: bool = True,
 ) -> Path:
     """Write ``directory/index.html`` and ``directory/assets/``; the page's path. ``studies``:
@@ -261,7 +267,7 @@ def error_curves(record: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _studies(studies: list[Path], assets: Path) -> list[str]:
+def _studies(studies: Sequence[Path], assets: Path) -> list[str]:
     if not studies:
         return []
     try:
